@@ -1,0 +1,174 @@
+"""``check_switch_log``: verify that a run obeys its supervisor's rules (the solution-domain checker).
+
+A plain function over the switch log and the sampled signal, independent of the
+engines (it does not call the supervisor logic they use), so the tests can use it
+as an invariant on every supervisor run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .result import SimulationResult
+from .supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor, Supervisor
+
+__all__ = ["LogCheck", "check_switch_log"]
+
+
+@dataclass(frozen=True)
+class LogCheck:
+    """Outcome of :func:`check_switch_log`: ``ok`` and the list of violations (human-readable)."""
+
+    ok: bool
+    violations: tuple[str, ...] = field(default_factory=tuple)
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+
+def _interval(levels, s):
+    return int(np.searchsorted(levels, s, side="right") - 1)
+
+
+def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: float = 1e-7) -> LogCheck:
+    """Check a result against the rules of ``supervisor``.
+
+    Parameters
+    ----------
+    result
+        A :class:`SimulationResult` (its switch log and samples are used).
+    supervisor
+        The supervisor it was run with.
+    tol
+        Relative tolerance on levels (``tol·max(1, level)``) and times.
+
+    Returns
+    -------
+    LogCheck
+
+    Notes
+    -----
+    Checks: switch times strictly increasing inside the run; the log chains
+    (``from_j = to_{j-1}``, first ``from`` = the interval of ``s(t_0)``); samples
+    carry the interval active at their time.  Hysteresis: only adjacent switches,
+    up-switches at ``s = Δ_{to}``, down-switches at ``s = χ_{to}``, and no sample
+    beyond the active interval's guards.  Dwell time: every gap at least the dwell
+    of the interval left (``T_q(s(t_j))``), the switch lands in the entry band of
+    the new interval either at the end of the dwell or on the band's boundary, and
+    no sample lies inside another interval's band after the dwell has ended.
+    """
+    v: list[str] = []
+    log = result.switches
+    ts = np.asarray(log.t, float)
+    t0, t1 = result.t_span
+    t_final = result.metrics.get("t_final", t1)
+
+    def tt(t):
+        return tol * max(1.0, abs(t))
+
+    if ts.size:
+        if np.any(np.diff(ts) <= 0):
+            j = int(np.flatnonzero(np.diff(ts) <= 0)[0])
+            v.append(f"switch times not strictly increasing at j={j + 1}: {ts[j]!r} then {ts[j + 1]!r}")
+        if ts[0] < t0 - tt(t0) or ts[-1] > t_final + tt(t_final):
+            v.append("switch time outside the run")
+    if isinstance(supervisor, FixedMode):
+        if ts.size:
+            v.append(f"FixedMode run has {ts.size} switches")
+        return LogCheck(not v, tuple(v))
+
+    part = supervisor.partition
+    levels = np.asarray(part.levels, float)
+    entry = np.asarray(part.entry, float)
+    M = part.M
+
+    def st(level):
+        return tol * max(1.0, abs(level))
+
+    frm = np.asarray(log.from_interval, int)
+    to = np.asarray(log.to_interval, int)
+    q0 = result.initial_interval
+    if result.t.size and result.t[0] == t0:
+        expect = _interval(levels, result.s[0])
+        if expect != q0:
+            v.append(f"initial interval {q0} but s(t0)={result.s[0]!r} lies in interval {expect}")
+    for j in range(ts.size):
+        prev = q0 if j == 0 else to[j - 1]
+        if frm[j] != prev:
+            v.append(f"switch {j}: from={frm[j]} but the active interval was {prev}")
+        if to[j] == frm[j]:
+            v.append(f"switch {j}: to == from == {to[j]}")
+        if not 0 <= to[j] <= M:
+            v.append(f"switch {j}: to={to[j]} outside 0..{M}")
+
+    # samples carry the interval active at their time (right-continuous signal)
+    if result.t.size:
+        idx = np.searchsorted(ts, result.t, side="right")
+        active = np.where(idx == 0, q0, to[np.maximum(idx - 1, 0)] if ts.size else q0)
+        bad = np.flatnonzero(active != result.interval)
+        if bad.size:
+            k = int(bad[0])
+            v.append(f"sample at t={result.t[k]!r} labelled interval {result.interval[k]}, active was {active[k]}")
+
+    s_sw = np.asarray(log.s, float)
+    if isinstance(supervisor, HysteresisSupervisor):
+        for j in range(ts.size):
+            if abs(to[j] - frm[j]) != 1:
+                v.append(f"switch {j} at t={ts[j]!r}: non-adjacent {frm[j]} -> {to[j]}")
+                continue
+            level = levels[to[j]] if to[j] > frm[j] else entry[to[j]]
+            if abs(s_sw[j] - level) > st(level):
+                v.append(f"switch {j} at t={ts[j]!r}: s={s_sw[j]!r} is not at the guard level {level!r}")
+        for k in range(result.t.size):
+            q = int(result.interval[k])
+            s = result.s[k]
+            if q < M and s > levels[q + 1] + st(levels[q + 1]):
+                v.append(f"sample t={result.t[k]!r}: s={s!r} above Δ_{q + 1} while in interval {q}")
+                break
+            if q > 0 and s < entry[q - 1] - st(entry[q - 1]):
+                v.append(f"sample t={result.t[k]!r}: s={s!r} below χ_{q - 1} while in interval {q}")
+                break
+    elif isinstance(supervisor, DwellTimeSupervisor):
+        starts = np.concatenate([[t0], ts])
+        s_start = np.concatenate([[result.s[0] if result.t.size and result.t[0] == t0 else np.nan], s_sw])
+        q_start = np.concatenate([[q0], to]).astype(int)
+        dwell_end = np.empty(starts.size)
+        for j in range(starts.size):
+            sj = s_start[j]
+            if np.isnan(sj):
+                dwell_end[j] = starts[j]
+                continue
+            dwell_end[j] = starts[j] + supervisor.dwell_time(int(q_start[j]), float(sj))
+        for j in range(ts.size):
+            if ts[j] < dwell_end[j] - tt(dwell_end[j]):
+                v.append(f"switch {j} at t={ts[j]!r} before the dwell ended at {dwell_end[j]!r}")
+            k = to[j]
+            lo = levels[k]
+            hi = entry[k] if k < M else np.inf
+            s = s_sw[j]
+            if s < lo - st(lo) or s > hi + st(hi if np.isfinite(hi) else 1.0):
+                v.append(f"switch {j} at t={ts[j]!r}: s={s!r} not in the band [{lo!r}, {hi!r}) of interval {k}")
+            at_end = abs(ts[j] - dwell_end[j]) <= tt(dwell_end[j])
+            on_edge = abs(s - lo) <= st(lo) or (np.isfinite(hi) and abs(s - hi) <= st(hi))
+            if not (at_end or on_edge):
+                v.append(f"switch {j} at t={ts[j]!r}: neither at the end of the dwell nor on a band boundary")
+        # after each dwell, no sample strictly inside the band of another interval
+        ends = np.concatenate([ts, [np.inf]])
+        for k in range(result.t.size):
+            t = result.t[k]
+            j = int(np.searchsorted(ts, t, side="right"))  # segment index
+            if t <= dwell_end[j] + tt(dwell_end[j]) or t >= ends[j]:
+                continue
+            q = int(result.interval[k])
+            s = result.s[k]
+            for b in range(M + 1):
+                if b == q:
+                    continue
+                lo = levels[b]
+                hi = entry[b] if b < M else np.inf
+                if lo + st(lo) < s < (hi - st(hi) if np.isfinite(hi) else np.inf):
+                    v.append(f"sample t={t!r}: s={s!r} inside the band of interval {b} after the dwell, no switch")
+                    break
+    return LogCheck(not v, tuple(v))

@@ -1,0 +1,118 @@
+"""Supervisor logic shared by every engine.
+
+Plain functions over float arrays, written in the subset of Python that numba
+compiles: the scipy engine calls them as they are, the numba engine compiles the
+very same functions with ``numba.njit``.  Nothing here knows how the flow is
+integrated.
+
+An *armed* supervisor watches two guards on ``s = |h(x)|``:
+
+* ``lo``: a switch to ``lo_target`` the first time ``s < lo`` (a strict sign
+  change of ``s - lo`` from ``>= 0`` to ``< 0``);
+* ``hi``: a switch to ``hi_target`` the first time ``s > hi`` (a strict sign
+  change of ``s - hi`` from ``<= 0`` to ``> 0``; a tangential touch is no switch).
+
+A target of ``-1`` means the guard is off (its level is ``±inf``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+KIND_FIXED = 0
+KIND_HYSTERESIS = 1
+KIND_DWELL = 2
+NO_TARGET = -1
+
+
+def interval_of(levels, s):
+    """Index ``q`` with ``Δ_q <= s < Δ_{q+1}`` (``levels`` holds ``Δ_0..Δ_M``)."""
+    q = 0
+    for k in range(1, levels.shape[0]):
+        if s >= levels[k]:
+            q = k
+        else:
+            break
+    return q
+
+
+def band_of(levels, entry, s):
+    """Index ``k`` of the entry band ``[Δ_k, χ_k)`` containing ``s``, or -1 in the hysteresis set."""
+    q = interval_of(levels, s)
+    M = levels.shape[0] - 1
+    if q == M or s < entry[q]:
+        return q
+    return NO_TARGET
+
+
+def hysteresis_guards(levels, entry, q):
+    """Guards of interval ``q``: below ``χ_{q-1}`` → ``q-1``, above ``Δ_{q+1}`` → ``q+1``."""
+    M = levels.shape[0] - 1
+    if q > 0:
+        lo = entry[q - 1]
+        lo_t = q - 1
+    else:
+        lo = -math.inf
+        lo_t = NO_TARGET
+    if q < M:
+        hi = levels[q + 1]
+        hi_t = q + 1
+    else:
+        hi = math.inf
+        hi_t = NO_TARGET
+    return lo, lo_t, hi, hi_t
+
+
+def dwell_guards(levels, entry, q, s):
+    """Guards of the dwell-time supervisor in interval ``q`` after its dwell, at ``s``.
+
+    ``s`` must lie in no band ``k != q``.  Inside ``[χ_{q-1}, Δ_{q+1})`` the next
+    band reached is ``q-1`` (falling below ``χ_{q-1}``) or ``q+1`` (rising to
+    ``Δ_{q+1}``), as for the hysteresis supervisor.  Elsewhere ``s`` lies in a cell
+    ``[χ_k, Δ_{k+1})`` of the hysteresis set with ``k, k+1 != q``, whose
+    neighbouring bands are ``k`` (below ``χ_k``) and ``k+1`` (above ``Δ_{k+1}``).
+    """
+    M = levels.shape[0] - 1
+    lo_ok = q == 0 or s >= entry[q - 1]
+    hi_ok = q == M or s < levels[q + 1]
+    if lo_ok and hi_ok:
+        return hysteresis_guards(levels, entry, q)
+    k = interval_of(levels, s)
+    return entry[k], k, levels[k + 1], k + 1
+
+
+def crossed_lo(s, lo):
+    """``True`` when ``s`` is strictly below ``lo`` (the ``lo`` guard has fired)."""
+    return s < lo
+
+
+def crossed_hi(s, hi):
+    """``True`` when ``s`` is strictly above ``hi`` (the ``hi`` guard has fired)."""
+    return s > hi
+
+
+def first_crossing(s_values, lo, hi):
+    """First index ``i >= 1`` at which a guard fires in a sequence of samples.
+
+    ``s_values[0]`` is the value at the start of the sub-step sequence (no guard
+    fired there).  Returns ``(i, which)`` with ``which`` = -1 for ``lo``, +1 for
+    ``hi``, or ``(-1, 0)`` when no guard fires.  The sign test compares values
+    (never multiplies them), so guard values of order 1e-300 still register.
+    """
+    for i in range(1, s_values.shape[0]):
+        if s_values[i] < lo:
+            return i, -1
+        if s_values[i] > hi:
+            return i, 1
+    return -1, 0
+
+
+def next_sample_level(s_values, level):
+    """Index of the last sample ``>= level`` (or -1): used for the settling time."""
+    last = -1
+    for i in range(s_values.shape[0]):
+        if s_values[i] >= level:
+            last = i
+    return last

@@ -1,0 +1,235 @@
+"""Validation of a simulation request and its normalised form, shared by the engines.
+
+Everything the user gave is checked here, before any integration: the initial
+state, the horizon, the tolerances, the supervisor against the system, and the
+shapes of what the user's functions return at ``(t_0, x_0)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..supervisors import Supervisor, SupervisorSpec
+from ..system import SwitchedSystem
+
+DEFAULTS = dict(
+    rtol=1e-8,
+    atol=1e-10,
+    max_step=None,
+    first_step=None,
+    n_samples=1001,
+    t_eval=None,
+    max_switches=1_000_000,
+    max_steps=50_000_000,
+    settle_level=None,
+    tail_fraction=0.1,
+    event_points=8,
+    blow_up=1e12,
+)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A validated simulation request (engine independent)."""
+
+    system: SwitchedSystem
+    supervisor: Supervisor
+    spec: SupervisorSpec
+    x0: np.ndarray
+    t0: float
+    t1: float
+    t_eval: np.ndarray
+    rtol: float
+    atol: float
+    max_step: float
+    first_step: float | None
+    max_switches: int
+    max_steps: int
+    settle_level: float | None
+    tail_start: float
+    event_points: int
+    blow_up: float
+    n_output: int
+    n_control: int
+    n_disturbance: int
+
+
+def _as_float(v, field):
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise ConfigError(field, f"must be a number, got {v!r}") from None
+    if math.isnan(f):
+        raise ConfigError(field, "is NaN")
+    return f
+
+
+def _positive(v, field, allow_inf=False):
+    f = _as_float(v, field)
+    if f <= 0.0 or (not allow_inf and not math.isfinite(f)):
+        raise ConfigError(field, f"must be {'> 0' if allow_inf else 'finite and > 0'}, got {v!r}")
+    return f
+
+
+def _int_at_least(v, field, low):
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+        raise ConfigError(field, f"must be an integer >= {low}, got {v!r}")
+    return int(v)
+
+
+def _vector(value, field, n=None):
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(field, f"must be an array of numbers, got {type(value).__name__}") from None
+    if a.ndim == 0:
+        a = a.reshape(1)
+    if a.ndim != 1:
+        raise ConfigError(field, f"must be 1-D, got shape {a.shape}")
+    if n is not None and a.shape[0] != n:
+        raise ConfigError(field, f"must have shape ({n},), got {a.shape}")
+    return a
+
+
+def check_vector_result(value, field, n=None, allow_empty=False) -> np.ndarray:
+    """Validate what a user function returned: a 1-D float array (of length ``n``)."""
+    a = _vector(value, field, n)
+    if a.shape[0] == 0 and not allow_empty:
+        raise ConfigError(field, "returned an empty array")
+    return a
+
+
+def validate_tolerance(value, field, n):
+    """A scalar or length-``n`` array of positive finite tolerances."""
+    a = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    if a is None or a.ndim > 1 or (a.ndim == 1 and a.shape[0] != n):
+        raise ConfigError(field, f"must be a positive number (or {n} of them), got {value!r}")
+    if np.any(np.isnan(a)) or np.any(a <= 0) or not np.all(np.isfinite(a)):
+        raise ConfigError(field, f"must be finite and > 0, got {value!r}")
+    return float(a) if a.ndim == 0 else a
+
+
+def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: dict[str, Any]) -> Problem:
+    """Validate a request and return its :class:`Problem` (raises :class:`ConfigError`)."""
+    unknown = set(opts) - set(DEFAULTS)
+    if unknown:
+        raise ConfigError(sorted(unknown)[0], f"unknown option; known options are {sorted(DEFAULTS)}")
+    o = {**DEFAULTS, **opts}
+    if not isinstance(system, SwitchedSystem):
+        raise ConfigError("system", f"must be a SwitchedSystem, got {type(system).__name__}")
+    if not isinstance(supervisor, Supervisor):
+        raise ConfigError("supervisor", f"must be a supervisor, got {type(supervisor).__name__}")
+    spec = supervisor.spec(system.mode_names)
+
+    # horizon
+    if isinstance(t_span, (str, bytes)) or not hasattr(t_span, "__len__") or len(t_span) != 2:
+        raise ConfigError("t_span", f"must be a pair (t0, t1), got {t_span!r}")
+    t0 = _as_float(t_span[0], "t_span[0]")
+    t1 = _as_float(t_span[1], "t_span[1]")
+    if not (math.isfinite(t0) and math.isfinite(t1)):
+        raise ConfigError("t_span", f"must be finite, got {t_span!r}")
+    if not t1 > t0:
+        raise ConfigError("t_span", f"must satisfy t1 > t0 (empty or reversed span), got {t_span!r}")
+
+    # initial state
+    n = system.n_state
+    try:
+        x0a = np.asarray(x0, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError("x0", f"must be an array of {n} numbers") from None
+    if x0a.shape != (n,):
+        raise ConfigError("x0", f"must have shape ({n},), got {x0a.shape}")
+    bad = np.flatnonzero(~np.isfinite(x0a))
+    if bad.size:
+        raise ConfigError(f"x0[{bad[0]}]", f"must be finite, got {x0a[bad[0]]}")
+    x0a = x0a.copy()
+
+    rtol = validate_tolerance(o["rtol"], "rtol", n)
+    atol = validate_tolerance(o["atol"], "atol", n)
+    max_step = math.inf if o["max_step"] is None else _positive(o["max_step"], "max_step", allow_inf=True)
+    first_step = None if o["first_step"] is None else _positive(o["first_step"], "first_step")
+    max_switches = _int_at_least(o["max_switches"], "max_switches", 0)
+    max_steps = _int_at_least(o["max_steps"], "max_steps", 1)
+    event_points = _int_at_least(o["event_points"], "event_points", 1)
+    blow_up = _positive(o["blow_up"], "blow_up", allow_inf=True)
+    settle = None if o["settle_level"] is None else _positive(o["settle_level"], "settle_level")
+    tail = _as_float(o["tail_fraction"], "tail_fraction")
+    if not 0.0 < tail <= 1.0:
+        raise ConfigError("tail_fraction", f"must lie in (0, 1], got {tail}")
+    tail_start = t1 - tail * (t1 - t0)
+
+    if o["t_eval"] is not None:
+        te = _vector(o["t_eval"], "t_eval")
+        if np.any(~np.isfinite(te)):
+            raise ConfigError("t_eval", "must be finite")
+        if np.any(np.diff(te) <= 0):
+            raise ConfigError("t_eval", "must be strictly increasing")
+        if te.size and (te[0] < t0 or te[-1] > t1):
+            raise ConfigError("t_eval", f"must lie within t_span = ({t0}, {t1})")
+    else:
+        ns = _int_at_least(o["n_samples"], "n_samples", 0)
+        te = np.linspace(t0, t1, ns) if ns >= 2 else (np.array([t1]) if ns == 1 else np.zeros(0))
+
+    # probe the user's functions once at (t0, x0)
+    dist = system.disturbance_fn()
+    try:
+        d0 = dist(t0)
+    except Exception as exc:
+        raise ConfigError("system.disturbance", f"raised {type(exc).__name__} at t0: {exc}") from exc
+    d0 = check_vector_result(d0, "system.disturbance(t0)", allow_empty=system.disturbance is None)
+    if not np.all(np.isfinite(d0)):
+        raise ConfigError("system.disturbance(t0)", "returned a non-finite value")
+    try:
+        y0 = system.output(x0a)
+    except Exception as exc:
+        raise ConfigError("system.output", f"raised {type(exc).__name__} at x0: {exc}") from exc
+    y0 = check_vector_result(y0, "system.output(x0)")
+    if not np.all(np.isfinite(y0)):
+        raise ConfigError("system.output(x0)", "returned a non-finite value")
+    n_control = 0
+    used = sorted(set(int(i) for i in spec.mode_index))
+    for i in used:
+        name = spec.mode_names[i]
+        mode = system.modes[name]
+        try:
+            dx = mode.rhs(t0, x0a.copy(), d0)
+        except Exception as exc:
+            raise ConfigError(f"system.modes[{name!r}].rhs", f"raised {type(exc).__name__} at (t0, x0): {exc}") from exc
+        check_vector_result(dx, f"system.modes[{name!r}].rhs(t0, x0, d)", n)
+        if mode.control is not None:
+            try:
+                u = mode.control(t0, x0a.copy())
+            except Exception as exc:
+                raise ConfigError(f"system.modes[{name!r}].control", f"raised {type(exc).__name__}: {exc}") from exc
+            u = check_vector_result(u, f"system.modes[{name!r}].control(t0, x0)")
+            n_control = max(n_control, u.shape[0])
+    if spec.kind != 0 and spec.dwell_fn is not None:
+        pass  # probed when the supervisor was built
+
+    return Problem(
+        system=system,
+        supervisor=supervisor,
+        spec=spec,
+        x0=x0a,
+        t0=t0,
+        t1=t1,
+        t_eval=te,
+        rtol=rtol,
+        atol=atol,
+        max_step=max_step,
+        first_step=first_step,
+        max_switches=max_switches,
+        max_steps=max_steps,
+        settle_level=settle,
+        tail_start=tail_start,
+        event_points=event_points,
+        blow_up=blow_up,
+        n_output=y0.shape[0],
+        n_control=n_control,
+        n_disturbance=d0.shape[0],
+    )

@@ -1,0 +1,347 @@
+"""The scipy engine: steps scipy's ``OdeSolver`` classes, handles the hybrid logic in Python.
+
+Between events a fresh solver (any scipy method: DOP853, RK45, Radau, BDF, LSODA…)
+integrates the active mode on the augmented state ``z = (x, ∫|y|², ∫|u|², ∫_tail |y|²)``
+up to the next breakpoint (horizon, start of the ``J_a`` window, end of a dwell).
+After every accepted step the output norm is evaluated on the step's dense output
+at ``event_points`` interior points; the first sub-interval in which an armed guard
+fires is refined with Brent's method to near machine precision, the time nudged
+by ulps so that the guard has truly fired, and the solver restarted there.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import integrate, optimize
+
+from ..errors import ConfigError
+from ..result import Status
+from . import logic
+from .assemble import build_result, switch_log
+from .problem import Problem
+
+EPS = np.finfo(float).eps
+
+METHODS = {
+    "RK23": integrate.RK23,
+    "RK45": integrate.RK45,
+    "DOP853": integrate.DOP853,
+    "Radau": integrate.Radau,
+    "BDF": integrate.BDF,
+    "LSODA": integrate.LSODA,
+}
+
+
+class _NonFinite(Exception):
+    def __init__(self, t, what):
+        self.t = t
+        self.what = what
+
+
+class _Stop(Exception):
+    def __init__(self, status, message, **info):
+        self.status = status
+        self.message = message
+        self.info = info
+
+
+def root_in(f, a: float, b: float, fa_sign_ok) -> float:
+    """Root of ``f`` on ``[a, b]`` (``f(b)`` has fired, ``f(a)`` has not), nudged so ``fa_sign_ok(b)`` holds.
+
+    ``fa_sign_ok(t)`` is the fired-condition at ``t``.  Brent's method to
+    ``xtol = 4 eps max(1, |b|)``; then the root is moved by at most 64 ulps
+    towards ``b`` until the guard has fired there, so it cannot fire again.
+    """
+    fa, fb = f(a), f(b)
+    if fa == 0.0:
+        r = a
+    elif not (math.isfinite(fa) and math.isfinite(fb)):
+        raise _NonFinite(b, "output")
+    else:
+        r = optimize.brentq(f, a, b, xtol=4 * EPS * max(1.0, abs(b)), rtol=4 * EPS, maxiter=200)
+    for _ in range(64):
+        if fa_sign_ok(r) or r >= b:
+            break
+        r = min(np.nextafter(r, math.inf), b)
+    return r
+
+
+def run(P: Problem, method: str = "DOP853"):
+    if isinstance(method, str):
+        if method not in METHODS:
+            raise ConfigError("method", f"unknown scipy method {method!r}; choose one of {sorted(METHODS)}")
+        cls = METHODS[method]
+    elif isinstance(method, type) and issubclass(method, integrate.OdeSolver):
+        cls = method
+    else:
+        raise ConfigError("method", f"must be a method name or an OdeSolver class, got {method!r}")
+
+    sysm = P.system
+    spec = P.spec
+    n = sysm.n_state
+    names = spec.mode_names
+    modes = [sysm.modes[nm] for nm in names]
+    h = sysm.output
+    dist = sysm.disturbance_fn()
+    levels, entry = spec.levels, spec.entry
+    kind = spec.kind
+    t0, t1 = P.t0, P.t1
+    K = P.event_points
+    frac = np.arange(1, K + 1) / K
+    atol = np.concatenate([np.broadcast_to(np.asarray(P.atol, float), (n,)), np.full(3, np.min(P.atol))])
+    rtol = float(np.min(P.rtol))
+    blow = P.blow_up
+
+    def s_of(x):
+        y = h(x)
+        v = math.sqrt(float(np.dot(y, y)))
+        return v
+
+    def make_fun(mode, tail_on):
+        rhs = mode.rhs
+        ctrl = mode.control
+        out = np.empty(n + 3)
+
+        def fun(t, z):
+            x = z[:n]
+            d = dist(t)
+            dx = rhs(t, x, d)
+            y = h(x)
+            yy = float(np.dot(y, y))
+            if ctrl is None:
+                uu = 0.0
+            else:
+                u = ctrl(t, x)
+                uu = float(np.dot(u, u))
+            r = out.copy()
+            r[:n] = dx
+            r[n] = yy
+            r[n + 1] = uu
+            r[n + 2] = yy if tail_on else 0.0
+            if not np.all(np.isfinite(r)):
+                raise _NonFinite(t, "rhs")
+            return r
+
+        return fun
+
+    def u_norm(mode, t, x):
+        if mode.control is None:
+            return 0.0
+        u = mode.control(t, x)
+        return math.sqrt(float(np.dot(u, u)))
+
+    # --- state of the hybrid loop -------------------------------------------------
+    t = t0
+    z = np.concatenate([P.x0, np.zeros(3)])
+    s_cur = s_of(P.x0)
+    q = 0 if kind == logic.KIND_FIXED else logic.interval_of(levels, s_cur)
+    q0 = q
+    tail_on = t >= P.tail_start
+    lo, lo_t, hi, hi_t = -math.inf, logic.NO_TARGET, math.inf, logic.NO_TARGET
+    dwell_end = math.inf
+    log_t, log_f, log_to, log_s = [], [], [], []
+    samp_t, samp_x, samp_q = [], [], []
+    te = P.t_eval
+    ie = 0
+    n_steps = 0
+    n_rhs = 0
+    peak_y = s_cur
+    peak_u = u_norm(modes[spec.mode_index[q]], t0, P.x0)
+    L = P.settle_level
+    settle_t = (t0 if s_cur < L else None) if L is not None else None
+    status, message, info = Status.COMPLETED, "reached the horizon", {}
+    t_run, z_run = t, z.copy()
+
+    def dwell_of(k, s):
+        if spec.dwell_fn is not None:
+            return P.supervisor.dwell_time(k, s)
+        return float(spec.dwell[k])
+
+    def arm_after_switch(tnow, s):
+        nonlocal lo, lo_t, hi, hi_t, dwell_end
+        if kind == logic.KIND_HYSTERESIS:
+            lo, lo_t, hi, hi_t = logic.hysteresis_guards(levels, entry, q)
+        elif kind == logic.KIND_DWELL:
+            lo, lo_t, hi, hi_t = -math.inf, logic.NO_TARGET, math.inf, logic.NO_TARGET
+            dwell_end = tnow + dwell_of(q, s)
+            if dwell_end <= tnow:
+                end_of_dwell(tnow, s)
+
+    def do_switch(tnow, k, s):
+        nonlocal q
+        if len(log_t) >= P.max_switches:
+            raise _Stop(Status.MAX_SWITCHES, f"switch limit max_switches={P.max_switches} reached at t={tnow:.17g}")
+        log_t.append(tnow)
+        log_f.append(q)
+        log_to.append(k)
+        log_s.append(s)
+        q = k
+        arm_after_switch(tnow, s)
+
+    def end_of_dwell(tnow, s):
+        nonlocal lo, lo_t, hi, hi_t, dwell_end
+        dwell_end = math.inf
+        k = logic.band_of(levels, entry, s)
+        if k != logic.NO_TARGET and k != q:
+            do_switch(tnow, k, s)
+        else:
+            lo, lo_t, hi, hi_t = logic.dwell_guards(levels, entry, q, s)
+
+    def record_until(tlim, dense, inclusive):
+        nonlocal ie
+        while ie < te.shape[0] and (te[ie] < tlim or (inclusive and te[ie] == tlim)):
+            samp_t.append(te[ie])
+            samp_x.append(dense(te[ie])[:n])
+            samp_q.append(q)
+            ie += 1
+
+    def track(ts_, ss_, xs_, mode, dense):
+        # peaks and settling time over the evaluated samples ts_[0] (known) .. ts_[-1]
+        nonlocal peak_y, peak_u, settle_t
+        m = max(ss_)
+        if m > peak_y:
+            peak_y = m
+        if mode.control is not None:
+            for j in range(1, len(ts_)):
+                v = u_norm(mode, ts_[j], xs_[j])
+                if v > peak_u:
+                    peak_u = v
+        if L is not None:
+            j = logic.next_sample_level(np.asarray(ss_), L)
+            if j == len(ss_) - 1:
+                settle_t = None
+            elif j >= 0:
+                a, b = ts_[j], ts_[j + 1]
+                f = lambda tt: s_of(dense(tt)[:n]) - L  # noqa: E731
+                fa, fb = f(a), f(b)
+                settle_t = b if fa == 0.0 and fb == 0.0 else (
+                    a if fa < 0.0 else optimize.brentq(f, a, b, xtol=4 * EPS * max(1.0, abs(b)), rtol=4 * EPS))
+
+    if kind == logic.KIND_HYSTERESIS:
+        lo, lo_t, hi, hi_t = logic.hysteresis_guards(levels, entry, q)
+    elif kind == logic.KIND_DWELL:
+        arm_after_switch(t0, s_cur)
+
+    try:
+        while t < t1:
+            mode = modes[spec.mode_index[q]]
+            # samples at (or before) the segment start carry the current interval
+            while ie < te.shape[0] and te[ie] <= t:
+                samp_t.append(te[ie])
+                samp_x.append(z[:n].copy())
+                samp_q.append(q)
+                ie += 1
+            nb = t1
+            if not tail_on and P.tail_start > t:
+                nb = min(nb, P.tail_start)
+            if dwell_end > t:
+                nb = min(nb, dwell_end)
+            fun = make_fun(mode, tail_on)
+            kw = dict(rtol=rtol, atol=atol)
+            if cls is not integrate.LSODA or math.isfinite(P.max_step):
+                kw["max_step"] = P.max_step
+            if P.first_step is not None:
+                kw["first_step"] = min(P.first_step, nb - t)
+            try:
+                solver = cls(fun, t, z, nb, **kw)
+            except _NonFinite as nf:
+                raise _Stop(Status.NON_FINITE, f"mode {names[spec.mode_index[q]]!r} returned a non-finite value "
+                            f"at t={nf.t:.17g}", t_fail=float(nf.t), mode=names[spec.mode_index[q]]) from None
+            s_prev = s_cur
+            switched = False
+            while solver.status == "running":
+                try:
+                    solver.step()
+                except _NonFinite as nf:
+                    raise _Stop(
+                        Status.NON_FINITE,
+                        f"mode {names[spec.mode_index[q]]!r} returned a non-finite value at t={nf.t:.17g}; "
+                        f"last finite state at t={solver.t:.17g}",
+                        t_fail=float(nf.t), mode=names[spec.mode_index[q]], t_last=float(solver.t),
+                        x_last=np.array(solver.y[:n]),
+                    ) from None
+                n_rhs += solver.nfev
+                solver.nfev = 0
+                if solver.status == "failed":
+                    raise _Stop(
+                        Status.STEP_SIZE,
+                        f"step size collapsed at t={solver.t:.17g} in mode {names[spec.mode_index[q]]!r} "
+                        f"({method}); the mode may be stiff: try an implicit method such as method='BDF' or 'Radau'",
+                        t_fail=float(solver.t), mode=names[spec.mode_index[q]],
+                    )
+                n_steps += 1
+                if n_steps > P.max_steps:
+                    raise _Stop(Status.STEP_SIZE, f"step limit max_steps={P.max_steps} reached at t={solver.t:.17g}")
+                ta, tb = solver.t_old, solver.t
+                dense = solver.dense_output()
+                ts = ta + (tb - ta) * frac
+                ts[-1] = tb
+                Z = dense(ts)
+                X = Z[:n].T
+                if np.max(np.abs(X)) > blow:
+                    jb = int(np.argmax(np.max(np.abs(X), axis=1) > blow))
+                    raise _Stop(
+                        Status.BLOW_UP,
+                        f"|x| exceeded blow_up={blow:g} near t={ts[jb]:.17g} in mode {names[spec.mode_index[q]]!r}",
+                        t_fail=float(ts[jb]), mode=names[spec.mode_index[q]],
+                    )
+                svals = [s_prev] + [s_of(X[j]) for j in range(K)]
+                if not all(math.isfinite(v) for v in svals):
+                    raise _Stop(Status.NON_FINITE, f"the output is non-finite near t={tb:.17g}", t_fail=float(tb),
+                                mode=names[spec.mode_index[q]])
+                tl = [ta] + list(ts)
+                xl = [None] + list(X)
+                i, which = logic.first_crossing(np.asarray(svals), lo, hi)
+                if i > 0:
+                    level = lo if which < 0 else hi
+                    target = lo_t if which < 0 else hi_t
+
+                    def g(tt, level=level):
+                        return s_of(dense(tt)[:n]) - level
+
+                    if which < 0:
+                        fired = lambda tt: s_of(dense(tt)[:n]) < lo  # noqa: E731
+                    else:
+                        fired = lambda tt: s_of(dense(tt)[:n]) > hi  # noqa: E731
+                    r = root_in(g, tl[i - 1], tl[i], fired)
+                    zr = dense(r)
+                    sr = s_of(zr[:n])
+                    record_until(r, dense, inclusive=False)
+                    track(tl[:i] + [r], svals[:i] + [sr], xl[:i] + [zr[:n]], mode, dense)
+                    t, z, s_cur = r, zr, sr
+                    t_run, z_run = r, zr
+                    do_switch(r, target, sr)
+                    switched = True
+                    break
+                finished = solver.status == "finished"
+                record_until(tb, dense, inclusive=not finished)
+                track(tl, svals, xl, mode, dense)
+                t_run, z_run = tb, solver.y.copy()
+                s_prev = svals[-1]
+            if switched:
+                continue
+            t = nb
+            z = solver.y.copy()
+            s_cur = s_prev
+            if P.tail_start <= t and not tail_on:
+                tail_on = True
+            if dwell_end <= t:
+                end_of_dwell(t, s_cur)
+    except _Stop as stop:
+        status, message, info = stop.status, stop.message, stop.info
+        t, z = t_run, z_run
+    # remaining samples at the final time of the run
+    while ie < te.shape[0] and te[ie] <= t:
+        samp_t.append(te[ie])
+        samp_x.append(z[:n].copy())
+        samp_q.append(q)
+        ie += 1
+    log = switch_log(spec, log_t, log_f, log_to, log_s)
+    info = {"engine": "scipy", "method": getattr(cls, "__name__", str(cls)), "rtol": P.rtol, "atol": P.atol, **info}
+    return build_result(
+        P, samples_t=samp_t, samples_x=samp_x, samples_q=samp_q, log=log, quad=z[n:n + 3], peak_y=peak_y,
+        peak_u=peak_u, settle_t=settle_t, t_final=t, status=status, message=message, n_steps=n_steps,
+        n_rhs=n_rhs, q0=q0, info=info,
+    )

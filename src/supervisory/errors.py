@@ -1,0 +1,36 @@
+"""Error classes of ``supervisory``.
+
+Every error the library raises on purpose derives from :class:`SupervisoryError`.
+Anything wrong in what the user gave is a :class:`ConfigError` (also a
+``ValueError``), raised before any integration starts, with the offending field
+(and index, where there is one) named in the message.
+"""
+
+from __future__ import annotations
+
+__all__ = ["SupervisoryError", "ConfigError", "SimulationError"]
+
+
+class SupervisoryError(Exception):
+    """Base class of all errors raised by ``supervisory``."""
+
+
+class ConfigError(SupervisoryError, ValueError):
+    """Invalid user input (partition, dwell times, state, tolerances, functions...).
+
+    Parameters
+    ----------
+    field
+        Name of the offending field, e.g. ``"partition.levels[2]"``.
+    message
+        What is wrong with it.
+    """
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        self.reason = message
+        super().__init__(f"{field}: {message}")
+
+
+class SimulationError(SupervisoryError, RuntimeError):
+    """A runtime failure that cannot be reported as a run status."""

@@ -1,0 +1,149 @@
+"""Frozen results: the switch log (the hybrid time domain) and the simulation result."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = ["Status", "SwitchLog", "SimulationResult"]
+
+
+class Status(str, Enum):
+    """How a run ended (DESIGN §5)."""
+
+    COMPLETED = "completed"
+    """The horizon was reached."""
+    MAX_SWITCHES = "max_switches"
+    """The switch limit was reached (Zeno or chattering guard); the partial result is kept."""
+    NON_FINITE = "non_finite"
+    """A mode, the output or the disturbance returned NaN/Inf; the last finite state is kept."""
+    STEP_SIZE = "step_size"
+    """The step size collapsed (a stiff mode with an explicit method?); try an implicit method."""
+    BLOW_UP = "blow_up"
+    """The state exceeded the blow-up bound (finite escape time?)."""
+
+
+@dataclass(frozen=True)
+class SwitchLog:
+    """The switches of one run, in time order.
+
+    Attributes
+    ----------
+    t : ndarray
+        Switch times ``t_1 < t_2 < …``.
+    from_interval, to_interval : ndarray of int
+        Interval indices ``q`` before and after each switch.
+    s : ndarray
+        ``|h(x(t_j))|`` at each switch.
+    from_mode, to_mode : tuple of str
+        Mode names before and after each switch.
+    """
+
+    t: np.ndarray
+    from_interval: np.ndarray
+    to_interval: np.ndarray
+    s: np.ndarray
+    from_mode: tuple[str, ...] = ()
+    to_mode: tuple[str, ...] = ()
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    @staticmethod
+    def empty() -> "SwitchLog":
+        z = np.zeros(0)
+        zi = np.zeros(0, dtype=np.int64)
+        return SwitchLog(z, zi, zi, z)
+
+    def records(self) -> list[dict[str, Any]]:
+        """The log as a list of dicts (``t``, ``from``, ``to``, ``s`` and mode names)."""
+        out = []
+        for j in range(len(self)):
+            r = {
+                "t": float(self.t[j]),
+                "from": int(self.from_interval[j]),
+                "to": int(self.to_interval[j]),
+                "s": float(self.s[j]),
+            }
+            if self.from_mode:
+                r["from_mode"] = self.from_mode[j]
+                r["to_mode"] = self.to_mode[j]
+            out.append(r)
+        return out
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Result of :func:`supervisory.simulate`: samples, switch log, metrics and status.
+
+    Attributes
+    ----------
+    t, x, y, s : ndarray
+        Sample times ``(k,)``, states ``(k, n)``, outputs ``(k, p)`` and output norms ``(k,)``.
+    interval : ndarray of int
+        Active interval ``q`` at each sample (right-continuous: a sample at a
+        switch time carries the new interval).
+    mode : tuple of str
+        Active mode name at each sample.
+    switches : SwitchLog
+    metrics : dict
+        ``J_e``, ``J_a``, ``J_u``, ``peak_y``, ``peak_u``, ``n_switches``,
+        ``min_gap`` (shortest time between switches, ``inf`` for fewer than two),
+        ``settle_time`` (when ``settle_level`` was given), ``t_final``.
+    status : Status
+    message : str
+    t_span : tuple of float
+    n_steps, n_rhs : int
+        Accepted steps and right-hand-side evaluations.
+    initial_interval : int
+    info : dict
+        Engine, method, tolerances and, for failures, the failure time and mode.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    s: np.ndarray
+    interval: np.ndarray
+    mode: tuple[str, ...]
+    switches: SwitchLog
+    metrics: Mapping[str, float]
+    status: Status
+    message: str
+    t_span: tuple[float, float]
+    n_steps: int
+    n_rhs: int
+    initial_interval: int
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """``True`` when the run reached its horizon."""
+        return self.status is Status.COMPLETED
+
+    @property
+    def n_switches(self) -> int:
+        return len(self.switches)
+
+    def plot(self, ax=None, *, what: str = "s", levels=None):
+        """Plot the output norm (``what="s"``) or the states (``what="x"``) with the switches.
+
+        matplotlib is imported here only.  Returns the axes.
+        """
+        from .plotting import plot_result
+
+        return plot_result(self, ax=ax, what=what, levels=levels)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-friendly summary: status, metrics and counters."""
+        return {
+            "status": self.status.value,
+            "message": self.message,
+            "metrics": {k: float(v) for k, v in self.metrics.items()},
+            "n_switches": self.n_switches,
+            "n_steps": self.n_steps,
+            "n_rhs": self.n_rhs,
+        }

@@ -1,0 +1,83 @@
+"""``simulate``: one run of a switched system under a supervisor."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .errors import ConfigError
+from .result import SimulationResult
+from .supervisors import Supervisor
+from .system import SwitchedSystem
+
+__all__ = ["simulate", "ENGINES"]
+
+ENGINES = ("scipy", "numba")
+
+
+def simulate(
+    system: SwitchedSystem,
+    supervisor: Supervisor,
+    x0,
+    t_span,
+    *,
+    engine: str = "scipy",
+    method: str = "DOP853",
+    **options: Any,
+) -> SimulationResult:
+    """Simulate ``system`` under ``supervisor`` from ``x0`` over ``t_span``.
+
+    Parameters
+    ----------
+    system : SwitchedSystem
+    supervisor : HysteresisSupervisor, DwellTimeSupervisor or FixedMode
+    x0 : array_like, shape (n,)
+    t_span : (float, float)
+        ``(t0, t1)`` with ``t1 > t0``.  ``T = t1 - t0`` normalises the metrics.
+    engine : {"scipy", "numba"}
+        ``"scipy"`` steps scipy's ``OdeSolver`` classes and accepts any Python
+        callables; ``"numba"`` is the compiled engine (numba-compilable modes).
+    method : str
+        Integration method: any scipy method (``"DOP853"``, ``"RK45"``,
+        ``"Radau"``, ``"BDF"``, ``"LSODA"``…) for the scipy engine;
+        ``"DOP853"`` or ``"DOPRI5"`` for the numba engine.
+    rtol, atol : float
+        Tolerances (defaults 1e-8, 1e-10).
+    max_step, first_step : float, optional
+    n_samples : int
+        Number of equally spaced output samples (default 1001), or
+    t_eval : array_like
+        Explicit sample times.
+    max_switches : int
+        Switch limit; the run ends with status ``max_switches`` when a further
+        switch would exceed it (default 10**6).
+    settle_level : float, optional
+        Report ``metrics["settle_time"]``: the time after which ``|y|`` stays
+        below this level (``inf`` if it is above at the end).
+    tail_fraction : float
+        Length of the ``J_a`` window as a fraction of ``T`` (default 0.1, the paper's).
+    event_points : int
+        Interior points of each step at which the guards are checked (default 8).
+    blow_up : float
+        The run ends with status ``blow_up`` when ``max|x_i|`` exceeds this (default 1e12).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ConfigError
+        For any invalid input, before integration starts.
+    """
+    from .engine.problem import prepare
+
+    if engine not in ENGINES:
+        raise ConfigError("engine", f"unknown engine {engine!r}; choose one of {list(ENGINES)}")
+    P = prepare(system, supervisor, x0, t_span, options)
+    if engine == "scipy":
+        from .engine import scipy_engine
+
+        return scipy_engine.run(P, method)
+    from .engine import numba_engine
+
+    return numba_engine.run(P, method)

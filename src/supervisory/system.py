@@ -1,0 +1,114 @@
+"""Switched systems: modes (closed loops), the output and the disturbance."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Mapping
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["Mode", "SwitchedSystem", "closed_loop"]
+
+Rhs = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+Control = Callable[[float, np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One closed-loop system ``x' = rhs(t, x, d)`` of the family (1).
+
+    Parameters
+    ----------
+    rhs
+        ``rhs(t, x, d) -> dx`` with ``x`` of shape ``(n,)`` and ``d`` the
+        disturbance (shape ``(m,)``, empty when the system has none).
+    control
+        Optional ``control(t, x) -> u``: the control this mode applies, used by
+        the control-effort metrics (``J_u``, peak ``|u|``).  ``None`` means no
+        control (``u = 0``).
+    name
+        Optional display name (the key in :attr:`SwitchedSystem.modes` is used
+        when empty).
+    """
+
+    rhs: Rhs
+    control: Control | None = None
+    name: str = ""
+
+
+def closed_loop(plant: Callable, controller: Control, name: str = "") -> Mode:
+    """Build a :class:`Mode` from ``plant(t, x, u, d) -> dx`` and ``controller(t, x) -> u``.
+
+    The returned mode reports ``controller`` as its control.
+    """
+    if not callable(plant):
+        raise ConfigError("plant", "must be callable plant(t, x, u, d)")
+    if not callable(controller):
+        raise ConfigError("controller", "must be callable controller(t, x)")
+
+    def rhs(t, x, d):
+        return plant(t, x, controller(t, x), d)
+
+    return Mode(rhs=rhs, control=controller, name=name)
+
+
+def _zero_disturbance(t):
+    return np.zeros(0)
+
+
+@dataclass(frozen=True)
+class SwitchedSystem:
+    """A family of modes sharing a state space, an output ``y = h(x)`` and a disturbance.
+
+    Parameters
+    ----------
+    modes
+        Mapping from mode name to :class:`Mode`.
+    output
+        ``output(x) -> y``; the supervisor watches ``s = |y|`` (Euclidean norm).
+    n_state
+        Dimension ``n`` of the state.
+    disturbance
+        Optional ``disturbance(t) -> d`` (a 1-D array); ``None`` for no disturbance.
+    params
+        Free-form metadata (the case studies store their parameters here).
+    """
+
+    modes: Mapping[str, Mode]
+    output: Callable[[np.ndarray], np.ndarray]
+    n_state: int
+    disturbance: Callable[[float], np.ndarray] | None = None
+    params: Mapping[str, object] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not isinstance(self.modes, Mapping) or not self.modes:
+            raise ConfigError("system.modes", "must be a non-empty mapping name -> Mode")
+        for name, m in self.modes.items():
+            if not isinstance(name, str) or not name:
+                raise ConfigError("system.modes", f"mode names must be non-empty strings, got {name!r}")
+            if not isinstance(m, Mode):
+                raise ConfigError(f"system.modes[{name!r}]", f"must be a Mode, got {type(m).__name__}")
+            if not callable(m.rhs):
+                raise ConfigError(f"system.modes[{name!r}].rhs", "must be callable rhs(t, x, d)")
+            if m.control is not None and not callable(m.control):
+                raise ConfigError(f"system.modes[{name!r}].control", "must be callable control(t, x) or None")
+        if not callable(self.output):
+            raise ConfigError("system.output", "must be callable output(x)")
+        if isinstance(self.n_state, bool) or not isinstance(self.n_state, (int, np.integer)) or self.n_state < 1:
+            raise ConfigError("system.n_state", f"must be a positive integer, got {self.n_state!r}")
+        if self.disturbance is not None and not callable(self.disturbance):
+            raise ConfigError("system.disturbance", "must be callable disturbance(t) or None")
+
+    @property
+    def mode_names(self) -> tuple[str, ...]:
+        return tuple(self.modes)
+
+    def disturbance_fn(self) -> Callable[[float], np.ndarray]:
+        """The disturbance as a callable (a zero-length one when there is none)."""
+        return self.disturbance if self.disturbance is not None else _zero_disturbance
+
+    def with_disturbance(self, disturbance) -> "SwitchedSystem":
+        """A copy of this system with another disturbance."""
+        return SwitchedSystem(dict(self.modes), self.output, self.n_state, disturbance, dict(self.params))
