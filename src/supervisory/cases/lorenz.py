@@ -1,0 +1,147 @@
+"""Master–slave synchronization of Lorenz oscillators (Section 5.2 of the paper).
+
+State ``x = (x1, y1, z1, x2, y2, z2)`` (master, then slave), output the
+synchronization error ``e = (x1 - x2, y1 - y2, z1 - z2)``, control
+``u = (u1, u2)`` acting on the slave's second and third equations, disturbance
+``d`` (eq. 9) acting on the master only.
+
+Modes: ``cancellation`` (eq. 4), ``linear`` (eq. 5), ``no_control`` (eq. 6).
+The paper's supervisor is the hysteresis supervisor on ``Δ = (0.1, 1, 5)`` with
+``θ = (no_control, linear, cancellation, no_control)``; the paper does not give
+the entry levels χ, so they are a parameter here (an entry ratio ``r`` with
+``χ_q = r·Δ_{q+1}``).
+
+All functions here are plain numpy code that numba compiles, so the same
+system runs on both engines.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..partition import Partition
+from ..supervisors import FixedMode, HysteresisSupervisor
+from ..system import Mode, SwitchedSystem
+
+__all__ = [
+    "PARAMS",
+    "LEVELS",
+    "INTERVAL_MODES",
+    "IC7",
+    "IC8",
+    "DEFAULT_ENTRY_RATIO",
+    "lorenz_system",
+    "lorenz_partition",
+    "lorenz_supervisors",
+    "initial_state",
+]
+
+PARAMS = dict(sigma=10.0, beta=8.0 / 3.0, rho=28.0, lam=0.1, alpha=28.0)
+LEVELS = (0.1, 1.0, 5.0)
+INTERVAL_MODES = ("no_control", "linear", "cancellation", "no_control")
+MASTER0 = (0.1, 0.0, 0.0)
+IC7 = (-1.0, 1.0, -1.0)  # slave (x2, y2, z2) of eq. (7)
+IC8 = (-10.0, 10.0, -10.0)  # slave of eq. (8)
+#: Default entry ratio χ_q = r Δ_{q+1} (see docs/lorenz.md for how it was chosen).
+DEFAULT_ENTRY_RATIO = 0.99
+T_FINAL = 30.0
+
+
+def initial_state(ic: str = "ic7") -> np.ndarray:
+    """Initial state (master, slave) for ``"ic7"`` (eq. 7) or ``"ic8"`` (eq. 8)."""
+    slave = {"ic7": IC7, "ic8": IC8}[ic]
+    return np.array([*MASTER0, *slave], dtype=float)
+
+
+def _make_functions(sigma, beta, rho, lam, alpha, disturbed):
+    k_cancel = rho + sigma - 2.0 * math.sqrt((1.0 - lam) * sigma)
+    dist_on = 1.0 if disturbed else 0.0
+
+    def disturbance(t):
+        return np.array([5.0 * math.sin(0.5 * t) * dist_on, -5.0 * math.cos(0.1 * t) * dist_on,
+                         2.5 * math.sin(t) * dist_on])
+
+    def output(x):
+        return np.array([x[0] - x[3], x[1] - x[4], x[2] - x[5]])
+
+    def ctrl_cancel(t, x):
+        e1 = x[0] - x[3]
+        return np.array([(k_cancel - x[5]) * e1, x[4] * e1])
+
+    def ctrl_linear(t, x):
+        return np.array([alpha * (x[0] - x[3]), 0.0])
+
+    # Each right-hand side is written out in full (no helper calls) so that numba
+    # can compile it as it is.
+    def rhs_cancel(t, x, d):
+        e1 = x[0] - x[3]
+        out = np.empty(6)
+        out[0] = sigma * (x[1] - x[0]) + d[0]
+        out[1] = x[0] * (rho - x[2]) - x[1] + d[1]
+        out[2] = x[0] * x[1] - beta * x[2] + d[2]
+        out[3] = sigma * (x[4] - x[3])
+        out[4] = x[3] * (rho - x[5]) - x[4] + (k_cancel - x[5]) * e1
+        out[5] = x[3] * x[4] - beta * x[5] + x[4] * e1
+        return out
+
+    def rhs_linear(t, x, d):
+        out = np.empty(6)
+        out[0] = sigma * (x[1] - x[0]) + d[0]
+        out[1] = x[0] * (rho - x[2]) - x[1] + d[1]
+        out[2] = x[0] * x[1] - beta * x[2] + d[2]
+        out[3] = sigma * (x[4] - x[3])
+        out[4] = x[3] * (rho - x[5]) - x[4] + alpha * (x[0] - x[3])
+        out[5] = x[3] * x[4] - beta * x[5]
+        return out
+
+    def rhs_free(t, x, d):
+        out = np.empty(6)
+        out[0] = sigma * (x[1] - x[0]) + d[0]
+        out[1] = x[0] * (rho - x[2]) - x[1] + d[1]
+        out[2] = x[0] * x[1] - beta * x[2] + d[2]
+        out[3] = sigma * (x[4] - x[3])
+        out[4] = x[3] * (rho - x[5]) - x[4]
+        out[5] = x[3] * x[4] - beta * x[5]
+        return out
+
+    return dict(
+        disturbance=disturbance, output=output, ctrl_cancel=ctrl_cancel, ctrl_linear=ctrl_linear,
+        rhs_cancel=rhs_cancel, rhs_linear=rhs_linear, rhs_free=rhs_free,
+    )
+
+
+def lorenz_system(disturbed: bool = False, **params) -> SwitchedSystem:
+    """The master–slave Lorenz system with its three closed loops.
+
+    Parameters
+    ----------
+    disturbed
+        Apply the disturbance (9) to the master.
+    **params
+        Override ``sigma, beta, rho, lam, alpha`` (defaults: the paper's).
+    """
+    p = {**PARAMS, **params}
+    f = _make_functions(p["sigma"], p["beta"], p["rho"], p["lam"], p["alpha"], disturbed)
+    modes = {
+        "cancellation": Mode(f["rhs_cancel"], f["ctrl_cancel"], "cancellation (4)"),
+        "linear": Mode(f["rhs_linear"], f["ctrl_linear"], "linear (5)"),
+        "no_control": Mode(f["rhs_free"], None, "no control (6)"),
+    }
+    return SwitchedSystem(modes, f["output"], 6, f["disturbance"], params={**p, "disturbed": disturbed})
+
+
+def lorenz_partition(entry_ratio: float = DEFAULT_ENTRY_RATIO) -> Partition:
+    """The paper's partition ``Δ = (0.1, 1, 5)``, ``θ = (no_control, linear, cancellation, no_control)``."""
+    return Partition(LEVELS, INTERVAL_MODES, entry=entry_ratio)
+
+
+def lorenz_supervisors(entry_ratio: float = DEFAULT_ENTRY_RATIO) -> dict:
+    """The four controllers of Tables 1–2: three fixed modes and the hysteresis supervisor."""
+    return {
+        "cancellation": FixedMode("cancellation"),
+        "linear": FixedMode("linear"),
+        "no_control": FixedMode("no_control"),
+        "supervisory": HysteresisSupervisor(lorenz_partition(entry_ratio)),
+    }
