@@ -36,6 +36,9 @@ __all__ = [
     "lorenz_partition",
     "lorenz_supervisors",
     "initial_state",
+    "RTOL",
+    "ATOL",
+    "T_FINAL",
 ]
 
 PARAMS = dict(sigma=10.0, beta=8.0 / 3.0, rho=28.0, lam=0.1, alpha=28.0)
@@ -47,6 +50,10 @@ IC8 = (-10.0, 10.0, -10.0)  # slave of eq. (8)
 #: Default entry ratio χ_q = r Δ_{q+1} (see docs/lorenz.md for how it was chosen).
 DEFAULT_ENTRY_RATIO = 0.99
 T_FINAL = 30.0
+#: Default tolerances of the case study: the disturbed runs amplify errors by
+#: about e^24 over T = 30 and the supervisor chatters near Δ_1, so they are tight.
+RTOL = 1e-12
+ATOL = 1e-14
 
 
 def initial_state(ic: str = "ic7") -> np.ndarray:
