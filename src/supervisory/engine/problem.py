@@ -30,6 +30,7 @@ DEFAULTS = dict(
     tail_fraction=0.1,
     event_points=8,
     blow_up=1e12,
+    keep_log=True,
 )
 
 
@@ -57,6 +58,7 @@ class Problem:
     n_output: int
     n_control: int
     n_disturbance: int
+    keep_log: bool = True
 
 
 def _as_float(v, field):
@@ -80,6 +82,12 @@ def _int_at_least(v, field, low):
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
         raise ConfigError(field, f"must be an integer >= {low}, got {v!r}")
     return int(v)
+
+
+def _flag(v, field):
+    if not isinstance(v, (bool, np.bool_)):
+        raise ConfigError(field, f"must be True or False, got {v!r}")
+    return bool(v)
 
 
 def _vector(value, field, n=None):
@@ -232,4 +240,5 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
         n_output=y0.shape[0],
         n_control=n_control,
         n_disturbance=d0.shape[0],
+        keep_log=_flag(o["keep_log"], "keep_log"),
     )
