@@ -1,0 +1,565 @@
+"""The ``supervisory`` command line.
+
+Commands: ``reproduce lorenz|pendulum`` (the paper's case studies: tables and
+figures), ``analyze pendulum|lorenz`` (the analysis toolkit's report) and
+``bench`` (benchmarks).  User mistakes print one line ``error: ...`` on stderr
+and exit with code 2; ``--debug`` shows the traceback instead.
+
+Only typer/click (and the package's light core, numpy) are imported at module
+import time; scipy and matplotlib are imported when a command runs, so
+``supervisory --help`` is fast.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import sys
+import traceback
+from pathlib import Path
+from typing import Any, Callable, List, Optional
+
+import typer
+
+__all__ = ["app", "main", "DEFAULT_ENGINE", "CASES", "FORMATS"]
+
+from .reproduce import DEFAULT_ENGINE  # the one place the default engine is set
+
+CASES = ("lorenz", "pendulum")
+FORMATS = ("table", "json", "csv", "markdown")
+ANALYZE_FORMATS = ("table", "json", "markdown")
+
+app = typer.Typer(
+    name="supervisory",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="Supervisory switching control: simulate, reproduce the paper's case studies, analyze, benchmark.",
+)
+
+
+class _UserError(Exception):
+    """A bad command-line value (printed as one line, exit code 2)."""
+
+
+def _optional_module(name: str, command: str):
+    import importlib
+
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name == name:
+            raise _UserError(f"{command}: not available in this installation ({name} is missing)") from None
+        raise
+
+
+@app.callback()
+def _root(
+    debug: bool = typer.Option(False, "--debug", help="Show the full traceback on errors."),
+) -> None:
+    """Supervisory switching control (Efimov, Panteley & Loría): dwell-time and hysteresis supervisors."""
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _choice(value: str, choices: tuple[str, ...], field: str) -> str:
+    v = value.strip().lower()
+    if v not in choices:
+        raise _UserError(f"{field}: unknown value {value!r}; choose one of {', '.join(choices)}")
+    return v
+
+
+def _engine(value: str) -> str:
+    return _choice(value, ("numba", "scipy"), "--engine")
+
+
+def _ratios(text: str | None) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in text.replace(";", ",").split(",") if v.strip())
+    except ValueError:
+        raise _UserError(f"--ratios: expected comma-separated numbers, got {text!r}") from None
+    if not vals:
+        raise _UserError("--ratios: needs at least one entry ratio")
+    return vals
+
+
+def _console(stderr: bool = False):
+    from rich.console import Console
+
+    return Console(stderr=stderr, highlight=False, soft_wrap=False)
+
+
+class _Progress:
+    """A transient status line on stderr, only when stderr is a terminal."""
+
+    def __init__(self, title: str):
+        self.console = _console(stderr=True)
+        self.title = title
+        self.status = None
+        self.n = 0
+
+    def __enter__(self) -> Callable[[str], None] | None:
+        if not self.console.is_terminal:
+            return None
+        self.status = self.console.status(self.title)
+        self.status.__enter__()
+
+        def update(msg: str) -> None:
+            self.n += 1
+            self.status.update(f"{self.title} [{self.n}] {msg}")
+
+        return update
+
+    def __exit__(self, *exc) -> None:
+        if self.status is not None:
+            self.status.__exit__(*exc)
+
+
+def _json_safe(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if hasattr(obj, "item") and callable(obj.item):  # numpy scalars
+        return _json_safe(obj.item())
+    return obj
+
+
+def _print_json(obj: Any) -> None:
+    sys.stdout.write(json.dumps(_json_safe(obj), indent=2, allow_nan=False) + "\n")
+
+
+def _num(v: float | None) -> str:
+    if v is None:
+        return "—"
+    if not math.isfinite(v):
+        return "never" if v > 0 else "-inf"
+    a = abs(v)
+    if a == 0.0:
+        return "0"
+    if a >= 0.1:
+        return f"{v:.3f}"
+    return f"{v:.4g}"
+
+
+def _dev(d: float | None) -> str:
+    return "—" if d is None else f"{100 * d:+.1f}%"
+
+
+def _ratio_text(ours: float, paper: float) -> str:
+    if paper == 0.0:
+        return "paper 0"
+    return f"×{ours / paper:.2f}"
+
+
+def _style(d: float | None) -> str:
+    if d is None:
+        return "dim"
+    a = abs(d)
+    return "green" if a <= 0.03 else "yellow" if a <= 0.10 else "red"
+
+
+# ----------------------------------------------------------------------------- Lorenz output
+
+_CTRL_LABEL = {"cancellation": "cancellation (4)", "linear": "linear (5)", "no_control": "no control (6)",
+               "supervisory": "supervisory"}
+_TABLE_TITLE = {"table1_no_disturbance": "Table 1 — no disturbance",
+                "table2_disturbance_eq9": "Table 2 — disturbance (9)"}
+
+
+def _lorenz_notes(rep) -> list[str]:
+    notes = [
+        f"Entry ratio r = {rep.entry_ratio:g} (χ_q = r·Δ_(q+1)). The paper does not give the entry levels χ; "
+        "r = 0.99 is the default because it is consistent with the paper's supervisory rows "
+        "(see `supervisory reproduce lorenz --entry-sweep` and docs/lorenz.md).",
+        "No-control rows are chaotic: only their magnitude can be compared (shown as ours/paper).",
+        "† sensitive cells: the supervisory rows — switches sit on thresholds and the supervisor chatters "
+        "near Δ_1 = 0.1 (thousands of switches in Table 1), so these cells move by up to a few 1e-2 "
+        "with the tolerances.",
+    ]
+    if rep.convergence is not None:
+        c = rep.convergence
+        notes.append(
+            f"Convergence rerun at rtol={c['rtol']:.3g}, atol={c['atol']:.3g}: largest relative change "
+            f"{c['max_change']['fixed']:.2e} (cancellation/linear), {c['max_change']['switching']:.2e} (supervisory)."
+        )
+    worst = rep.worst(3)
+    notes.append("Largest deviations: " + "; ".join(
+        f"{_TABLE_TITLE[c.table].split(' —')[0]} {c.controller} {c.functional} i.c. ({c.ic[2:]}) "
+        f"{_dev(c.deviation)}" for c in worst))
+    ok = all(c.ok for c in rep.cells if not c.chaotic)
+    notes.append(f"All cancellation/linear/supervisory cells within 10% of the paper: {'yes' if ok else 'NO'}.")
+    notes.append(f"Engine {rep.engine}, {rep.method}, rtol={rep.rtol:g}, atol={rep.atol:g}, T={rep.t_final:g}.")
+    return notes
+
+
+def _lorenz_rich(rep, console) -> None:
+    from rich.table import Table
+    from rich.text import Text
+
+    tables = sorted({c.table for c in rep.cells})
+    ctrls = [c for c in ("cancellation", "linear", "no_control", "supervisory") if any(x.controller == c for x in rep.cells)]
+    for tb in tables:
+        t = Table(title=_TABLE_TITLE.get(tb, tb), caption="each cell: paper / ours / deviation", show_lines=True)
+        t.add_column("controller")
+        for fn in ("J_e", "J_a", "J_u"):
+            for ic in ("ic7", "ic8"):
+                t.add_column(f"{fn} i.c.({ic[2:]})", justify="right")
+        for ctrl in ctrls:
+            label = Text(_CTRL_LABEL.get(ctrl, ctrl))
+            if ctrl == "no_control":
+                label.append("\nchaotic:\nmagnitude only", style="italic dim")
+            cells = []
+            for fn in ("J_e", "J_a", "J_u"):
+                for ic in ("ic7", "ic8"):
+                    c = rep.cell(tb, ctrl, fn, ic)
+                    txt = Text(f"{_num(c.paper)}\n")
+                    txt.append(_num(c.ours) + (" †" if c.sensitive else ""), style="bold")
+                    txt.append("\n")
+                    if c.chaotic:
+                        txt.append(_ratio_text(c.ours, c.paper), style="dim italic")
+                    elif c.deviation is None:
+                        txt.append("paper 0" + (" ✓" if c.ok else " ✗"), style="dim" if c.ok else "red")
+                    else:
+                        txt.append(_dev(c.deviation), style=_style(c.deviation))
+                    cells.append(txt)
+            t.add_row(label, *cells)
+        console.print(t)
+    for n in _lorenz_notes(rep):
+        console.print("• " + n, markup=False)
+
+
+def _lorenz_markdown(rep) -> str:
+    lines = []
+    for tb in sorted({c.table for c in rep.cells}):
+        lines.append(f"### {_TABLE_TITLE.get(tb, tb)}\n")
+        lines.append("Each cell: paper / ours (deviation); † sensitive; no-control rows chaotic (ours/paper).\n")
+        hdr = ["controller"] + [f"{fn} ({ic[2:]})" for fn in ("J_e", "J_a", "J_u") for ic in ("ic7", "ic8")]
+        lines.append("| " + " | ".join(hdr) + " |")
+        lines.append("|" + "---|" * len(hdr))
+        for ctrl in ("cancellation", "linear", "no_control", "supervisory"):
+            if not any(c.controller == ctrl and c.table == tb for c in rep.cells):
+                continue
+            row = [_CTRL_LABEL[ctrl] + (" (chaotic)" if ctrl == "no_control" else "")]
+            for fn in ("J_e", "J_a", "J_u"):
+                for ic in ("ic7", "ic8"):
+                    c = rep.cell(tb, ctrl, fn, ic)
+                    d = _ratio_text(c.ours, c.paper) if c.chaotic else _dev(c.deviation)
+                    row.append(f"{_num(c.paper)} / {_num(c.ours)}{' †' if c.sensitive else ''} ({d})")
+            lines.append("| " + " | ".join(row) + " |")
+        lines.append("")
+    lines += ["- " + n for n in _lorenz_notes(rep)]
+    return "\n".join(lines) + "\n"
+
+
+def _csv_text(header: list[str], rows: list[list[Any]]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow(["" if v is None else (repr(v) if isinstance(v, float) else v) for v in r])
+    return buf.getvalue()
+
+
+def _lorenz_csv(rep) -> str:
+    rows = [[c.table, c.controller, c.functional, c.ic, c.paper, c.ours, c.deviation, c.chaotic, c.sensitive,
+             c.change] for c in rep.cells]
+    return _csv_text(["table", "controller", "functional", "ic", "paper", "ours", "deviation", "chaotic",
+                      "sensitive", "change"], rows)
+
+
+def _sweep_rich(sweep, console) -> None:
+    from rich.table import Table
+
+    for tb, paper in sweep.paper.items():
+        t = Table(title=f"{_TABLE_TITLE.get(tb, tb)}: supervisory row vs entry ratio")
+        t.add_column("entry ratio r", justify="right")
+        for fn in ("J_e", "J_a", "J_u"):
+            for ic in ("ic7", "ic8"):
+                t.add_column(f"{fn} ({ic[2:]})", justify="right")
+        t.add_column("switches (7, 8)", justify="right")
+        t.add_row("paper", *[_num(paper[fn][k]) for fn in ("J_e", "J_a", "J_u") for k in (0, 1)], "", style="bold")
+        for row in sweep.rows:
+            cells = []
+            for fn in ("J_e", "J_a", "J_u"):
+                for k in (0, 1):
+                    d = row.deviation[tb][fn][k]
+                    cells.append(f"[{_style(d)}]{_num(row.values[tb][fn][k])} ({_dev(d)})[/]")
+            t.add_row(f"{row.entry_ratio:g}", *cells, ", ".join(str(n) for n in row.n_switches[tb]))
+        console.print(t)
+    for row in sweep.rows:
+        console.print(f"• r = {row.entry_ratio:g}: mean |deviation| {100 * row.mean_deviation:.1f}%, "
+                      f"max {100 * row.max_deviation:.1f}%", markup=False)
+    console.print(f"• Closest to the paper (mean |deviation|): r = {sweep.best.entry_ratio:g}. The paper does not "
+                  "give χ; the default r = 0.99 lies in the range consistent with its numbers.", markup=False)
+
+
+def _sweep_markdown(sweep) -> str:
+    lines = []
+    for tb, paper in sweep.paper.items():
+        lines.append(f"### {_TABLE_TITLE.get(tb, tb)}: supervisory row vs entry ratio\n")
+        hdr = ["r"] + [f"{fn} ({ic[2:]})" for fn in ("J_e", "J_a", "J_u") for ic in ("ic7", "ic8")] + ["switches"]
+        lines.append("| " + " | ".join(hdr) + " |")
+        lines.append("|" + "---|" * len(hdr))
+        lines.append("| paper | " + " | ".join(_num(paper[fn][k]) for fn in ("J_e", "J_a", "J_u") for k in (0, 1))
+                     + " | |")
+        for row in sweep.rows:
+            vals = [f"{_num(row.values[tb][fn][k])} ({_dev(row.deviation[tb][fn][k])})"
+                    for fn in ("J_e", "J_a", "J_u") for k in (0, 1)]
+            lines.append(f"| {row.entry_ratio:g} | " + " | ".join(vals) + " | "
+                         + ", ".join(str(n) for n in row.n_switches[tb]) + " |")
+        lines.append("")
+    lines.append(f"- Closest to the paper (mean |deviation|): r = {sweep.best.entry_ratio:g}.")
+    return "\n".join(lines) + "\n"
+
+
+def _sweep_csv(sweep) -> str:
+    rows = []
+    for row in sweep.rows:
+        for tb in row.values:
+            for fn in ("J_e", "J_a", "J_u"):
+                for k, ic in enumerate(("ic7", "ic8")):
+                    rows.append([row.entry_ratio, tb, fn, ic, sweep.paper[tb][fn][k], row.values[tb][fn][k],
+                                 row.deviation[tb][fn][k], row.n_switches[tb][k]])
+    return _csv_text(["entry_ratio", "table", "functional", "ic", "paper", "ours", "deviation", "n_switches"], rows)
+
+
+# ----------------------------------------------------------------------------- pendulum output
+
+
+def _pendulum_notes(rep) -> list[str]:
+    c = rep.criteria
+    return [
+        f"x(0) = ({rep.x0[0]:g}, {rep.x0[1]:g}), z(0) = ({rep.x0[2]:g}, {rep.x0[3]:g}), |e(0)| = {rep.e0_norm:.2f}; "
+        f"entry ratio {rep.entry_ratio:g}; dwell T_min = {rep.dwell:g} s; "
+        f"disturbance {'d = 0.05 sin(0.3 t)' if rep.disturbed else 'none'}; T = {rep.t_final:g} s. "
+        "The paper gives neither the initial condition nor χ: these are our choices (docs/pendulum.md).",
+        f"Hybrid peak |e| / slow peak |e| = {c['peak_ratio']:.3f} (required ≤ 1.1: {'ok' if c['peak_ok'] else 'FAIL'}).",
+        f"Hybrid settle time / fast settle time = {_num(c['settle_ratio'])} "
+        f"(required ≤ 1.3: {'ok' if c['settle_ok'] else 'FAIL'}).",
+    ]
+
+
+_PEND_COLS = ("observer", "peak |e|", "peak |e2|", "settle (|e|<0.05) [s]", "switches", "J_u", "peak |u|")
+
+
+def _pendulum_rows(rep) -> list[list[str]]:
+    return [[r.observer, _num(r.peak_e), _num(r.peak_e2), _num(r.settle_time), str(r.n_switches), _num(r.J_u),
+             _num(r.peak_u)] for r in rep.rows]
+
+
+def _pendulum_rich(rep, console) -> None:
+    from rich.table import Table
+
+    t = Table(title="Pendulum hybrid observer (Section 5.1)")
+    for k, col in enumerate(_PEND_COLS):
+        t.add_column(col, justify="left" if k == 0 else "right")
+    for row in _pendulum_rows(rep):
+        t.add_row(*row)
+    console.print(t)
+    for n in _pendulum_notes(rep):
+        console.print("• " + n, markup=False)
+
+
+def _pendulum_markdown(rep) -> str:
+    lines = ["| " + " | ".join(_PEND_COLS) + " |", "|" + "---|" * len(_PEND_COLS)]
+    lines += ["| " + " | ".join(r) + " |" for r in _pendulum_rows(rep)]
+    lines += [""] + ["- " + n for n in _pendulum_notes(rep)]
+    return "\n".join(lines) + "\n"
+
+
+def _pendulum_csv(rep) -> str:
+    rows = [[r.observer, r.peak_e, r.peak_e2, r.settle_time, r.n_switches, r.J_u, r.peak_u] for r in rep.rows]
+    return _csv_text(["observer", "peak_e", "peak_e2", "settle_time", "n_switches", "J_u", "peak_u"], rows)
+
+
+# ----------------------------------------------------------------------------- commands
+
+
+@app.command()
+def reproduce(
+    case: str = typer.Argument(..., metavar="CASE", help="lorenz (Tables 1–2, Figs. 3–4) or pendulum (Fig. 2)."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Directory for the figures [default: ./out/CASE]."),
+    fmt: str = typer.Option("table", "--format", "-f", help="table, json, csv or markdown."),
+    entry_ratio: Optional[float] = typer.Option(
+        None, "--entry-ratio", help="Entry ratio r, χ_q = r·Δ_(q+1) [default: 0.99 lorenz, 0.9 pendulum]."),
+    entry_sweep: bool = typer.Option(False, "--entry-sweep", help="Lorenz: show how the supervisory rows change "
+                                                                 "with the entry ratio."),
+    ratios: Optional[str] = typer.Option(None, "--ratios", help="Entry ratios for --entry-sweep, e.g. 0.9,0.95,0.99."),
+    engine: str = typer.Option(DEFAULT_ENGINE, "--engine", help="numba or scipy."),
+    rtol: Optional[float] = typer.Option(None, "--rtol", help="Relative tolerance [default: the case's]."),
+    atol: Optional[float] = typer.Option(None, "--atol", help="Absolute tolerance [default: the case's]."),
+    convergence: bool = typer.Option(False, "--convergence", help="Lorenz: rerun at 100× tighter tolerances and "
+                                                                 "report each cell's change."),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="Write PNG figures under --out."),
+    disturbance: bool = typer.Option(True, "--disturbance/--no-disturbance",
+                                     help="Pendulum: apply d = 0.05 sin(0.3 t) as in the paper."),
+) -> None:
+    """Reproduce a case study of the paper: tables (paper vs ours) and figures."""
+    case = _choice(case, CASES, "CASE")
+    fmt = _choice(fmt, FORMATS, "--format")
+    engine = _engine(engine)
+    sweep_ratios = _ratios(ratios)
+    if case == "pendulum" and (entry_sweep or convergence or sweep_ratios is not None):
+        raise _UserError("--entry-sweep, --ratios and --convergence apply to the lorenz case only")
+    out_dir = Path("out") / case if out is None else out
+    from . import reproduce as R
+
+    console = _console()
+    written: list[Path] = []
+    if case == "lorenz" and entry_sweep:
+        with _Progress("entry sweep") as progress:
+            sweep = R.lorenz_entry_sweep(sweep_ratios or R.DEFAULT_SWEEP_RATIOS, engine=engine, rtol=rtol,
+                                         atol=atol, progress=progress)
+        if figures:
+            from .plotting import write_sweep_figure
+
+            written.append(write_sweep_figure(sweep, out_dir))
+        if fmt == "json":
+            _print_json({**sweep.to_json(), "figures": [str(p) for p in written]})
+        elif fmt == "csv":
+            sys.stdout.write(_sweep_csv(sweep))
+        elif fmt == "markdown":
+            sys.stdout.write(_sweep_markdown(sweep))
+        else:
+            _sweep_rich(sweep, console)
+    elif case == "lorenz":
+        with _Progress("Lorenz runs") as progress:
+            rep = R.reproduce_lorenz(entry_ratio, engine=engine, rtol=rtol, atol=atol, convergence=convergence,
+                                     progress=progress)
+        if figures:
+            from .plotting import write_lorenz_figures
+
+            written = write_lorenz_figures(rep, out_dir)
+        if fmt == "json":
+            _print_json({**rep.to_json(), "figures": [str(p) for p in written]})
+        elif fmt == "csv":
+            sys.stdout.write(_lorenz_csv(rep))
+        elif fmt == "markdown":
+            sys.stdout.write(_lorenz_markdown(rep))
+        else:
+            _lorenz_rich(rep, console)
+    else:
+        with _Progress("pendulum runs") as progress:
+            rep = R.reproduce_pendulum(entry_ratio, disturbed=disturbance, engine=engine, rtol=rtol, atol=atol,
+                                       progress=progress)
+        if figures:
+            from .plotting import write_pendulum_figures
+
+            written = write_pendulum_figures(rep, out_dir)
+        if fmt == "json":
+            _print_json({**rep.to_json(), "figures": [str(p) for p in written]})
+        elif fmt == "csv":
+            sys.stdout.write(_pendulum_csv(rep))
+        elif fmt == "markdown":
+            sys.stdout.write(_pendulum_markdown(rep))
+        else:
+            _pendulum_rich(rep, console)
+    if written and fmt in ("table", "markdown"):
+        console.print(f"Figures written under {out_dir}: " + ", ".join(p.name for p in written), markup=False)
+
+
+@app.command()
+def analyze(
+    case: str = typer.Argument(..., metavar="CASE", help="pendulum or lorenz."),
+    fmt: str = typer.Option("table", "--format", "-f", help="table, json or markdown."),
+) -> None:
+    """Stability and performance analysis of a case study (bounds, dwell times, partition checks)."""
+    case = _choice(case, ("pendulum", "lorenz"), "CASE")
+    fmt = _choice(fmt, ANALYZE_FORMATS, "--format")
+    A = _optional_module("supervisory.analyze", "analyze")
+
+    report = A.analyze_case(case)
+    text = A.render(report, fmt)
+    sys.stdout.write(text if text.endswith("\n") else text + "\n")
+
+
+@app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True,
+                               "help_option_names": []})
+def bench(
+    ctx: typer.Context,
+) -> None:
+    """Run the benchmarks; all arguments are passed on to the benchmark runner (try `bench --help`)."""
+    B = _optional_module("supervisory.bench", "bench")
+
+    code = B.main(list(ctx.args))
+    raise typer.Exit(int(code or 0))
+
+
+# ----------------------------------------------------------------------------- entry point
+
+
+def _split_debug(argv: list[str]) -> tuple[list[str], bool]:
+    """Remove ``--debug`` wherever it appears before ``bench`` (whose arguments are forwarded) or ``--``."""
+    out, debug, forwarding = [], False, False
+    for a in argv:
+        if not forwarding and a == "--debug":
+            debug = True
+            continue
+        if a in ("bench", "--"):
+            forwarding = True
+        out.append(a)
+    return out, debug
+
+
+def _is_usage_error(exc: BaseException) -> bool:
+    # typer vendors click: recognise its ClickException/UsageError by their interface
+    return callable(getattr(exc, "format_message", None)) and isinstance(getattr(exc, "exit_code", None), int)
+
+
+def _one_line(msg: str) -> str:
+    return " ".join(str(msg).split())
+
+
+def main(argv: List[str] | None = None) -> int:
+    """Entry point of the ``supervisory`` command; returns the exit code.
+
+    Parameters
+    ----------
+    argv
+        Arguments (default ``sys.argv[1:]``).
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    argv, debug = _split_debug(argv)
+    if not argv:
+        argv = ["--help"]
+    command = typer.main.get_command(app)
+    err = sys.stderr
+    try:
+        rv = command.main(args=argv, prog_name="supervisory", standalone_mode=False)
+        return int(rv) if isinstance(rv, int) else 0
+    except typer.Exit as exc:  # pragma: no cover - returned, not raised, in non-standalone mode
+        return int(exc.exit_code)
+    except (typer.Abort, KeyboardInterrupt):
+        err.write("error: interrupted\n")
+        return 130
+    except _UserError as exc:
+        if debug:
+            traceback.print_exc()
+        err.write(f"error: {_one_line(exc)}\n")
+        return 2
+    except Exception as exc:  # noqa: BLE001 - the CLI never shows a traceback unless --debug
+        from .errors import SupervisoryError
+
+        if debug:
+            traceback.print_exc()
+        if _is_usage_error(exc):
+            err.write(f"error: {_one_line(exc.format_message())}\n")
+            return 2
+        if isinstance(exc, SupervisoryError):
+            err.write(f"error: {_one_line(exc)}\n")
+            return 2
+        err.write(f"error: internal error: {type(exc).__name__}: {_one_line(exc)}"
+                  + ("" if debug else " (rerun with --debug for the traceback)") + "\n")
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
