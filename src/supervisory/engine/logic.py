@@ -116,3 +116,59 @@ def next_sample_level(s_values, level):
         if s_values[i] >= level:
             last = i
     return last
+
+
+def norm2(y):
+    """Euclidean norm of ``y`` without underflow or overflow (``|y|`` of order 1e-300 stays exact)."""
+    scale = 0.0
+    for i in range(y.shape[0]):
+        a = abs(y[i])
+        if a > scale:
+            scale = a
+    if scale == 0.0 or not math.isfinite(scale):
+        return scale if not math.isnan(scale) else math.nan
+    acc = 0.0
+    for i in range(y.shape[0]):
+        r = y[i] / scale
+        acc += r * r
+    return scale * math.sqrt(acc)
+
+
+def peak_candidate(t0, t1, t2, s0, s1, s2, level, sign):
+    """Whether a guard may fire *between* three samples although none of them fired.
+
+    Interior sign checks miss an excursion beyond a level that starts and ends
+    between two samples (a tangential touch with a tiny overshoot).  The parabola
+    through ``(t0, s0), (t1, s1), (t2, s2)`` is used as a detector: for
+    ``sign = +1`` (the ``hi`` guard) it flags a concave parabola whose vertex lies
+    in ``[t0, t2]`` with a vertex value above ``level - margin``; for ``sign = -1``
+    (the ``lo`` guard) a convex one whose vertex value is below ``level + margin``.
+    ``margin`` is the variation of the three samples, so far-away extrema are not
+    refined.  The engine then maximises (minimises) ``s`` on ``[t0, t2]`` on the
+    dense output and, if the guard has fired at the extremum, locates the first
+    root on ``[t0, t_extremum]``.
+    """
+    if not math.isfinite(level):
+        return False
+    h0 = t1 - t0
+    h1 = t2 - t1
+    if h0 <= 0.0 or h1 <= 0.0:
+        return False
+    d0 = (s1 - s0) / h0
+    d1 = (s2 - s1) / h1
+    c = (d1 - d0) / (t2 - t0)  # s ≈ s1 + b (t - t1) + c (t - t1)^2
+    if sign > 0:
+        if not c < 0.0:
+            return False
+    else:
+        if not c > 0.0:
+            return False
+    b = d0 + c * h0  # slope at t1
+    tv = t1 - b / (2.0 * c)
+    if tv < t0 or tv > t2:
+        return False
+    v = s1 - b * b / (4.0 * c)
+    margin = abs(s1 - s0) + abs(s2 - s1)
+    if sign > 0:
+        return v >= level - margin
+    return v <= level + margin

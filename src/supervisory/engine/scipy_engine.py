@@ -95,9 +95,11 @@ def run(P: Problem, method: str = "DOP853"):
     blow = P.blow_up
 
     def s_of(x):
-        y = h(x)
-        v = math.sqrt(float(np.dot(y, y)))
-        return v
+        # scaled norm: no underflow for |y| ~ 1e-300, no overflow for |y| ~ 1e300
+        y = np.asarray(h(x), dtype=float)
+        if y.shape[0] == 1:
+            return abs(float(y[0]))
+        return logic.norm2(y)
 
     def make_fun(mode, tail_on):
         rhs = mode.rhs
@@ -224,8 +226,21 @@ def run(P: Problem, method: str = "DOP853"):
     elif kind == logic.KIND_DWELL:
         arm_after_switch(t0, s_cur)
 
+    def extremum(fs, a, b, sign):
+        # max (sign > 0) or min (sign < 0) of fs on [a, b]: bounded Brent on the interpolant
+        res = optimize.minimize_scalar(lambda tt: -sign * fs(tt), bounds=(a, b), method="bounded",
+                                       options=dict(xatol=4 * EPS * max(1.0, abs(b)), maxiter=200))
+        tm = float(res.x)
+        return tm, fs(tm)
+
+    explicit = cls in (integrate.RK23, integrate.RK45, integrate.DOP853)
+    hint = "; the mode may be stiff: try an implicit method such as method='BDF' or 'Radau'" if explicit else ""
+
     try:
         while t < t1:
+            # a switch exactly at the start of the J_a window opens the window too
+            if not tail_on and t >= P.tail_start:
+                tail_on = True
             mode = modes[spec.mode_index[q]]
             # samples at (or before) the segment start carry the current interval
             while ie < te.shape[0] and te[ie] <= t:
@@ -239,32 +254,67 @@ def run(P: Problem, method: str = "DOP853"):
             if dwell_end > t:
                 nb = min(nb, dwell_end)
             fun = make_fun(mode, tail_on)
-            kw = dict(rtol=rtol, atol=atol)
-            if cls is not integrate.LSODA or math.isfinite(P.max_step):
-                kw["max_step"] = P.max_step
-            if P.first_step is not None:
-                kw["first_step"] = min(P.first_step, nb - t)
+
+            def new_solver(ts_, zs_, max_step, fun=fun, nb=nb):
+                kw = dict(rtol=rtol, atol=atol)
+                if cls is not integrate.LSODA or math.isfinite(max_step):
+                    kw["max_step"] = max_step
+                if P.first_step is not None:
+                    kw["first_step"] = min(P.first_step, nb - ts_, max_step)
+                elif max_step < P.max_step:  # a retry: no initial-step probe beyond the failure
+                    kw["first_step"] = min(max_step, nb - ts_)
+                return cls(fun, ts_, zs_, nb, **kw)
+
+            # A mode that fails (NaN/Inf) inside a step: restart from the last finite state with a
+            # max_step of half the distance to the failure, so that the failure time is located (and a
+            # guard before it still fires).  Bounded: at most 100 restarts per segment.
+            t_bad = math.inf
+            n_retry = 0
+
+            def stop_non_finite(t_ok, z_ok):
+                nm = names[spec.mode_index[q]]
+                raise _Stop(
+                    Status.NON_FINITE,
+                    f"mode {nm!r} returned a non-finite value at t={t_bad:.17g}; last finite state at t={t_ok:.17g}",
+                    t_fail=float(t_bad), mode=nm, t_last=float(t_ok), x_last=np.array(z_ok[:n]),
+                )
+
+            def retry(t_ok, z_ok):
+                nonlocal n_retry
+                while True:
+                    gap = t_bad - t_ok
+                    n_retry += 1
+                    if n_retry > 100 or not gap > 1e-12 * max(1.0, abs(t_ok)):
+                        stop_non_finite(t_ok, z_ok)
+                    try:
+                        return new_solver(t_ok, z_ok, min(P.max_step, 0.5 * gap))
+                    except _NonFinite as nf2:
+                        note_bad(nf2.t)
+
+            def note_bad(tb_):
+                nonlocal t_bad
+                t_bad = min(t_bad, float(tb_))
+
             try:
-                solver = cls(fun, t, z, nb, **kw)
+                solver = new_solver(t, z, P.max_step)
             except _NonFinite as nf:
-                raise _Stop(Status.NON_FINITE, f"mode {names[spec.mode_index[q]]!r} returned a non-finite value "
-                            f"at t={nf.t:.17g}", t_fail=float(nf.t), mode=names[spec.mode_index[q]]) from None
+                note_bad(nf.t)
+                solver = retry(t, z.copy())
             s_prev = s_cur
             switched = False
             while solver.status == "running":
                 try:
                     solver.step()
                 except _NonFinite as nf:
-                    raise _Stop(
-                        Status.NON_FINITE,
-                        f"mode {names[spec.mode_index[q]]!r} returned a non-finite value at t={nf.t:.17g}; "
-                        f"last finite state at t={solver.t:.17g}",
-                        t_fail=float(nf.t), mode=names[spec.mode_index[q]], t_last=float(solver.t),
-                        x_last=np.array(solver.y[:n]),
-                    ) from None
+                    note_bad(nf.t)
+                    n_rhs += solver.nfev
+                    solver = retry(float(solver.t), np.array(solver.y))
+                    continue
                 n_rhs += solver.nfev
                 solver.nfev = 0
                 if solver.status == "failed":
+                    if math.isfinite(t_bad):  # the step collapsed while closing in on a failure of the mode
+                        stop_non_finite(float(solver.t), np.array(solver.y))
                     raise _Stop(
                         Status.STEP_SIZE,
                         f"step size collapsed at t={solver.t:.17g} in mode {names[spec.mode_index[q]]!r} "
@@ -273,9 +323,16 @@ def run(P: Problem, method: str = "DOP853"):
                     )
                 n_steps += 1
                 if n_steps > P.max_steps:
-                    raise _Stop(Status.STEP_SIZE, f"step limit max_steps={P.max_steps} reached at t={solver.t:.17g}")
+                    raise _Stop(Status.STEP_SIZE, f"step limit max_steps={P.max_steps} reached at t={solver.t:.17g} "
+                                f"in mode {names[spec.mode_index[q]]!r} ({method}){hint}",
+                                t_fail=float(solver.t), mode=names[spec.mode_index[q]])
                 ta, tb = solver.t_old, solver.t
-                dense = solver.dense_output()
+                try:
+                    dense = solver.dense_output()
+                except _NonFinite as nf:  # DOP853's extra dense-output stages
+                    note_bad(nf.t)
+                    solver = retry(float(ta), np.array(getattr(solver, "y_old", z)))
+                    continue
                 ts = ta + (tb - ta) * frac
                 ts[-1] = tb
                 Z = dense(ts)
@@ -294,6 +351,23 @@ def run(P: Problem, method: str = "DOP853"):
                 tl = [ta] + list(ts)
                 xl = [None] + list(X)
                 i, which = logic.first_crossing(np.asarray(svals), lo, hi)
+                ba, bb = (tl[i - 1], tl[i]) if i > 0 else (None, None)
+                # excursions beyond a level that start and end between two samples (a touch with a tiny
+                # overshoot): parabolic detector on each triple of samples before the first sign change,
+                # then the extremum of s on the interpolant decides
+                sfun = lambda tt: s_of(dense(tt)[:n])  # noqa: E731
+                for c in range(1, (i if i > 0 else K)):
+                    hit = 0
+                    for sg, lev in ((1, hi), (-1, lo)):
+                        if logic.peak_candidate(tl[c - 1], tl[c], tl[c + 1], svals[c - 1], svals[c],
+                                                svals[c + 1], lev, sg):
+                            tm, sm = extremum(sfun, tl[c - 1], tl[c + 1], sg)
+                            if (sm > hi) if sg > 0 else (sm < lo):
+                                if hit == 0 or tm < bb:
+                                    hit, ba, bb = sg, tl[c - 1], tm
+                    if hit:
+                        i, which = c + 1, hit
+                        break
                 if i > 0:
                     level = lo if which < 0 else hi
                     target = lo_t if which < 0 else hi_t
@@ -305,11 +379,13 @@ def run(P: Problem, method: str = "DOP853"):
                         fired = lambda tt: s_of(dense(tt)[:n]) < lo  # noqa: E731
                     else:
                         fired = lambda tt: s_of(dense(tt)[:n]) > hi  # noqa: E731
-                    r = root_in(g, tl[i - 1], tl[i], fired)
+                    r = root_in(g, ba, bb, fired)
                     zr = dense(r)
                     sr = s_of(zr[:n])
                     record_until(r, dense, inclusive=False)
-                    track(tl[:i] + [r], svals[:i] + [sr], xl[:i] + [zr[:n]], mode, dense)
+                    kk = [j for j in range(i) if tl[j] < r]
+                    track([tl[j] for j in kk] + [r], [svals[j] for j in kk] + [sr],
+                          [xl[j] for j in kk] + [zr[:n]], mode, dense)
                     t, z, s_cur = r, zr, sr
                     t_run, z_run = r, zr
                     do_switch(r, target, sr)
@@ -320,6 +396,10 @@ def run(P: Problem, method: str = "DOP853"):
                 track(tl, svals, xl, mode, dense)
                 t_run, z_run = tb, solver.y.copy()
                 s_prev = svals[-1]
+                if tb > t_bad and solver.status == "running":
+                    # past a transient failure: back to the normal step limit
+                    t_bad, n_retry = math.inf, 0
+                    solver = new_solver(float(tb), solver.y.copy(), P.max_step)
             if switched:
                 continue
             t = nb
