@@ -91,7 +91,10 @@ def _ratios(text: str | None) -> tuple[float, ...] | None:
 def _console(stderr: bool = False):
     from rich.console import Console
 
-    return Console(stderr=stderr, highlight=False, soft_wrap=False)
+    con = Console(stderr=stderr, highlight=False, soft_wrap=False)
+    if not con.is_terminal:  # piped output: do not squeeze the tables into 80 columns
+        con = Console(stderr=stderr, highlight=False, soft_wrap=False, width=max(con.width, 132))
+    return con
 
 
 class _Progress:
@@ -175,14 +178,20 @@ _TABLE_TITLE = {"table1_no_disturbance": "Table 1 — no disturbance",
 
 
 def _lorenz_notes(rep) -> list[str]:
+    from .cases.lorenz import DEFAULT_ENTRY_RATIO, LEVELS
+
+    default = "the default" if rep.entry_ratio == DEFAULT_ENTRY_RATIO else f"default {DEFAULT_ENTRY_RATIO:g}"
+    nsw = rep.n_switches()
+    most = max((n for tb in nsw.values() for n in tb.get("supervisory", [0])), default=0)
     notes = [
-        f"Entry ratio r = {rep.entry_ratio:g} (χ_q = r·Δ_(q+1)). The paper does not give the entry levels χ; "
-        "r = 0.99 is the default because it is consistent with the paper's supervisory rows "
-        "(see `supervisory reproduce lorenz --entry-sweep` and docs/lorenz.md).",
+        f"Entry ratio r = {rep.entry_ratio:g} ({default}; χ_q = r·Δ_(q+1)). The paper does not give the entry "
+        "levels χ; the default was chosen as consistent with the paper's numbers — "
+        "`supervisory reproduce lorenz --entry-sweep` shows how the supervisory rows change with r "
+        "(docs/lorenz.md).",
         "No-control rows are chaotic: only their magnitude can be compared (shown as ours/paper).",
-        "† sensitive cells: the supervisory rows — switches sit on thresholds and the supervisor chatters "
-        "near Δ_1 = 0.1 (thousands of switches in Table 1), so these cells move by up to a few 1e-2 "
-        "with the tolerances.",
+        f"† sensitive cells: the supervisory rows — its switches sit on thresholds and it chatters near "
+        f"Δ_1 = {LEVELS[0]:g} (up to {most} switches per run here), so these cells move with the tolerances "
+        "by more than the fixed-controller cells (measure it with --convergence).",
     ]
     if rep.convergence is not None:
         c = rep.convergence
@@ -208,10 +217,10 @@ def _lorenz_rich(rep, console) -> None:
     ctrls = [c for c in ("cancellation", "linear", "no_control", "supervisory") if any(x.controller == c for x in rep.cells)]
     for tb in tables:
         t = Table(title=_TABLE_TITLE.get(tb, tb), caption="each cell: paper / ours / deviation", show_lines=True)
-        t.add_column("controller")
+        t.add_column("controller", no_wrap=True)
         for fn in ("J_e", "J_a", "J_u"):
             for ic in ("ic7", "ic8"):
-                t.add_column(f"{fn} i.c.({ic[2:]})", justify="right")
+                t.add_column(f"{fn} i.c.({ic[2:]})", justify="right", no_wrap=True)
         for ctrl in ctrls:
             label = Text(_CTRL_LABEL.get(ctrl, ctrl))
             if ctrl == "no_control":
@@ -297,8 +306,10 @@ def _sweep_rich(sweep, console) -> None:
     for row in sweep.rows:
         console.print(f"• r = {row.entry_ratio:g}: mean |deviation| {100 * row.mean_deviation:.1f}%, "
                       f"max {100 * row.max_deviation:.1f}%", markup=False)
+    from .cases.lorenz import DEFAULT_ENTRY_RATIO
+
     console.print(f"• Closest to the paper (mean |deviation|): r = {sweep.best.entry_ratio:g}. The paper does not "
-                  "give χ; the default r = 0.99 lies in the range consistent with its numbers.", markup=False)
+                  f"give χ; the default is r = {DEFAULT_ENTRY_RATIO:g} (docs/lorenz.md).", markup=False)
 
 
 def _sweep_markdown(sweep) -> str:
@@ -389,7 +400,7 @@ def reproduce(
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Directory for the figures [default: ./out/CASE]."),
     fmt: str = typer.Option("table", "--format", "-f", help="table, json, csv or markdown."),
     entry_ratio: Optional[float] = typer.Option(
-        None, "--entry-ratio", help="Entry ratio r, χ_q = r·Δ_(q+1) [default: 0.99 lorenz, 0.9 pendulum]."),
+        None, "--entry-ratio", help="Entry ratio r, χ_q = r·Δ_(q+1) [default: the case's, see docs]."),
     entry_sweep: bool = typer.Option(False, "--entry-sweep", help="Lorenz: show how the supervisory rows change "
                                                                  "with the entry ratio."),
     ratios: Optional[str] = typer.Option(None, "--ratios", help="Entry ratios for --entry-sweep, e.g. 0.9,0.95,0.99."),

@@ -63,7 +63,7 @@ ICS = ("ic7", "ic8")
 CHAOTIC = frozenset({"no_control"})
 #: Rows whose event times sit on thresholds: small perturbations move switches (sensitive cells).
 SWITCHING = frozenset({"supervisory"})
-DEFAULT_SWEEP_RATIOS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995)
+DEFAULT_SWEEP_RATIOS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995, 0.999)
 PENDULUM_RTOL = 1e-10
 PENDULUM_ATOL = 1e-12
 _EPS = float(np.finfo(float).eps)
@@ -129,9 +129,12 @@ def control_norm(system: SwitchedSystem, result: SimulationResult) -> np.ndarray
     return u
 
 
-def _tighter(rtol: float, atol: float, factor: float) -> tuple[float, float]:
-    # scipy clamps rtol below 100 eps; report what is really used
-    return max(rtol / factor, 100 * _EPS), atol / factor
+def _tighter(rtol: float, atol: float, factor: float, engine: str = "scipy") -> tuple[float, float]:
+    # scipy clamps rtol below 100 eps (with a warning): clamp it here and report what is really used
+    rt = rtol / factor
+    if engine == "scipy":
+        rt = max(rt, 100 * _EPS)
+    return rt, atol / factor
 
 
 def _check_engine(engine: str) -> str:
@@ -354,7 +357,8 @@ def reproduce_lorenz(
         Subsets to run (default all: 16 runs).
     convergence
         Also rerun the non-chaotic cells at tolerances ``convergence_factor``
-        times tighter (``rtol`` clamped at ``100 eps`` as scipy does) and record
+        times tighter (on the scipy engine ``rtol`` is clamped at ``100 eps``, as
+        scipy does) and record
         each cell's relative change; a switching cell changing by more than
         1e-2, or a fixed-controller cell by more than 1e-3, is marked sensitive.
     max_switches
@@ -392,7 +396,7 @@ def reproduce_lorenz(
     changes: dict[tuple[str, str, str, str], float] = {}
     conv: dict[str, Any] | None = None
     if convergence:
-        rt, at = _tighter(rtol, atol, convergence_factor)
+        rt, at = _tighter(rtol, atol, convergence_factor, engine)
         fixed = [c for c in controllers if c not in CHAOTIC]
         tight = _lorenz_runs(r, engine, method, rt, at, 2, tables, fixed, max_switches, progress)
         conv = {"rtol": rt, "atol": at, "factor": convergence_factor, "change": {}}
