@@ -11,6 +11,7 @@ by ulps so that the guard has truly fired, and the solver restarted there.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -143,9 +144,10 @@ def run(P: Problem, method: str = "DOP853"):
     tail_on = t >= P.tail_start
     lo, lo_t, hi, hi_t = -math.inf, logic.NO_TARGET, math.inf, logic.NO_TARGET
     dwell_end = math.inf
+    keep_log = bool(getattr(P, "keep_log", True))
     log_t, log_f, log_to, log_s = [], [], [], []
     samp_t, samp_x, samp_q = [], [], []
-    te = P.t_eval
+    te = P.t_eval if keep_log else np.zeros(0)  # only metrics are kept: no samples either
     ie = 0
     n_steps = 0
     n_rhs = 0
@@ -171,14 +173,21 @@ def run(P: Problem, method: str = "DOP853"):
             if dwell_end <= tnow:
                 end_of_dwell(tnow, s)
 
+    n_sw, last_sw, min_gap = 0, math.nan, math.inf  # switch statistics when the log is not kept
+
     def do_switch(tnow, k, s):
-        nonlocal q
-        if len(log_t) >= P.max_switches:
+        nonlocal q, n_sw, last_sw, min_gap
+        if n_sw >= P.max_switches:
             raise _Stop(Status.MAX_SWITCHES, f"switch limit max_switches={P.max_switches} reached at t={tnow:.17g}")
-        log_t.append(tnow)
-        log_f.append(q)
-        log_to.append(k)
-        log_s.append(s)
+        if keep_log:
+            log_t.append(tnow)
+            log_f.append(q)
+            log_to.append(k)
+            log_s.append(s)
+        if n_sw:
+            min_gap = min(min_gap, tnow - last_sw)
+        n_sw += 1
+        last_sw = tnow
         q = k
         arm_after_switch(tnow, s)
 
@@ -420,8 +429,11 @@ def run(P: Problem, method: str = "DOP853"):
         ie += 1
     log = switch_log(spec, log_t, log_f, log_to, log_s)
     info = {"engine": "scipy", "method": getattr(cls, "__name__", str(cls)), "rtol": P.rtol, "atol": P.atol, **info}
-    return build_result(
+    res = build_result(
         P, samples_t=samp_t, samples_x=samp_x, samples_q=samp_q, log=log, quad=z[n:n + 3], peak_y=peak_y,
         peak_u=peak_u, settle_t=settle_t, t_final=t, status=status, message=message, n_steps=n_steps,
-        n_rhs=n_rhs, q0=q0, info=info,
+        n_rhs=n_rhs, q0=q0, info=info, n_switches=n_sw,
     )
+    if not keep_log:
+        res = dataclasses.replace(res, metrics={**res.metrics, "min_gap": float(min_gap)})
+    return res
