@@ -1,0 +1,258 @@
+"""``simulate_batch``: many runs of one system and supervisor from many initial states.
+
+Each run is exactly the run :func:`supervisory.simulate` would do from that initial
+state (same compiled kernel, same arithmetic), so a batch gives the same numbers
+as the runs one by one.  With ``engine="numba"`` the runs are spread over threads
+that call the compiled kernel with the GIL released; ``workers=1`` runs on one core.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import ConfigError
+from .supervisors import Supervisor
+from .system import SwitchedSystem
+
+__all__ = ["BatchResult", "simulate_batch", "METRIC_NAMES"]
+
+METRIC_NAMES = ("J_e", "J_a", "J_u", "peak_y", "peak_u", "min_gap", "t_final")
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-run results of :func:`simulate_batch` as arrays (run index first).
+
+    Attributes
+    ----------
+    x0 : ndarray, shape (R, n)
+        The initial states.
+    metrics : mapping of str to ndarray, shape (R,)
+        ``J_e``, ``J_a``, ``J_u``, ``peak_y``, ``peak_u``, ``min_gap``,
+        ``t_final`` and (when ``settle_level`` was given) ``settle_time``.
+    n_switches : ndarray of int, shape (R,)
+    status : ndarray of str, shape (R,)
+        ``"completed"``, ``"max_switches"``, ``"non_finite"``, ``"step_size"`` or ``"blow_up"``.
+    status_code : ndarray of int, shape (R,)
+        Index of the status in :attr:`status_names`.
+    n_steps, n_rhs : ndarray of int, shape (R,)
+    initial_interval, final_interval : ndarray of int, shape (R,)
+    t_span : tuple of float
+    info : dict
+        Engine, method, tolerances, workers and wall time.
+    """
+
+    x0: np.ndarray
+    metrics: Mapping[str, np.ndarray]
+    n_switches: np.ndarray
+    status: np.ndarray
+    status_code: np.ndarray
+    n_steps: np.ndarray
+    n_rhs: np.ndarray
+    initial_interval: np.ndarray
+    final_interval: np.ndarray
+    t_span: tuple[float, float]
+    status_names: tuple[str, ...] = ("completed", "max_switches", "non_finite", "step_size", "blow_up")
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.x0.shape[0])
+
+    def to_xarray(self):
+        """The batch as an ``xarray.Dataset`` with dimension ``run`` (and ``state`` for ``x0``)."""
+        import xarray as xr
+
+        data = {k: ("run", np.asarray(v)) for k, v in self.metrics.items()}
+        data.update(
+            n_switches=("run", self.n_switches),
+            status=("run", self.status.astype(str)),
+            status_code=("run", self.status_code),
+            n_steps=("run", self.n_steps),
+            n_rhs=("run", self.n_rhs),
+            initial_interval=("run", self.initial_interval),
+            final_interval=("run", self.final_interval),
+            x0=(("run", "state"), self.x0),
+        )
+        attrs = {k: (v if isinstance(v, (int, float, str)) else str(v)) for k, v in self.info.items()}
+        attrs.update(t0=float(self.t_span[0]), t1=float(self.t_span[1]))
+        return xr.Dataset(data, coords={"run": np.arange(len(self))}, attrs=attrs)
+
+
+def _workers(workers) -> int:
+    n = os.cpu_count() or 1
+    if workers is None:
+        return n
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ConfigError("workers", f"must be a positive integer or None, got {workers!r}")
+    return int(workers)
+
+
+def simulate_batch(
+    system: SwitchedSystem,
+    supervisor: Supervisor,
+    x0s,
+    t_span,
+    *,
+    engine: str = "numba",
+    method: str = "DOP853",
+    workers: int | None = None,
+    keep_log: bool = False,
+    **options: Any,
+) -> BatchResult:
+    """Simulate ``system`` under ``supervisor`` from every row of ``x0s``.
+
+    Parameters
+    ----------
+    system : SwitchedSystem
+    supervisor : Supervisor
+    x0s : array_like, shape (R, n)
+        Initial states, one run per row.
+    t_span : (float, float)
+    engine : {"numba", "scipy"}
+        ``"numba"`` runs the compiled kernel on threads with the GIL released;
+        ``"scipy"`` runs :func:`supervisory.simulate` one by one (slow, for checks).
+    method : str
+        ``"DOP853"`` or ``"DOPRI5"`` (numba), any scipy method (scipy).
+    workers : int, optional
+        Number of threads (default: all cores); ``1`` runs on one core.
+    keep_log : bool
+        Accepted for symmetry with :func:`supervisory.simulate`; a batch keeps
+        only per-run metrics, switch counts and statuses (memory flat in the
+        number of switches) whatever its value.
+    **options
+        Any option of :func:`supervisory.simulate` (``rtol``, ``atol``,
+        ``max_switches``, ``settle_level``, …).
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    ConfigError
+        Invalid input (checked on the first initial state and the shape of ``x0s``).
+    """
+    import time
+
+    from .engine.problem import prepare
+
+    X = np.asarray(x0s, dtype=float)
+    n = system.n_state if isinstance(system, SwitchedSystem) else None
+    if X.ndim != 2 or (n is not None and X.shape[1] != n):
+        raise ConfigError("x0s", f"must have shape (runs, {n}), got {X.shape}")
+    if X.shape[0] == 0:
+        raise ConfigError("x0s", "needs at least one initial state")
+    bad = np.argwhere(~np.isfinite(X))
+    if bad.size:
+        i, j = bad[0]
+        raise ConfigError(f"x0s[{i}, {j}]", f"must be finite, got {X[i, j]}")
+    if engine not in ("numba", "scipy"):
+        raise ConfigError("engine", f"unknown engine {engine!r}; choose 'numba' or 'scipy'")
+    nw = _workers(workers)
+    opts = {**options, "keep_log": False, "n_samples": 0}
+    P = prepare(system, supervisor, X[0], t_span, opts)
+    R = X.shape[0]
+    t_start = time.perf_counter()
+    if engine == "scipy":
+        from .engine import scipy_engine
+        from dataclasses import replace
+
+        names = ("completed", "max_switches", "non_finite", "step_size", "blow_up")
+        mets = {k: np.empty(R) for k in METRIC_NAMES}
+        if P.settle_level is not None:
+            mets["settle_time"] = np.empty(R)
+        nsw = np.empty(R, np.int64)
+        code = np.empty(R, np.int64)
+        nst = np.empty(R, np.int64)
+        nrhs = np.empty(R, np.int64)
+        q0 = np.empty(R, np.int64)
+        qf = np.full(R, -1, np.int64)
+        for r in range(R):
+            res = scipy_engine.run(replace(P, x0=X[r].copy()), method)
+            for k in mets:
+                mets[k][r] = res.metrics[k]
+            nsw[r] = int(res.metrics["n_switches"])
+            code[r] = names.index(res.status.value)
+            nst[r], nrhs[r], q0[r] = res.n_steps, res.n_rhs, res.initial_interval
+            qf[r] = res.interval[-1] if res.interval.shape[0] else (
+                res.switches.to_interval[-1] if len(res.switches) else res.initial_interval)
+        info = {"engine": "scipy", "method": str(method), "workers": 1}
+    else:
+        from .engine import numba_engine as ne
+
+        a = ne.prepare_arrays(P, method)
+        sysfn = ne.compile_system(P)
+        entry = ne._entry("batch")
+        out_f = np.zeros((R, ne.NFO))
+        out_i = np.zeros((R, ne.NIO), np.int64)
+        chunk = max(1, min(16, R // (8 * nw) or 1))
+        starts = list(range(0, R, chunk))
+        lock = threading.Lock()
+        nxt = [0]
+        errors: list[BaseException] = []
+
+        def worker():
+            try:
+                while True:
+                    with lock:
+                        k = nxt[0]
+                        nxt[0] += 1
+                    if k >= len(starts):
+                        return
+                    idx = np.arange(starts[k], min(starts[k] + chunk, R), dtype=np.int64)
+                    entry(*ne._batch_args(sysfn, a, X, idx, out_f, out_i))
+            except BaseException as exc:  # pragma: no cover - re-raised below
+                errors.append(exc)
+
+        if nw == 1:
+            worker()
+        else:
+            threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(nw, len(starts)))]
+            for th in threads:
+                th.start()
+            for th in threads:
+                th.join()
+        if errors:
+            raise errors[0]
+        st = out_i[:, ne.I_STATUS]
+        if np.any(st == ne.ST_BAD_DWELL):
+            r = int(np.flatnonzero(st == ne.ST_BAD_DWELL)[0])
+            ne.status_message(P, out_f[r], out_i[r], a["method_name"])  # raises ConfigError
+        T = P.t1 - P.t0
+        tail = P.t1 - P.tail_start
+        mets = {
+            "J_e": out_f[:, ne.F_J0] / T,
+            "J_a": out_f[:, ne.F_J2] / tail,
+            "J_u": out_f[:, ne.F_J1] / T,
+            "peak_y": out_f[:, ne.F_PEAK_Y].copy(),
+            "peak_u": out_f[:, ne.F_PEAK_U].copy(),
+            "min_gap": out_f[:, ne.F_MINGAP].copy(),
+            "t_final": out_f[:, ne.F_TFINAL].copy(),
+        }
+        if P.settle_level is not None:
+            s = out_f[:, ne.F_SETTLE].copy()
+            s[np.isnan(s)] = math.inf
+            mets["settle_time"] = s
+        nsw = out_i[:, ne.I_NSW].copy()
+        code = st.copy()
+        nst = out_i[:, ne.I_STEPS].copy()
+        nrhs = out_i[:, ne.I_RHS].copy()
+        q0 = out_i[:, ne.I_Q0].copy()
+        qf = out_i[:, ne.I_QFINAL].copy()
+        names = ne.STATUS_NAMES
+        info = {"engine": "numba", "method": a["method_name"], "workers": nw}
+    wall = time.perf_counter() - t_start
+    for v in mets.values():
+        v.setflags(write=False)
+    status = np.array([names[c] for c in code], dtype=object)
+    return BatchResult(
+        x0=X.copy(), metrics=mets, n_switches=nsw, status=status, status_code=code, n_steps=nst, n_rhs=nrhs,
+        initial_interval=q0, final_interval=qf, t_span=(P.t0, P.t1), status_names=tuple(names),
+        info={**info, "rtol": float(np.min(P.rtol)), "atol": float(np.min(P.atol)), "wall_s": wall, "runs": R},
+    )

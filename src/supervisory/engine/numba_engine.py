@@ -1,0 +1,906 @@
+"""The numba engine: the scipy engine's hybrid loop, compiled.
+
+The algorithm and its semantics are those of :mod:`supervisory.engine.scipy_engine`
+(augmented state with the quadrature states inside the error control,
+breakpoints at ``t1``, the start of the ``J_a`` window and dwell ends, interior
+sign checks of every step's dense output, Brent root location to ~4 eps on the
+interpolant followed by an ulp nudge until the guard has fired, a solver restart
+after each switch, the same statuses), with the supervisor rules taken from
+:mod:`supervisory.engine.logic` compiled by ``numba.njit``.
+
+Speed and start-up
+------------------
+The hybrid loop :func:`simulate_core` and the step kernel
+(:mod:`supervisory.engine.rk`) are compiled once and cached on disk
+(``cache=True``).  They receive the user's functions through one first-class
+function value ``sysfn(op, m, t, z, out) -> float`` of a fixed signature
+(:data:`supervisory.engine.rk.SYSFN_SIG`), generated per system, so a new
+process only compiles the user's small functions and this dispatcher.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import linecache
+import math
+import threading
+import time
+import types as pytypes
+from typing import Any
+
+import numba as nb
+import numpy as np
+from numba import types
+
+from ..errors import ConfigError
+from ..result import Status
+from . import logic
+from . import rk
+from .assemble import build_result, switch_log
+from .problem import Problem
+from .tableaux import get_tableau
+
+__all__ = ["run", "compile_system", "prepare_arrays", "simulate_core", "COMPILE_STATS"]
+
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+
+# The supervisor rules: the very functions of logic.py, compiled.  They call each other by
+# global name, so each is compiled as a copy whose globals see the compiled versions.
+_LOGIC_GLOBALS = dict(vars(logic))
+
+
+def _logic_jit(name):
+    fn = getattr(logic, name)
+    copy = pytypes.FunctionType(fn.__code__, _LOGIC_GLOBALS, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = fn.__qualname__
+    copy.__module__ = fn.__module__
+    copy.__doc__ = fn.__doc__
+    disp = _jit(copy)
+    _LOGIC_GLOBALS[name] = disp
+    return disp
+
+
+interval_of = _logic_jit("interval_of")
+band_of = _logic_jit("band_of")
+hysteresis_guards = _logic_jit("hysteresis_guards")
+dwell_guards = _logic_jit("dwell_guards")
+first_crossing = _logic_jit("first_crossing")
+next_sample_level = _logic_jit("next_sample_level")
+norm2 = _logic_jit("norm2") if hasattr(logic, "norm2") else None
+
+KIND_FIXED = logic.KIND_FIXED
+KIND_HYSTERESIS = logic.KIND_HYSTERESIS
+KIND_DWELL = logic.KIND_DWELL
+
+# statuses (indices into _STATUS)
+ST_COMPLETED, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE, ST_BLOW_UP, ST_BAD_DWELL = 0, 1, 2, 3, 4, 5
+_STATUS = (Status.COMPLETED, Status.MAX_SWITCHES, Status.NON_FINITE, Status.STEP_SIZE, Status.BLOW_UP)
+STATUS_NAMES = tuple(s.value for s in _STATUS)
+
+# float outputs
+F_J0, F_J1, F_J2, F_PEAK_Y, F_PEAK_U, F_SETTLE, F_TFINAL, F_TFAIL, F_TLAST, F_MINGAP, F_BADVAL, F_BADS = range(12)
+NFO = 12
+# int outputs
+I_STATUS, I_STEPS, I_RHS, I_Q0, I_NSW, I_NSAMP, I_FAILMODE, I_MSG, I_QFINAL, I_BADQ, I_NLOG = range(11)
+NIO = 11
+
+EPS = float(np.finfo(float).eps)
+
+COMPILE_STATS: dict[str, float] = {}
+"""Wall-clock seconds spent compiling (``"kernel"``: loading/compiling the cached kernel; ``"system"``: user functions)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# compiled helpers
+# ---------------------------------------------------------------------------------------------
+
+
+@_jit
+def _s_at(sysfn, m, kind, ta, h, y_old, F, nF, tt, buf, n):
+    rk.dense_eval(kind, ta, h, y_old, F, nF, tt, buf, n)
+    return sysfn(1, m, tt, buf, buf)
+
+
+@_jit
+def _brent(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, level, xa, xb, fa, fb, xtol, rtol, maxiter):
+    """scipy's ``brentq`` (same iteration) on ``s(dense(t)) - level``; returns ``(root, finite)``."""
+    xpre = xa
+    xcur = xb
+    xblk = 0.0
+    fblk = 0.0
+    spre = 0.0
+    scur = 0.0
+    fpre = fa
+    fcur = fb
+    if fpre == 0.0:
+        return xpre, True
+    if fcur == 0.0:
+        return xcur, True
+    for _ in range(maxiter):
+        if fpre != 0.0 and fcur != 0.0 and ((fpre < 0.0) != (fcur < 0.0)):
+            xblk = xpre
+            fblk = fpre
+            spre = xcur - xpre
+            scur = spre
+        if abs(fblk) < abs(fcur):
+            xpre = xcur
+            xcur = xblk
+            xblk = xpre
+            fpre = fcur
+            fcur = fblk
+            fblk = fpre
+        delta = (xtol + rtol * abs(xcur)) / 2.0
+        sbis = (xblk - xcur) / 2.0
+        if fcur == 0.0 or abs(sbis) < delta:
+            return xcur, True
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)
+            else:
+                dpre = (fpre - fcur) / (xpre - xcur)
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2.0 * abs(stry) < min(abs(spre), 3.0 * abs(sbis) - delta):
+                spre = scur
+                scur = stry
+            else:
+                spre = sbis
+                scur = sbis
+        else:
+            spre = sbis
+            scur = sbis
+        xpre = xcur
+        fpre = fcur
+        if abs(scur) > delta:
+            xcur += scur
+        else:
+            xcur += delta if sbis > 0 else -delta
+        if not (xcur >= min(xa, xb) and xcur <= max(xa, xb)):
+            # a non-finite interpolant may throw the iterate out of the bracket
+            return xcur, False
+        fcur = _s_at(sysfn, m, kind, ta, h, y_old, F, nF, xcur, buf, n) - level
+        if not math.isfinite(fcur):
+            return xcur, False
+    return xcur, True
+
+
+@_jit
+def _grow(a, cap):
+    b = np.empty(cap, a.dtype)
+    b[:a.shape[0]] = a
+    return b
+
+
+@_jit
+def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
+               keep_log, log_t, log_f, log_to, log_s, fo, io):
+    """Process a supervisor event at ``(tnow, s)``: ``ev = 0`` arm in ``q``, ``1`` switch to ``k``, ``2`` end of dwell.
+
+    Mirrors ``arm_after_switch`` / ``do_switch`` / ``end_of_dwell`` of the scipy
+    engine.  Returns the new supervisor state and status.
+    """
+    lo = -math.inf
+    lo_t = -1
+    hi = math.inf
+    hi_t = -1
+    dwell_end = math.inf
+    status = ST_COMPLETED
+    while True:
+        if ev == 2:
+            dwell_end = math.inf
+            kk = band_of(levels, entry, s)
+            if kk != -1 and kk != q:
+                ev = 1
+                k = kk
+                continue
+            lo, lo_t, hi, hi_t = dwell_guards(levels, entry, q, s)
+            break
+        if ev == 1:
+            if nsw >= max_switches:
+                status = ST_MAX_SWITCHES
+                break
+            if keep_log:
+                if nsw >= log_t.shape[0]:
+                    cap = max(64, 2 * log_t.shape[0])
+                    log_t = _grow(log_t, cap)
+                    log_f = _grow(log_f, cap)
+                    log_to = _grow(log_to, cap)
+                    log_s = _grow(log_s, cap)
+                log_t[nsw] = tnow
+                log_f[nsw] = q
+                log_to[nsw] = k
+                log_s[nsw] = s
+            if nsw >= 1:
+                g = tnow - last_sw
+                if g < min_gap:
+                    min_gap = g
+            last_sw = tnow
+            nsw += 1
+            q = k
+        # arm in q
+        if sup_kind == KIND_HYSTERESIS:
+            lo, lo_t, hi, hi_t = hysteresis_guards(levels, entry, q)
+        elif sup_kind == KIND_DWELL:
+            lo = -math.inf
+            lo_t = -1
+            hi = math.inf
+            hi_t = -1
+            T = dwell[q]
+            if math.isnan(T):
+                T = sysfn(3, q, s, log_s, log_s)
+                if not (math.isfinite(T) and T >= 0.0 and (T > 0.0 or q == 0)):
+                    status = ST_BAD_DWELL
+                    io[I_BADQ] = q
+                    fo[F_BADVAL] = T
+                    fo[F_BADS] = s
+                    break
+            dwell_end = tnow + T
+            if dwell_end <= tnow:
+                ev = 2
+                continue
+        break
+    return (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status, log_t, log_f, log_to, log_s)
+
+
+@_jit
+def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xb, cnt, peak_y, peak_u,
+           settle_on, L, settle_t):
+    """Peaks and settling time over the evaluated points ``tl[0..cnt-1]`` (``track`` of the scipy engine)."""
+    for j in range(cnt):
+        if sv[j] > peak_y:
+            peak_y = sv[j]
+    if has_ctrl:
+        for j in range(1, cnt):
+            v = sysfn(2, m, tl[j], Xb[j], Xb[j])
+            if v > peak_u:
+                peak_u = v
+    if settle_on:
+        jl = next_sample_level(sv[:cnt], L)
+        if jl == cnt - 1:
+            settle_t = math.nan
+        elif jl >= 0:
+            a = tl[jl]
+            b = tl[jl + 1]
+            fa = _s_at(sysfn, m, kind, ta, h, y_old, F, nF, a, buf, n) - L
+            fb = _s_at(sysfn, m, kind, ta, h, y_old, F, nF, b, buf, n) - L
+            if fa == 0.0 and fb == 0.0:
+                settle_t = b
+            elif fa < 0.0:
+                settle_t = a
+            else:
+                r, _ok = _brent(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, L, a, b, fa, fb,
+                                4.0 * 2.220446049250313e-16 * max(1.0, abs(b)), 4.0 * 2.220446049250313e-16, 100)
+                settle_t = r
+    return peak_y, peak_u, settle_t
+
+
+@_jit
+def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
+                  x0, t0, t1, rtol, atol, max_step, first_step, max_switches, max_steps, settle, tail_start,
+                  n_ev, blow, sup_kind, levels, entry, mode_index, has_ctrl, dwell, keep_log, te):
+    """One run of the hybrid loop; returns ``(fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last)``.
+
+    ``first_step`` and ``settle`` are NaN when not given; ``dwell[q]`` is NaN
+    where the dwell time comes from ``sysfn(3, q, s)``.
+    """
+    n = x0.shape[0]
+    N = n + 3
+    S = A.shape[0]
+    nF = 7 if kind == rk.KIND_DOP853 else Dn.shape[1]
+    fo = np.zeros(NFO)
+    io = np.zeros(NIO, np.int64)
+    # work arrays (allocated once per run)
+    K = np.zeros((S, N))
+    Fd = np.zeros((nF, N))
+    f = np.zeros(N)
+    y = np.zeros(N)
+    y_new = np.zeros(N)
+    work = np.zeros(N)
+    work2 = np.zeros(N)
+    buf = np.zeros(N)
+    tl = np.zeros(n_ev + 1)
+    sv = np.zeros(n_ev + 1)
+    Xb = np.zeros((n_ev + 1, N))
+    cap = 64 if keep_log else 0
+    log_t = np.zeros(cap)
+    log_f = np.zeros(cap, np.int64)
+    log_to = np.zeros(cap, np.int64)
+    log_s = np.zeros(cap)
+    nte = te.shape[0]
+    samp_t = np.zeros(nte)
+    samp_x = np.zeros((nte, n))
+    samp_q = np.zeros(nte, np.int64)
+    x_last = np.zeros(n)
+    ie = 0
+
+    z = np.zeros(N)
+    z[:n] = x0
+    t = t0
+    s_cur = sysfn(1, 0, t0, z, buf)
+    q = 0 if sup_kind == KIND_FIXED else interval_of(levels, s_cur)
+    io[I_Q0] = q
+    tail_on = t >= tail_start
+    lo = -math.inf
+    lo_t = -1
+    hi = math.inf
+    hi_t = -1
+    dwell_end = math.inf
+    nsw = 0
+    last_sw = math.nan
+    min_gap = math.inf
+    n_steps = 0
+    n_rhs = 0
+    peak_y = s_cur
+    peak_u = sysfn(2, mode_index[q], t0, z, buf) if has_ctrl[mode_index[q]] else 0.0
+    settle_on = not math.isnan(settle)
+    settle_t = math.nan
+    if settle_on and s_cur < settle:
+        settle_t = t0
+    status = ST_COMPLETED
+    t_run = t
+    z_run = z.copy()
+
+    if sup_kind == KIND_HYSTERESIS:
+        lo, lo_t, hi, hi_t = hysteresis_guards(levels, entry, q)
+    elif sup_kind == KIND_DWELL:
+        (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status, log_t, log_f, log_to,
+         log_s) = _supervise(0, -1, t0, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw,
+                             last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io)
+
+    while t < t1 and status == ST_COMPLETED:
+        # a switch exactly at the start of the J_a window opens the window too
+        if not tail_on and t >= tail_start:
+            tail_on = True
+        m = mode_index[q]
+        hc = has_ctrl[m]
+        while ie < nte and te[ie] <= t:
+            samp_t[ie] = te[ie]
+            samp_x[ie] = z[:n]
+            samp_q[ie] = q
+            ie += 1
+        nb_ = t1
+        if not tail_on and tail_start > t:
+            nb_ = min(nb_, tail_start)
+        if dwell_end > t:
+            nb_ = min(nb_, dwell_end)
+        # --- a fresh solver on [t, nb_] -------------------------------------------------------
+        ok = rk.eval_aug(sysfn, m, tail_on, t, z, f)
+        n_rhs += 1
+        if not ok:
+            status = ST_NON_FINITE
+            fo[F_TFAIL] = t
+            io[I_FAILMODE] = m
+            io[I_MSG] = 0
+            break
+        if math.isnan(first_step):
+            h_abs, ok = rk.select_initial_step(sysfn, m, tail_on, t, z, nb_, max_step, f, order_e, rtol, atol,
+                                               work, work2)
+            n_rhs += 1
+            if not ok:
+                status = ST_NON_FINITE
+                fo[F_TFAIL] = t + h_abs
+                io[I_FAILMODE] = m
+                io[I_MSG] = 0
+                break
+        else:
+            h_abs = min(first_step, nb_ - t)
+        ts = t
+        y[:] = z
+        s_prev = s_cur
+        switched = False
+        while True:
+            code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, tail_on, kind, ts, y, f, h_abs, nb_, max_step, rtol,
+                                                     atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, work)
+            n_rhs += nev
+            if code == rk.STEP_NON_FINITE:
+                status = ST_NON_FINITE
+                fo[F_TFAIL] = t_new
+                fo[F_TLAST] = ts
+                x_last[:] = y[:n]
+                io[I_FAILMODE] = m
+                io[I_MSG] = 1
+                break
+            if code == rk.STEP_TOO_SMALL:
+                status = ST_STEP_SIZE
+                fo[F_TFAIL] = ts
+                io[I_FAILMODE] = m
+                io[I_MSG] = 0
+                break
+            n_steps += 1
+            if n_steps > max_steps:
+                status = ST_STEP_SIZE
+                fo[F_TFAIL] = t_new
+                io[I_FAILMODE] = m
+                io[I_MSG] = 1
+                break
+            ta = ts
+            tb = t_new
+            ok, t_bad = rk.dense_prepare(sysfn, m, tail_on, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, work)
+            if kind == rk.KIND_DOP853:
+                n_rhs += S - ns - 1
+            if not ok:
+                status = ST_NON_FINITE
+                fo[F_TFAIL] = t_bad
+                fo[F_TLAST] = ts
+                x_last[:] = y[:n]
+                io[I_FAILMODE] = m
+                io[I_MSG] = 1
+                break
+            # interior points of the dense output
+            tl[0] = ta
+            sv[0] = s_prev
+            jb = -1
+            for j in range(n_ev):
+                tj = ta + (tb - ta) * ((j + 1) / n_ev)
+                if j == n_ev - 1:
+                    tj = tb
+                tl[j + 1] = tj
+                rk.dense_eval(kind, ta, h, y, Fd, nF, tj, Xb[j + 1], n)
+                if jb < 0:
+                    for i in range(n):
+                        if abs(Xb[j + 1, i]) > blow:
+                            jb = j
+                            break
+            if jb >= 0:
+                status = ST_BLOW_UP
+                fo[F_TFAIL] = tl[jb + 1]
+                io[I_FAILMODE] = m
+                break
+            fin = True
+            for j in range(n_ev):
+                v = sysfn(1, m, tl[j + 1], Xb[j + 1], buf)
+                sv[j + 1] = v
+                if not math.isfinite(v):
+                    fin = False
+            if not (fin and math.isfinite(sv[0])):
+                status = ST_NON_FINITE
+                fo[F_TFAIL] = tb
+                io[I_FAILMODE] = m
+                io[I_MSG] = 2
+                break
+            i, which = first_crossing(sv, lo, hi)
+            if i > 0:
+                level = lo if which < 0 else hi
+                target = lo_t if which < 0 else hi_t
+                a = tl[i - 1]
+                b = tl[i]
+                fa = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, a, buf, n) - level
+                fb = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, b, buf, n) - level
+                if fa == 0.0:
+                    r = a
+                elif not (math.isfinite(fa) and math.isfinite(fb)):
+                    status = ST_NON_FINITE
+                    fo[F_TFAIL] = b
+                    io[I_FAILMODE] = m
+                    io[I_MSG] = 3
+                    break
+                elif (fa < 0.0) == (fb < 0.0):
+                    r = a  # the guard had already fired at a (1-ulp disagreement of two interpolants)
+                else:
+                    r, ok = _brent(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, level, a, b, fa, fb,
+                                   4.0 * EPS * max(1.0, abs(b)), 4.0 * EPS, 200)
+                    if not ok:
+                        status = ST_NON_FINITE
+                        fo[F_TFAIL] = b
+                        io[I_FAILMODE] = m
+                        io[I_MSG] = 3
+                        break
+                for _ in range(64):
+                    sr = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, r, buf, n)
+                    if (sr < lo if which < 0 else sr > hi) or r >= b:
+                        break
+                    r = min(np.nextafter(r, math.inf), b)
+                rk.dense_eval(kind, ta, h, y, Fd, nF, r, work2, N)
+                sr = sysfn(1, m, r, work2, buf)
+                while ie < nte and te[ie] < r:
+                    samp_t[ie] = te[ie]
+                    rk.dense_eval(kind, ta, h, y, Fd, nF, te[ie], buf, n)
+                    samp_x[ie] = buf[:n]
+                    samp_q[ie] = q
+                    ie += 1
+                tl[i] = r
+                sv[i] = sr
+                Xb[i] = work2
+                peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xb, i + 1,
+                                                  peak_y, peak_u, settle_on, settle, settle_t)
+                t = r
+                z[:] = work2
+                s_cur = sr
+                t_run = r
+                z_run[:] = work2
+                (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status, log_t, log_f, log_to,
+                 log_s) = _supervise(1, target, r, sr, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw,
+                                     last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io)
+                switched = True
+                break
+            finished = t_new - nb_ >= 0
+            while ie < nte and (te[ie] < tb or ((not finished) and te[ie] == tb)):
+                samp_t[ie] = te[ie]
+                rk.dense_eval(kind, ta, h, y, Fd, nF, te[ie], buf, n)
+                samp_x[ie] = buf[:n]
+                samp_q[ie] = q
+                ie += 1
+            peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xb, n_ev + 1,
+                                              peak_y, peak_u, settle_on, settle, settle_t)
+            t_run = tb
+            z_run[:] = y_new
+            s_prev = sv[n_ev]
+            y[:] = y_new
+            f[:] = K[ns]
+            ts = t_new
+            if finished:
+                break
+        if status != ST_COMPLETED:
+            break
+        if switched:
+            continue
+        t = nb_
+        z[:] = y
+        s_cur = s_prev
+        if tail_start <= t and not tail_on:
+            tail_on = True
+        if dwell_end <= t:
+            (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status, log_t, log_f, log_to,
+             log_s) = _supervise(2, -1, t, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw,
+                                 last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io)
+    if status != ST_COMPLETED:
+        t = t_run
+        z[:] = z_run
+    while ie < nte and te[ie] <= t:
+        samp_t[ie] = te[ie]
+        samp_x[ie] = z[:n]
+        samp_q[ie] = q
+        ie += 1
+    fo[F_J0] = z[n]
+    fo[F_J1] = z[n + 1]
+    fo[F_J2] = z[n + 2]
+    fo[F_PEAK_Y] = peak_y
+    fo[F_PEAK_U] = peak_u
+    fo[F_SETTLE] = settle_t
+    fo[F_TFINAL] = t
+    fo[F_MINGAP] = min_gap
+    io[I_STATUS] = status
+    io[I_STEPS] = n_steps
+    io[I_RHS] = n_rhs
+    io[I_NSW] = nsw
+    io[I_NSAMP] = ie
+    io[I_QFINAL] = q
+    io[I_NLOG] = nsw if keep_log else 0
+    return fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last
+
+
+@_jit
+def batch_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
+               X0, idx, t0, t1, rtol, atol, max_step, first_step, max_switches, max_steps, settle, tail_start,
+               n_ev, blow, sup_kind, levels, entry, mode_index, has_ctrl, dwell, out_f, out_i):
+    """Runs ``idx`` of a batch (rows of ``X0``) without logs or samples; fills rows of ``out_f`` / ``out_i``."""
+    te = np.zeros(0)
+    for k in range(idx.shape[0]):
+        r = idx[k]
+        fo, io, _a, _b, _c, _d, _e, _f, _g, _h = simulate_core(
+            sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, X0[r], t0, t1, rtol, atol, max_step,
+            first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind, levels, entry,
+            mode_index, has_ctrl, dwell, False, te)
+        out_f[r, :] = fo
+        out_i[r, :] = io
+
+
+# ---------------------------------------------------------------------------------------------
+# user functions → one first-class function value of a fixed signature
+# ---------------------------------------------------------------------------------------------
+
+_F8 = types.float64
+_A1 = types.float64[::1]
+_A1C = types.Array(types.float64, 1, "C")
+
+_SYS_CACHE: dict = {}
+_SYS_LOCK = threading.Lock()
+
+
+def _jitted(fn):
+    from numba.core.registry import CPUDispatcher
+
+    if isinstance(fn, CPUDispatcher):
+        return fn
+    return nb.njit(fn)
+
+
+def _compile_user(fn, argtypes, field, want_array=True):
+    """Compile one user function for ``argtypes``; ``ConfigError`` naming ``field`` if numba cannot."""
+    try:
+        disp = _jitted(fn)
+        disp.compile(argtypes)
+        cres = disp.overloads[tuple(argtypes)]
+        rt = cres.signature.return_type
+    except ConfigError:
+        raise
+    except Exception as exc:  # numba's typing/lowering errors
+        first = str(exc).strip().splitlines()
+        brief = next((ln for ln in first if ln.strip()), type(exc).__name__)
+        raise ConfigError(
+            field,
+            f"numba cannot compile this function ({type(exc).__name__}: {brief.strip()[:200]}); the numba engine "
+            f"needs numba-compilable functions (numpy code, no Python objects) - use engine='scipy' for arbitrary "
+            f"Python callables",
+        ) from None
+    if want_array:
+        if not (isinstance(rt, types.Array) and rt.ndim == 1 and isinstance(rt.dtype, (types.Float, types.Integer))):
+            raise ConfigError(field, f"must return a 1-D float array for the numba engine, returns {rt}; "
+                                     f"use engine='scipy' otherwise")
+    elif not isinstance(rt, (types.Float, types.Integer)):
+        raise ConfigError(field, f"must return a number for the numba engine, returns {rt}")
+    return disp
+
+
+def _gen_source(n, used, ctrl_of, has_dwell):
+    L = []
+    w = L.append
+    w("def sysfn(op, m, t, z, out):")
+    w(f"    x = z[:{n}]")
+    w("    if op == 0:")
+    w("        d = DIST(t)")
+    w("        uu = 0.0")
+    for j, i in enumerate(used):
+        w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
+        w(f"            dx = RHS_{i}(t, x, d)")
+        w(f"            for k in range({n}):")
+        w("                out[k] = dx[k]")
+        if ctrl_of[i]:
+            w(f"            u = CTRL_{i}(t, x)")
+            w("            for k in range(u.shape[0]):")
+            w("                uu += u[k] * u[k]")
+    w("        else:")
+    w("            for k in range(%d):" % n)
+    w("                out[k] = math.nan")
+    w("        y = OUT(x)")
+    w("        yy = 0.0")
+    w("        for k in range(y.shape[0]):")
+    w("            yy += y[k] * y[k]")
+    w(f"        out[{n}] = yy")
+    w(f"        out[{n + 1}] = uu")
+    w("        return 0.0")
+    w("    elif op == 1:")
+    w("        y = OUT(x)")
+    w("        return NORM(y)")
+    w("    elif op == 2:")
+    for j, i in enumerate([i for i in used if ctrl_of[i]]):
+        w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
+        w(f"            u = CTRL_{i}(t, x)")
+        w("            return NORM(u)")
+    w("        return 0.0")
+    w("    else:")
+    w("        return float(DWELL(m, t))" if has_dwell else "        return 0.0")
+    return "\n".join(L) + "\n"
+
+
+@nb.njit(cache=True)
+def _norm_sqrt(y):
+    acc = 0.0
+    for i in range(y.shape[0]):
+        acc += y[i] * y[i]
+    return math.sqrt(acc)
+
+
+def compile_system(P: Problem):
+    """The compiled ``sysfn`` of ``P``'s system (cached per set of user functions)."""
+    system = P.system
+    spec = P.spec
+    names = spec.mode_names
+    used = sorted(set(int(i) for i in spec.mode_index))
+    dist = system.disturbance_fn()
+    dwell_fn = spec.dwell_fn if spec.kind == KIND_DWELL else None
+    fns = [system.output, dist, dwell_fn]
+    for i in used:
+        md = system.modes[names[i]]
+        fns += [md.rhs, md.control]
+    key = (P.system.n_state, tuple(used), tuple(id(f) for f in fns))
+    with _SYS_LOCK:
+        hit = _SYS_CACHE.get(key)
+        if hit is not None and all(a is b for a, b in zip(hit[1], fns)):
+            return hit[0]
+        t_start = time.perf_counter()
+        n = system.n_state
+        g: dict[str, Any] = {"math": math, "np": np}
+        g["OUT"] = _compile_user(system.output, (_A1C,), "system.output")
+        g["DIST"] = _compile_user(dist, (_F8,), "system.disturbance")
+        g["NORM"] = norm2 if norm2 is not None else _norm_sqrt
+        ctrl_of = {}
+        for i in used:
+            md = system.modes[names[i]]
+            g[f"RHS_{i}"] = _compile_user(md.rhs, (_F8, _A1C, _A1C), f"system.modes[{names[i]!r}].rhs")
+            ctrl_of[i] = md.control is not None
+            if md.control is not None:
+                g[f"CTRL_{i}"] = _compile_user(md.control, (_F8, _A1C), f"system.modes[{names[i]!r}].control")
+        if dwell_fn is not None:
+            g["DWELL"] = _compile_user(dwell_fn, (types.int64, _F8), "supervisor.dwell", want_array=False)
+        src = _gen_source(n, used, ctrl_of, dwell_fn is not None)
+        fname = f"<supervisory-sysfn-{len(_SYS_CACHE)}>"
+        linecache.cache[fname] = (len(src), None, src.splitlines(True), fname)
+        exec(compile(src, fname, "exec"), g)
+        try:
+            sysfn = nb.njit(rk.SYSFN_SIG, nogil=True)(g["sysfn"])
+        except Exception as exc:
+            raise ConfigError("system", f"numba cannot combine the system's functions ({type(exc).__name__}: "
+                                        f"{str(exc).strip().splitlines()[0][:200]}); use engine='scipy'") from None
+        COMPILE_STATS["system"] = time.perf_counter() - t_start
+        _SYS_CACHE[key] = (sysfn, fns)
+        return sysfn
+
+
+def _tableau(method):
+    if not isinstance(method, str):
+        raise ConfigError("method", f"the numba engine takes a method name ('DOP853' or 'DOPRI5'), got {method!r}")
+    try:
+        return get_tableau(method)
+    except KeyError:
+        raise ConfigError("method", f"unknown numba method {method!r}; choose 'DOP853' or 'DOPRI5' "
+                                    f"(alias 'RK45'), or engine='scipy' for implicit methods") from None
+
+
+def prepare_arrays(P: Problem, method: str) -> dict:
+    """The numeric arguments of :func:`simulate_core` for ``P`` (everything but ``sysfn``, ``x0`` and ``te``)."""
+    tb = _tableau(method)
+    A, C, B, E0, E1, Dn = tb.kernel_arrays()
+    n = P.system.n_state
+    spec = P.spec
+    atol = np.concatenate([np.broadcast_to(np.asarray(P.atol, float), (n,)), np.full(3, np.min(P.atol))])
+    names = spec.mode_names
+    has_ctrl = np.array([P.system.modes[nm].control is not None for nm in names], dtype=np.bool_)
+    return dict(
+        kind=int(tb.dense_kind), A=A, C=C, B=B, E0=E0, E1=E1, Dn=Dn, ns=int(tb.n_stages),
+        error_exponent=-1.0 / (tb.error_order + 1), order_e=int(tb.error_order),
+        t0=float(P.t0), t1=float(P.t1), rtol=float(np.min(P.rtol)), atol=np.ascontiguousarray(atol),
+        max_step=float(P.max_step), first_step=math.nan if P.first_step is None else float(P.first_step),
+        max_switches=int(P.max_switches), max_steps=int(P.max_steps),
+        settle=math.nan if P.settle_level is None else float(P.settle_level), tail_start=float(P.tail_start),
+        n_ev=int(P.event_points), blow=float(P.blow_up), sup_kind=int(spec.kind),
+        levels=np.array(spec.levels, float), entry=np.array(spec.entry, float),
+        mode_index=np.array(spec.mode_index, np.int64), has_ctrl=has_ctrl,
+        dwell=np.array(spec.dwell, float), method_name=tb.name,
+    )
+
+
+def _core_args(sysfn, a, x0, keep_log, te):
+    return (sysfn, a["kind"], a["A"], a["C"], a["B"], a["E0"], a["E1"], a["Dn"], a["ns"], a["error_exponent"],
+            a["order_e"], x0, a["t0"], a["t1"], a["rtol"], a["atol"], a["max_step"], a["first_step"],
+            a["max_switches"], a["max_steps"], a["settle"], a["tail_start"], a["n_ev"], a["blow"], a["sup_kind"],
+            a["levels"], a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], keep_log, te)
+
+
+def _batch_args(sysfn, a, X0, idx, out_f, out_i):
+    return (sysfn, a["kind"], a["A"], a["C"], a["B"], a["E0"], a["E1"], a["Dn"], a["ns"], a["error_exponent"],
+            a["order_e"], X0, idx, a["t0"], a["t1"], a["rtol"], a["atol"], a["max_step"], a["first_step"],
+            a["max_switches"], a["max_steps"], a["settle"], a["tail_start"], a["n_ev"], a["blow"], a["sup_kind"],
+            a["levels"], a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], out_f, out_i)
+
+
+_I8 = types.int64
+_A2 = types.float64[:, ::1]
+_TAB = (_I8, _A2, _A1, _A1, _A1, _A1, _A2, _I8, _F8, _I8)
+_OPTS = (_F8, _F8, _F8, _A1, _F8, _F8, _I8, _I8, _F8, _F8, _I8, _F8, _I8, _A1, _A1, types.int64[::1],
+         types.boolean[::1], _A1)
+CORE_SIG = (rk.SYSFN_TYPE,) + _TAB + (_A1,) + _OPTS + (types.boolean, _A1)
+BATCH_SIG = (rk.SYSFN_TYPE,) + _TAB + (_A2, types.int64[::1]) + _OPTS + (_A2, types.int64[:, ::1])
+
+_entry_lock = threading.Lock()
+_entries: dict[str, Any] = {}
+
+
+def _entry(name):
+    """The cached, explicitly typed entry points (typed on the function *type*, so the disk cache hits)."""
+    e = _entries.get(name)
+    if e is None:
+        with _entry_lock:
+            e = _entries.get(name)
+            if e is None:
+                t_start = time.perf_counter()
+                if name == "core":
+                    e = nb.njit(CORE_SIG, cache=True, nogil=True)(_core_entry_py)
+                else:
+                    e = nb.njit(BATCH_SIG, cache=True, nogil=True)(_batch_entry_py)
+                COMPILE_STATS[f"kernel_{name}"] = time.perf_counter() - t_start
+                _entries[name] = e
+    return e
+
+
+def _core_entry_py(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, x0, t0, t1, rtol, atol,
+                   max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind, levels,
+                   entry, mode_index, has_ctrl, dwell, keep_log, te):
+    return simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, x0, t0, t1, rtol, atol,
+                         max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind,
+                         levels, entry, mode_index, has_ctrl, dwell, keep_log, te)
+
+
+def _batch_entry_py(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, X0, idx, t0, t1, rtol, atol,
+                    max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind, levels,
+                    entry, mode_index, has_ctrl, dwell, out_f, out_i):
+    batch_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, X0, idx, t0, t1, rtol, atol,
+               max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind, levels,
+               entry, mode_index, has_ctrl, dwell, out_f, out_i)
+
+
+# ---------------------------------------------------------------------------------------------
+# results
+# ---------------------------------------------------------------------------------------------
+
+
+def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, dict]:
+    """Status, message and failure info of one run from the kernel's outputs (the scipy engine's wording)."""
+    st = int(io[I_STATUS])
+    names = P.spec.mode_names
+    mname = names[int(io[I_FAILMODE])] if 0 <= int(io[I_FAILMODE]) < len(names) else "?"
+    msg = int(io[I_MSG])
+    tf = float(fo[F_TFAIL])
+    if st == ST_BAD_DWELL:
+        q = int(io[I_BADQ])
+        from ..supervisors import _check_dwell_value
+
+        _check_dwell_value(float(fo[F_BADVAL]), f"dwell({q}, {float(fo[F_BADS]):g})", allow_zero=(q == 0))
+        raise ConfigError(f"dwell({q}, {float(fo[F_BADS]):g})", f"invalid dwell time {float(fo[F_BADVAL])!r}")
+    if st == ST_COMPLETED:
+        return Status.COMPLETED, "reached the horizon", {}
+    if st == ST_MAX_SWITCHES:
+        return (Status.MAX_SWITCHES,
+                f"switch limit max_switches={P.max_switches} reached at t={float(fo[F_TFINAL]):.17g}", {})
+    if st == ST_NON_FINITE:
+        if msg == 0:
+            return (Status.NON_FINITE, f"mode {mname!r} returned a non-finite value at t={tf:.17g}",
+                    {"t_fail": tf, "mode": mname})
+        if msg == 1:
+            return (Status.NON_FINITE,
+                    f"mode {mname!r} returned a non-finite value at t={tf:.17g}; last finite state at "
+                    f"t={float(fo[F_TLAST]):.17g}",
+                    {"t_fail": tf, "mode": mname, "t_last": float(fo[F_TLAST])})
+        return (Status.NON_FINITE, f"the output is non-finite near t={tf:.17g}", {"t_fail": tf, "mode": mname})
+    if st == ST_STEP_SIZE:
+        if msg == 1:
+            return (Status.STEP_SIZE, f"step limit max_steps={P.max_steps} reached at t={tf:.17g}",
+                    {"t_fail": tf, "mode": mname})
+        return (Status.STEP_SIZE,
+                f"step size collapsed at t={tf:.17g} in mode {mname!r} ({method_name}); the mode may be stiff: try "
+                f"an implicit method such as method='BDF' or 'Radau' (engine='scipy')",
+                {"t_fail": tf, "mode": mname})
+    return (Status.BLOW_UP, f"|x| exceeded blow_up={P.blow_up:g} near t={tf:.17g} in mode {mname!r}",
+            {"t_fail": tf, "mode": mname})
+
+
+def run(P: Problem, method: str = "DOP853"):
+    """Simulate the validated problem ``P`` with the compiled engine; returns a :class:`SimulationResult`.
+
+    Parameters
+    ----------
+    P : Problem
+        From :func:`supervisory.engine.problem.prepare`.
+    method : {"DOP853", "DOPRI5"}
+        ``"RK45"`` is accepted as an alias of ``"DOPRI5"`` (the same tableau as scipy's ``RK45``).
+
+    Raises
+    ------
+    ConfigError
+        Unknown method, or a user function numba cannot compile (the message
+        names the function, e.g. ``system.modes['fast'].rhs``, and suggests
+        ``engine="scipy"``).
+    """
+    a = prepare_arrays(P, method)
+    sysfn = compile_system(P)
+    core = _entry("core")
+    te = np.array(P.t_eval, float) if P.keep_log else np.zeros(0)
+    fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last = core(
+        *_core_args(sysfn, a, np.array(P.x0, float), bool(P.keep_log), te))
+    status, message, info = status_message(P, fo, io, a["method_name"])
+    if status == Status.NON_FINITE and int(io[I_MSG]) == 1:
+        info["x_last"] = np.array(x_last)
+    nl = int(io[I_NLOG])
+    log = switch_log(P.spec, log_t[:nl], log_f[:nl], log_to[:nl], log_s[:nl])
+    ns_ = int(io[I_NSAMP])
+    info = {"engine": "numba", "method": a["method_name"], "rtol": P.rtol, "atol": P.atol, **info}
+    settle = float(fo[F_SETTLE])
+    res = build_result(
+        P, samples_t=samp_t[:ns_], samples_x=samp_x[:ns_], samples_q=samp_q[:ns_], log=log, quad=fo[F_J0:F_J2 + 1],
+        peak_y=float(fo[F_PEAK_Y]), peak_u=float(fo[F_PEAK_U]), settle_t=None if math.isnan(settle) else settle,
+        t_final=float(fo[F_TFINAL]), status=status, message=message, n_steps=int(io[I_STEPS]),
+        n_rhs=int(io[I_RHS]), q0=int(io[I_Q0]), info=info, n_switches=int(io[I_NSW]),
+    )
+    if not P.keep_log:
+        res = dataclasses.replace(res, metrics={**res.metrics, "min_gap": float(fo[F_MINGAP])})
+    return res
