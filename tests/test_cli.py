@@ -1,0 +1,335 @@
+"""The ``supervisory`` command: reproduce (JSON, CSV, markdown, table), analyze, bench, and error handling.
+
+The headline commands run in a subprocess through the installed entry point (as
+a user would); formatting details and the forwarding commands are checked in
+process through :func:`supervisory.cli.main`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import shutil
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+from supervisory import cli
+from supervisory.cases import lorenz as L
+from supervisory.cases import pendulum as Pd
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared" / "reference" / "paper_tables.json"
+PAPER = json.loads((SHARED if SHARED.exists() else REPO / "src/supervisory/data/paper_tables.json").read_text())
+TABLES = ("table1_no_disturbance", "table2_disturbance_eq9")
+CONTROLLERS = ("cancellation", "linear", "no_control", "supervisory")
+FUNCTIONALS = ("J_e", "J_a", "J_u")
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def _command() -> list[str]:
+    exe = Path(sys.executable).with_name("supervisory")
+    if exe.exists():
+        return [str(exe)]
+    found = shutil.which("supervisory")
+    return [found] if found else [sys.executable, "-m", "supervisory.cli"]
+
+
+def run(*args: str, cwd: Path | None = None, timeout: float = 600) -> subprocess.CompletedProcess:
+    env = {**os.environ, "COLUMNS": "200"}
+    return subprocess.run([*_command(), *args], capture_output=True, text=True, cwd=cwd, timeout=timeout, env=env)
+
+
+# ----------------------------------------------------------------------------- Lorenz, as a user runs it
+
+
+@pytest.fixture(scope="module")
+def lorenz_json(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lorenz")
+    proc = run("reproduce", "lorenz", "--format", "json", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout), out, proc
+
+
+def test_lorenz_json_is_one_object_shaped_like_paper_tables(lorenz_json):
+    data, _, proc = lorenz_json
+    assert isinstance(data, dict)
+    for table in TABLES:
+        assert set(data[table]) == set(CONTROLLERS)
+        for ctrl in CONTROLLERS:
+            assert set(data[table][ctrl]) == set(FUNCTIONALS)
+            for fn in FUNCTIONALS:
+                vals = data[table][ctrl][fn]
+                assert isinstance(vals, list) and len(vals) == 2
+                assert all(isinstance(v, float) for v in vals)
+    assert data["column_order"] == ["ic7", "ic8"]
+
+
+def test_lorenz_json_compares_with_the_paper(lorenz_json):
+    data, _, _ = lorenz_json
+    assert data["entry_ratio"] == L.DEFAULT_ENTRY_RATIO
+    assert "chi" in data["entry_ratio_note"]
+    assert data["chaotic"] == ["no_control"]
+    for table in TABLES:
+        for ctrl in CONTROLLERS:
+            for fn in FUNCTIONALS:
+                for i in range(2):
+                    paper = PAPER[table][ctrl][fn][i]
+                    ours = data[table][ctrl][fn][i]
+                    assert data["paper"][table][ctrl][fn][i] == paper
+                    dev = data["deviation"][table][ctrl][fn][i]
+                    if paper == 0:
+                        assert dev is None
+                    else:
+                        assert dev == pytest.approx((ours - paper) / abs(paper))
+                        if ctrl != "no_control":
+                            assert abs(dev) <= 0.10, (table, ctrl, fn, i, ours, paper)
+                    assert data["sensitive"][table][ctrl][fn][i] is (ctrl == "supervisory")
+    assert data["within_10pct"] is True
+    assert data["settings"]["engine"] == cli.DEFAULT_ENGINE
+    assert data["settings"]["rtol"] == L.RTOL and data["settings"]["atol"] == L.ATOL
+    # switching only under the supervisor, and it chatters in Table 1
+    assert data["n_switches"]["table1_no_disturbance"]["supervisory"][0] > 100
+    assert data["n_switches"]["table2_disturbance_eq9"]["cancellation"] == [0, 0]
+
+
+def test_lorenz_figures_written(lorenz_json):
+    data, out, _ = lorenz_json
+    names = {Path(p).name for p in data["figures"]}
+    assert {"fig3_cancellation.png", "fig4_supervisory.png"} <= names
+    assert {f"error_norm_{t}.png" for t in TABLES} <= names
+    assert {f"control_effort_{t}.png" for t in TABLES} <= names
+    for p in data["figures"]:
+        path = Path(p)
+        assert path.parent == out
+        assert path.read_bytes()[:8] == PNG and path.stat().st_size > 10_000
+
+
+def test_lorenz_json_stdout_has_nothing_else(lorenz_json):
+    _, _, proc = lorenz_json
+    assert proc.stdout.lstrip().startswith("{") and proc.stdout.rstrip().endswith("}")
+    assert "Traceback" not in proc.stderr
+
+
+def test_entry_sweep_json(tmp_path):
+    proc = run("reproduce", "lorenz", "--entry-sweep", "--ratios", "0.95,0.99", "--format", "json",
+               "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    rows = data["entry_sweep"]
+    assert [r["entry_ratio"] for r in rows] == [0.95, 0.99]
+    for r in rows:
+        for table in TABLES:
+            assert set(r[table]) == set(FUNCTIONALS)
+            assert len(r["n_switches"][table]) == 2
+    # more switches when the entry band shrinks (χ closer to Δ)
+    assert rows[1]["n_switches"]["table1_no_disturbance"][0] > rows[0]["n_switches"]["table1_no_disturbance"][0]
+    assert data["paper"]["table1_no_disturbance"]["supervisory"] == PAPER["table1_no_disturbance"]["supervisory"]
+    assert data["best_entry_ratio"] in (0.95, 0.99)
+    assert (tmp_path / "entry_sweep.png").read_bytes()[:8] == PNG
+
+
+# ----------------------------------------------------------------------------- pendulum
+
+
+def test_pendulum_json_and_figures(tmp_path):
+    proc = run("reproduce", "pendulum", "--format", "json", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert set(data["observers"]) == {"slow", "median", "fast", "hybrid"}
+    assert data["criteria"]["peak_ok"] and data["criteria"]["settle_ok"]
+    assert data["x0"] == list(Pd.X0) and data["e0_norm"] > 5
+    assert data["observers"]["hybrid"]["n_switches"] > 0
+    assert (tmp_path / "fig2_pendulum.png").read_bytes()[:8] == PNG
+
+
+@pytest.mark.parametrize("fmt", ["table", "markdown", "csv"])
+def test_pendulum_text_formats(fmt, tmp_path, capsys):
+    code = cli.main(["reproduce", "pendulum", "--format", fmt, "--no-figures", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert not any(tmp_path.iterdir())  # --no-figures
+    if fmt == "csv":
+        rows = list(csv.DictReader(io.StringIO(out)))
+        assert [r["observer"] for r in rows] == ["slow", "median", "fast", "hybrid"]
+        assert float(rows[3]["peak_e"]) > 5
+    else:
+        for name in ("slow", "median", "fast", "hybrid"):
+            assert name in out
+        assert "1.1" in out and "1.3" in out
+        if fmt == "markdown":
+            assert out.lstrip().startswith("| observer")
+
+
+# ----------------------------------------------------------------------------- Lorenz formatting (in process)
+
+
+@pytest.fixture(scope="module")
+def small_lorenz():
+    from supervisory.reproduce import reproduce_lorenz
+
+    return reproduce_lorenz(tables=("table1_no_disturbance",), controllers=("cancellation", "no_control"),
+                            n_samples=201)
+
+
+def test_lorenz_csv_rows(small_lorenz):
+    rows = list(csv.DictReader(io.StringIO(cli._lorenz_csv(small_lorenz))))
+    assert len(rows) == 2 * 3 * 2
+    r = next(r for r in rows if r["controller"] == "cancellation" and r["functional"] == "J_e" and r["ic"] == "ic7")
+    assert float(r["paper"]) == PAPER["table1_no_disturbance"]["cancellation"]["J_e"][0]
+    assert float(r["deviation"]) == pytest.approx((float(r["ours"]) - float(r["paper"])) / float(r["paper"]))
+    assert {r["chaotic"] for r in rows if r["controller"] == "no_control"} == {"True"}
+
+
+def test_lorenz_markdown_and_table_mark_chaotic_rows(small_lorenz):
+    md = cli._lorenz_markdown(small_lorenz)
+    assert "chaotic" in md and "does not give" in md and "Table 1" in md
+    assert f"r = {L.DEFAULT_ENTRY_RATIO:g}" in md
+    from rich.console import Console
+
+    con = Console(file=io.StringIO(), width=200)
+    cli._lorenz_rich(small_lorenz, con)
+    text = con.file.getvalue()
+    assert "magnitude only" in text and "paper / ours / deviation" in text
+
+
+# ----------------------------------------------------------------------------- errors
+
+
+def _one_error_line(proc: subprocess.CompletedProcess) -> str:
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("error: ")
+    assert "Traceback" not in proc.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["reproduce", "lorenz", "--entry-ratio", "1.5"], "partition.entry"),
+    (["reproduce", "lorenz", "--entry-ratio", "0"], "partition.entry"),
+    (["reproduce", "nosuchcase"], "nosuchcase"),
+    (["reproduce", "lorenz", "--format", "xml"], "--format"),
+    (["reproduce", "lorenz", "--engine", "gpu"], "--engine"),
+    (["reproduce", "lorenz", "--rtol", "-1"], "rtol"),
+    (["reproduce", "lorenz", "--rtol", "abc"], "--rtol"),
+    (["reproduce", "lorenz", "--entry-sweep", "--ratios", "0.5,x"], "--ratios"),
+    (["reproduce", "lorenz", "--entry-sweep", "--ratios", "0.9,1.2"], "ratios[1]"),
+    (["reproduce", "lorenz", "--no-such-option"], "--no-such-option"),
+    (["reproduce"], "CASE"),
+    (["nosuchcommand"], "nosuchcommand"),
+    (["reproduce", "pendulum", "--entry-sweep"], "lorenz"),
+])
+def test_bad_input_one_line_exit_2(args, needle):
+    proc = run(*args, timeout=120)
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    line = _one_error_line(proc)
+    assert needle in line
+    assert proc.stdout == ""
+
+
+def test_entry_ratio_message_is_the_config_error():
+    proc = run("reproduce", "lorenz", "--entry-ratio", "1.5", timeout=120)
+    assert _one_error_line(proc) == "error: partition.entry: entry ratio must lie in (0, 1), got 1.5"
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_debug_shows_traceback(where):
+    args = ["reproduce", "lorenz", "--entry-ratio", "1.5"]
+    args = ["--debug", *args] if where == "before" else [*args, "--debug"]
+    proc = run(*args, timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" in proc.stderr and "ConfigError" in proc.stderr
+    assert proc.stderr.rstrip().splitlines()[-1].startswith("error: partition.entry")
+
+
+def test_help_is_fast_and_light():
+    proc = run("--help", timeout=60)
+    assert proc.returncode == 0
+    for word in ("reproduce", "analyze", "bench"):
+        assert word in proc.stdout
+    code = ("import sys, supervisory.cli; "
+            "print(sorted(m for m in ('scipy', 'matplotlib', 'numba') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+def test_reproduce_help_lists_options():
+    proc = run("reproduce", "--help", timeout=60)
+    assert proc.returncode == 0
+    for opt in ("--out", "--format", "--entry-ratio", "--entry-sweep", "--engine", "--rtol", "--atol"):
+        assert opt in proc.stdout
+
+
+# ----------------------------------------------------------------------------- analyze and bench forwarding
+
+
+def test_analyze_calls_analyze_case_and_render(monkeypatch, capsys):
+    calls = {}
+    fake = types.ModuleType("supervisory.analyze")
+
+    def analyze_case(case, **options):
+        calls["case"] = case
+        return {"case": case, "ok": True}
+
+    def render(report, fmt):
+        calls["fmt"] = fmt
+        return json.dumps(report) if fmt == "json" else f"report for {report['case']}"
+
+    fake.analyze_case, fake.render = analyze_case, render
+    monkeypatch.setitem(sys.modules, "supervisory.analyze", fake)
+    assert cli.main(["analyze", "pendulum", "--format", "json"]) == 0
+    assert json.loads(capsys.readouterr().out) == {"case": "pendulum", "ok": True}
+    assert calls == {"case": "pendulum", "fmt": "json"}
+    assert cli.main(["analyze", "lorenz"]) == 0
+    assert capsys.readouterr().out.strip() == "report for lorenz"
+    assert cli.main(["analyze", "mars"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_analyze_config_error_is_one_line(monkeypatch, capsys):
+    from supervisory import ConfigError
+
+    fake = types.ModuleType("supervisory.analyze")
+
+    def analyze_case(case, **options):
+        raise ConfigError("analysis.levels[1]", "bad level")
+
+    fake.analyze_case, fake.render = analyze_case, lambda r, f: ""
+    monkeypatch.setitem(sys.modules, "supervisory.analyze", fake)
+    assert cli.main(["analyze", "lorenz"]) == 2
+    err = capsys.readouterr().err
+    assert err == "error: analysis.levels[1]: bad level\n"
+
+
+def test_bench_forwards_arguments(monkeypatch):
+    seen = {}
+    fake = types.ModuleType("supervisory.bench")
+
+    def main(argv):
+        seen["argv"] = argv
+        return 3
+
+    fake.main = main
+    monkeypatch.setitem(sys.modules, "supervisory.bench", fake)
+    assert cli.main(["bench", "--quick", "-n", "5", "lorenz", "--help", "--debug"]) == 3
+    assert seen["argv"] == ["--quick", "-n", "5", "lorenz", "--help", "--debug"]
+    assert cli.main(["bench"]) == 3
+    assert seen["argv"] == []
+
+
+def test_internal_error_is_one_line_exit_1(monkeypatch, capsys):
+    fake = types.ModuleType("supervisory.bench")
+
+    def main(argv):
+        raise RuntimeError("boom\nsecond line")
+
+    fake.main = main
+    monkeypatch.setitem(sys.modules, "supervisory.bench", fake)
+    assert cli.main(["bench"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "RuntimeError: boom second line" in err and "--debug" in err
