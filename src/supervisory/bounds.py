@@ -414,9 +414,11 @@ class SNorm:
 
     Notes
     -----
-    *Integral*: ``scipy.integrate.quad`` (adaptive Gauss–Kronrod) on each
-    interval between consecutive evaluation times, so cumulative values are
-    exact to the quadrature tolerance (``epsabs = epsrel = 1e-10``).
+    *Integral*: for one interval, ``scipy.integrate.quad`` (adaptive
+    Gauss–Kronrod, ``epsrel = 1e-10``); for cumulative values at many times, the
+    quadrature ODE ``I' = ω(|d(τ)|)`` integrated by DOP853 (``rtol = 1e-10``,
+    ``atol = 1e-13``) and read at the requested times — exact to that tolerance
+    for piecewise smooth ``d`` (give the discontinuity times as evaluation times).
 
     *Ess sup*: sampled.  ``|d|`` is evaluated at ``sup_points`` equally spaced
     points of each interval and, when the function is continuous, the largest
@@ -483,28 +485,45 @@ class SNorm:
         def nd(tau: float) -> float:
             return float(np.linalg.norm(np.atleast_1d(np.asarray(d(tau), dtype=float))))
 
-        integral = 0.0
-        sup = 0.0
         n = max(int(sup_points), 2)
-        for k in range(1, ts.size):
-            lo, hi = ts[k - 1], ts[k]
-            if hi > lo:
-                if self.a > 0.0:
-                    val, _ = quad(lambda tau: self.omega(nd(tau)), lo, hi, epsabs=1e-10, epsrel=1e-10, limit=200)
-                    integral += val
-                if self.b > 0.0:
+        if self.a > 0.0:
+            span = ts[-1] - ts[0]
+            if span > 0.0:
+                if ts.size == 2:
+                    val, _ = quad(lambda tau: self.omega(nd(tau)), ts[0], ts[1], epsabs=1e-12, epsrel=1e-10,
+                                  limit=500)
+                    integ = np.array([0.0, val])
+                else:
+                    # cumulative quadrature of ω(|d|) as the ODE I' = ω(|d(τ)|) (adaptive DOP853,
+                    # dense in time): far fewer evaluations of d than one quad per interval
+                    from scipy.integrate import solve_ivp
+
+                    sol = solve_ivp(lambda tau, y: [self.omega(nd(tau))], (ts[0], ts[-1]), [0.0],
+                                    method="DOP853", t_eval=ts, rtol=1e-10, atol=1e-13)
+                    if not sol.success:
+                        raise ConfigError("disturbance", f"quadrature of ω(|d|) failed: {sol.message}")
+                    integ = sol.y[0]
+                out += self.a * integ
+        if self.b > 0.0:
+            sup = 0.0
+            sups = np.zeros(ts.size)
+            for k in range(1, ts.size):
+                lo, hi = ts[k - 1], ts[k]
+                if hi > lo:
                     grid = np.linspace(lo, hi, n)
-                    v = np.array([nd(g) for g in grid[:-1]])  # [lo, hi): the sup is over a half-open set
+                    # for a continuous d the sup over [lo, hi) is the max over [lo, hi]
+                    v = np.array([nd(g) for g in grid])
                     j = int(np.argmax(v))
                     best = float(v[j])
-                    a_, b_ = grid[max(j - 1, 0)], grid[min(j + 1, n - 1)]
-                    if b_ > a_:
+                    if best >= sup:  # only a new maximum needs refining
+                        a_, b_ = grid[max(j - 1, 0)], grid[min(j + 1, n - 1)]
                         res = minimize_scalar(lambda tau: -nd(tau), bounds=(a_, b_), method="bounded",
                                               options=dict(xatol=1e-12 * max(1.0, abs(hi))))
-                        if res.success and -res.fun > best and a_ <= res.x < hi:
+                        if res.success and -res.fun > best:
                             best = float(-res.fun)
                     sup = max(sup, best)
-            out[k] = self.a * integral + self.b * sup
+                sups[k] = sup
+            out += self.b * sups
         return out
 
 
@@ -1231,7 +1250,7 @@ def _disturbance_fn(disturbance):
 
 def certify(result, bounds: Mapping[str, KLBound], supervisor, *, disturbance,
             gamma: Gain | None = None, norm: SNorm | None = None, tol: float = 1e-9,
-            sup_points: int = 9) -> Certificate:
+            sup_points: int = 9, S=None) -> Certificate:
     """Evaluate the applicable bound along a simulated result.
 
     * :class:`~supervisory.DwellTimeSupervisor` → Theorem 1 (UGSbound)
@@ -1259,6 +1278,11 @@ def certify(result, bounds: Mapping[str, KLBound], supervisor, *, disturbance,
         The common gain and the norm ``S`` it acts on (needed when ``d ≠ 0``).
     tol
         Absolute tolerance for a violation (integration error).
+    sup_points
+        See :meth:`SNorm.cumulative`.
+    S
+        Precomputed ``S[d, 0, t]`` at the result's sample times (optional; many runs
+        on the same time grid share it).
 
     Returns
     -------
@@ -1276,7 +1300,14 @@ def certify(result, bounds: Mapping[str, KLBound], supervisor, *, disturbance,
     if t.size == 0:
         raise ConfigError("result", "has no samples")
     s0 = float(s[0])
-    S = norm.cumulative(d, t, sup_points=sup_points) if d is not None else np.zeros_like(t)
+    if S is not None:
+        S = np.asarray(S, dtype=float)
+        if S.shape != t.shape:
+            raise ConfigError("S", f"must have the shape of result.t {t.shape}, got {S.shape}")
+    elif d is not None:
+        S = norm.cumulative(d, t, sup_points=sup_points)
+    else:
+        S = np.zeros_like(t)
     notes = []
     rep = None
     if isinstance(supervisor, DwellTimeSupervisor):
@@ -1383,11 +1414,19 @@ def certify_sampled(system, supervisor, bounds: Mapping[str, KLBound], x0s, t_sp
     min_m, min_rel, worst = math.inf, math.inf, -1
     s0s, bad, reach = [], [], []
     kind, guaranteed = "", True
+    d = _disturbance_fn(system)
+    cache: dict[bytes, np.ndarray] = {}
     for i, x0 in enumerate(x0s):
         res = simulate(system, supervisor, x0, t_span, **sim_options)
         if res.status.value != "completed":
             bad.append((i, res.status.value))
-        c = certify(res, bounds, supervisor, disturbance=system, gamma=gamma, norm=norm, tol=tol)
+        S = None
+        if d is not None and norm is not None:
+            key = np.asarray(res.t, dtype=float).tobytes()
+            if key not in cache:
+                cache[key] = norm.cumulative(d, res.t)
+            S = cache[key]
+        c = certify(res, bounds, supervisor, disturbance=system, gamma=gamma, norm=norm, tol=tol, S=S)
         kind, guaranteed = c.kind, c.guaranteed
         n_viol += 0 if c.ok else 1
         if c.min_margin < min_m:
