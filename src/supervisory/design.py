@@ -95,7 +95,10 @@ def optimal_switching_level(upper: KLBound, lower: KLBound, s: float, eps: float
     ``[ε/k_0, s]``, ``ln(k_1 s/Δ)/r_1 + ln(k_0 Δ/ε)/r_0``, affine in ``ln Δ``; below
     ``ε/k_0`` it is ``ln(k_1 s/Δ)/r_1``, decreasing.  The minimum is therefore at
     ``Δ = ε/k_0`` (the faster ``r_1`` wins) or at ``Δ = s`` (start with mode 0 at
-    once): the exponential case never gives an interior level.
+    once): the exponential case never gives an interior level.  As printed, the
+    objective charges ``𝒯_1(s, s) = ln(k_1)/r_1 > 0`` even for ``Δ = s`` (the
+    estimate ``β_1(s, 0) = k_1 s`` exceeds ``s``), so "mode 0 all the way"
+    (``time_lower_only``) is not among its candidates and may be shorter.
     """
     s = float(s)
     eps = float(eps)
