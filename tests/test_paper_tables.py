@@ -7,7 +7,7 @@
   ``rtol`` is clamped at ``100 eps`` ≈ 2.2e-14, as scipy does) changes no
   cancellation/linear cell by more than 1e-3 relative and no supervisory cell by
   more than 1e-2.  Table 1's supervisory ``J_a`` does not meet this (measured
-  1.1e-2 on scipy, 1.9e-2 on numba): it averages the error over the last 3 s
+  ~1.1e-2 on scipy, ~2e-2 on numba): it averages the error over the last 3 s
   while the supervisor chatters near Δ_1 (~5,000 switches), and the chattering
   pattern moves with the tolerance.  Those two cells are marked ``xfail``
   (non-strict) so the suite shows them; their values stay within 10 %.
@@ -149,8 +149,8 @@ def test_fixed_controller_cells_converged(base, tight, cell):
 
 _CHATTER = pytest.mark.xfail(
     strict=False,
-    reason="Table 1 supervisory J_a is not converged to 1e-2: measured relative change 1.1e-2 (scipy, "
-           "rtol 1e-12 -> 2.2e-14) and 1.9e-2 (numba, 1e-12 -> 1e-14); the supervisor chatters near Delta_1 "
+    reason="Table 1 supervisory J_a is not converged to 1e-2: measured relative change ~1.1e-2 (scipy, "
+           "rtol 1e-12 -> 2.2e-14) and ~2e-2 (numba, 1e-12 -> 1e-14); the supervisor chatters near Delta_1 "
            "(~5,000 switches) and J_a averages the last 3 s of that pattern",
 )
 

@@ -260,7 +260,7 @@ def _lorenz_markdown(rep) -> str:
             for fn in ("J_e", "J_a", "J_u"):
                 for ic in ("ic7", "ic8"):
                     c = rep.cell(tb, ctrl, fn, ic)
-                    d = _ratio_text(c.ours, c.paper) if c.chaotic else _dev(c.deviation)
+                    d = _ratio_text(c.ours, c.paper) if c.chaotic else ("paper 0" if c.deviation is None else _dev(c.deviation))
                     row.append(f"{_num(c.paper)} / {_num(c.ours)}{' †' if c.sensitive else ''} ({d})")
             lines.append("| " + " | ".join(row) + " |")
         lines.append("")
@@ -380,7 +380,8 @@ def _pendulum_rich(rep, console) -> None:
 
 
 def _pendulum_markdown(rep) -> str:
-    lines = ["| " + " | ".join(_PEND_COLS) + " |", "|" + "---|" * len(_PEND_COLS)]
+    cols = [c.replace("|", "\\|") for c in _PEND_COLS]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(r) + " |" for r in _pendulum_rows(rep)]
     lines += [""] + ["- " + n for n in _pendulum_notes(rep)]
     return "\n".join(lines) + "\n"

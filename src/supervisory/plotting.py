@@ -163,6 +163,7 @@ def lorenz_controller_figure(rep: "LorenzReproduction", controller: str,
     ax.set_xlabel("t [s]")
     if res.n_switches:
         ax.text(0.02, 0.95, f"{res.n_switches} switches", transform=ax.transAxes, va="top", fontsize=8)
+    fig.subplots_adjust(wspace=0.35)
     fig.suptitle(f"Lorenz synchronization, {_TABLE_TITLES.get(table, table)}, i.c. ({ic[2:]}), "
                  f"entry ratio {rep.entry_ratio:g}", fontsize=10)
     return fig
