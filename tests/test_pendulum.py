@@ -133,3 +133,17 @@ def test_bad_input_raises_config_error(kwargs, field):
     with pytest.raises(ConfigError) as err:
         reproduce_pendulum(**kwargs)
     assert field in str(err.value)
+
+
+def test_result_plot(paper, tmp_path):
+    res = paper.runs["hybrid"]
+    ax = res.plot(levels=Pd.LEVELS)
+    assert ax.get_yscale() == "log"
+    assert len(ax.lines) >= 1 + len(Pd.LEVELS) + 1  # |y|, the levels, the switch marks
+    marks = [ln for ln in ax.lines if ln.get_label().startswith("switches")]
+    assert len(marks) == 1 and len(marks[0].get_xdata()) == res.n_switches
+    ax.figure.savefig(tmp_path / "s.png")
+    ax = res.plot(what="x")
+    assert len([ln for ln in ax.lines if ln.get_label().startswith("x")]) == res.x.shape[1]
+    with pytest.raises(ConfigError):
+        res.plot(what="u")
