@@ -100,7 +100,7 @@ def _pendulum(options: dict) -> dict:
     from .supervisors import DwellTimeSupervisor, FixedMode
 
     known = dict(method="shifted", fraction=0.5, norm="l2", n_runs=200, seed=0, t_final=pc.T_FINAL,
-                 rtol=1e-8, atol=1e-10, n_samples=401, design=True, design_evaluations=120, design_runs=6,
+                 rtol=1e-8, atol=1e-10, n_samples=401, design=True, design_evaluations=80, design_runs=6,
                  cost="settle+wJ_u", weight=0.05, eps=pc.SETTLE_LEVEL, lmi=True, envelope=True, quick=False)
     unknown = set(options) - set(known)
     if unknown:
@@ -239,19 +239,23 @@ def _pendulum(options: dict) -> dict:
     x0s = pendulum_initial_states(int(o["n_runs"]), seed=int(o["seed"]))
     crow = []
     sampled = {}
+    e0s = np.hypot(x0s[:, 0] - x0s[:, 2], x0s[:, 1] - x0s[:, 3])
+    est_all = [B.corollary1_time(cdwell, c) for c in e0s]
     for lab, sup in (("paper partition (case)", case_sup), ("certified partition", csup)):
         for dist, sy in (("none", sys0), ("0.05 sin(0.3t)", sysd)):
-            sc = B.certify_sampled(sy, sup, bnds, x0s, (0.0, T), gamma=fam.gamma, norm=fam.norm,
-                                   reach_level=0.5 * sup.partition.levels[1] if dist == "none" else None, **sim)
+            cor1 = dist == "none" and isinstance(sup.dwell, B.DwellTimeFunction)
+            horizon = max(T, max(e.total for e in est_all) + 1.0) if cor1 else T
+            sim_h = dict(sim, n_samples=max(int(sim["n_samples"]), int(20 * horizon) + 1)) if cor1 else sim
+            sc = B.certify_sampled(sy, sup, bnds, x0s, (0.0, horizon), gamma=fam.gamma, norm=fam.norm,
+                                   reach_level=0.5 * sup.partition.levels[1] if cor1 else None, **sim_h)
             extra = ""
-            if dist == "none" and isinstance(sup.dwell, B.DwellTimeFunction):
-                est = [B.corollary1_time(sup.dwell, c) for c in
-                       np.hypot(x0s[:, 0] - x0s[:, 2], x0s[:, 1] - x0s[:, 3])]
+            if cor1:
+                est = est_all
                 ratios = [rt / e.total for rt, e in zip(sc.reach_times, est)]
                 exceed = sum(1 for rt, e in zip(sc.reach_times, est) if rt > e.total)
                 not_reached = sum(1 for rt in sc.reach_times if not math.isfinite(rt))
-                extra = (f"Corollary 1: measured/estimate max {max(ratios):.3g}, exceeded in {exceed} runs "
-                         f"({not_reached} not reached within T={T:g})")
+                extra = (f"Corollary 1 (d ≡ 0, horizon {horizon:.3g}): measured/estimate max {max(ratios):.3g}, "
+                         f"exceeded in {exceed} runs, {not_reached} not reached")
                 sampled[f"{lab}|{dist}|corollary1"] = dict(max_ratio=max(ratios), exceeded=exceed,
                                                             not_reached=not_reached)
             sampled[f"{lab}|{dist}"] = sc.summary()
@@ -371,10 +375,13 @@ def _lorenz(options: dict) -> dict:
                          n_samples=int(o["n_samples"]))
             cert = B.certify(r, {"cancellation": b_cancel}, sup, disturbance=sy, gamma=g_cancel, norm=B.SNorm.sup())
             certs[f"{ic}|{'eq9' if dist else 'none'}"] = cert.summary()
-            crow.append([ic, "eq. (9)" if dist else "none", cert.s0, cert.min_margin, cert.min_relative_margin,
+            m1 = float(np.min(cert.margin[1:])) if cert.margin.size > 1 else math.nan
+            crow.append([ic, "eq. (9)" if dist else "none", cert.s0, cert.min_margin, m1, cert.min_relative_margin,
                          len(cert.violations)])
     tables.append(_table(f"Certificate of the cancellation mode's estimate (T = {T:g})",
-                         ["ic", "disturbance", "|e(0)|", "min margin", "min rel. margin", "violations"], crow))
+                         ["ic", "disturbance", "|e(0)|", "min margin", "min margin, t > 0", "min rel. margin",
+                          "violations"], crow,
+                         ["gain 1: the bound equals |e(0)| at t = 0, so the smallest margin is 0 there."]))
     report = dict(case="lorenz", options=o, elapsed=time.perf_counter() - t_start,
                   modes=dict(cancellation=dict(gain=1.0, rate=c, gamma=1.0 / c, norm="sup", validity="global"),
                              linear=dict(gain=b_lin.gain, rate=b_lin.rate, alpha=lin.alpha, condition=lin.condition,
@@ -400,7 +407,7 @@ def analyze_case(case: str, **options: Any) -> dict:
     **options
         Pendulum: ``method`` (``"shifted"``/``"plain"``), ``fraction`` (0.5), ``norm``
         (``"l2"``/``"sup"``), ``n_runs`` (200), ``seed``, ``t_final`` (20), ``rtol``,
-        ``atol``, ``n_samples``, ``design`` (True), ``design_evaluations`` (120),
+        ``atol``, ``n_samples``, ``design`` (True), ``design_evaluations`` (80),
         ``design_runs`` (6), ``cost`` (``"settle+wJ_u"``), ``weight`` (0.05), ``eps``
         (0.05), ``lmi`` (True), ``envelope`` (True), ``quick`` (False: fewer runs).
         Lorenz: ``t_final``, ``rtol``, ``atol``, ``n_samples``, ``quick``.
@@ -434,7 +441,7 @@ def render(report: dict, fmt: str = "table") -> str:
         out = [f"# {head}", ""]
         for t in tables:
             out += [f"## {t['title']}", ""]
-            out.append("| " + " | ".join(t["columns"]) + " |")
+            out.append("| " + " | ".join(c.replace("|", "\\|") for c in t["columns"]) + " |")
             out.append("|" + "---|" * len(t["columns"]))
             for r in t["rows"]:
                 out.append("| " + " | ".join(_fmt(v).replace("|", "\\|") for v in r) + " |")
