@@ -66,7 +66,8 @@ hysteresis_guards = _logic_jit("hysteresis_guards")
 dwell_guards = _logic_jit("dwell_guards")
 first_crossing = _logic_jit("first_crossing")
 next_sample_level = _logic_jit("next_sample_level")
-norm2 = _logic_jit("norm2") if hasattr(logic, "norm2") else None
+norm2 = _logic_jit("norm2")
+peak_candidate = _logic_jit("peak_candidate")
 
 KIND_FIXED = logic.KIND_FIXED
 KIND_HYSTERESIS = logic.KIND_HYSTERESIS
@@ -162,6 +163,89 @@ def _brent(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, level, xa, xb, fa, fb, x
         if not math.isfinite(fcur):
             return xcur, False
     return xcur, True
+
+
+@_jit
+def _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, x1, x2, sign, xatol, maxfun):
+    """Max (``sign > 0``) or min of ``s`` on ``[x1, x2]``: scipy's bounded Brent (``minimize_scalar(bounded)``)."""
+    sqrt_eps = math.sqrt(2.2e-16)
+    golden_mean = 0.5 * (3.0 - math.sqrt(5.0))
+    a = x1
+    b = x2
+    fulc = a + golden_mean * (b - a)
+    nfc = fulc
+    xf = fulc
+    rat = 0.0
+    e = 0.0
+    x = xf
+    fx = -sign * _s_at(sysfn, m, kind, ta, h, y_old, F, nF, x, buf, n)
+    num = 1
+    ffulc = fx
+    fnfc = fx
+    xm = 0.5 * (a + b)
+    tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+    tol2 = 2.0 * tol1
+    while abs(xf - xm) > (tol2 - 0.5 * (b - a)):
+        golden = True
+        if abs(e) > tol1:
+            golden = False
+            r = (xf - nfc) * (fx - ffulc)
+            q = (xf - fulc) * (fx - fnfc)
+            p = (xf - fulc) * q - (xf - nfc) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            r = e
+            e = rat
+            if (abs(p) < abs(0.5 * q * r)) and (p > q * (a - xf)) and (p < q * (b - xf)):
+                rat = (p + 0.0) / q
+                x = xf + rat
+                if ((x - a) < tol2) or ((b - x) < tol2):
+                    si = np.sign(xm - xf) + (1.0 if (xm - xf) == 0 else 0.0)
+                    rat = tol1 * si
+            else:
+                golden = True
+        if golden:
+            if xf >= xm:
+                e = a - xf
+            else:
+                e = b - xf
+            rat = golden_mean * e
+        si = np.sign(rat) + (1.0 if rat == 0 else 0.0)
+        x = xf + si * max(abs(rat), tol1)
+        fu = -sign * _s_at(sysfn, m, kind, ta, h, y_old, F, nF, x, buf, n)
+        num += 1
+        if fu <= fx:
+            if x >= xf:
+                a = xf
+            else:
+                b = xf
+            fulc = nfc
+            ffulc = fnfc
+            nfc = xf
+            fnfc = fx
+            xf = x
+            fx = fu
+        else:
+            if x < xf:
+                a = x
+            else:
+                b = x
+            if (fu <= fnfc) or (nfc == xf):
+                fulc = nfc
+                ffulc = fnfc
+                nfc = x
+                fnfc = fu
+            elif (fu <= ffulc) or (fulc == xf) or (fulc == nfc):
+                fulc = x
+                ffulc = fu
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if num >= maxfun:
+            break
+    return xf, _s_at(sysfn, m, kind, ta, h, y_old, F, nF, xf, buf, n)
 
 
 @_jit
@@ -363,44 +447,62 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
             nb_ = min(nb_, tail_start)
         if dwell_end > t:
             nb_ = min(nb_, dwell_end)
-        # --- a fresh solver on [t, nb_] -------------------------------------------------------
-        ok = rk.eval_aug(sysfn, m, tail_on, t, z, f)
-        n_rhs += 1
-        if not ok:
-            status = ST_NON_FINITE
-            fo[F_TFAIL] = t
-            io[I_FAILMODE] = m
-            io[I_MSG] = 0
-            break
-        if math.isnan(first_step):
-            h_abs, ok = rk.select_initial_step(sysfn, m, tail_on, t, z, nb_, max_step, f, order_e, rtol, atol,
-                                               work, work2)
-            n_rhs += 1
-            if not ok:
-                status = ST_NON_FINITE
-                fo[F_TFAIL] = t + h_abs
-                io[I_FAILMODE] = m
-                io[I_MSG] = 0
-                break
-        else:
-            h_abs = min(first_step, nb_ - t)
+        # --- a fresh solver on [t, nb_]; a mode that fails (NaN/Inf) inside a step is restarted from the
+        # last finite state with max_step half the distance to the failure (at most 100 restarts per
+        # segment), so that the failure time is located, as in the scipy engine
+        t_bad = math.inf
+        n_retry = 0
+        ms = max_step
+        need = True
         ts = t
         y[:] = z
         s_prev = s_cur
         switched = False
+        nf_stop = False
         while True:
-            code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, tail_on, kind, ts, y, f, h_abs, nb_, max_step, rtol,
+            if need:
+                need = False
+                ok = rk.eval_aug(sysfn, m, tail_on, ts, y, f)
+                n_rhs += 1
+                if ok:
+                    if not math.isnan(first_step):
+                        h_abs = min(first_step, nb_ - ts, ms)
+                    elif ms < max_step:
+                        h_abs = min(ms, nb_ - ts)
+                    else:
+                        h_abs, ok = rk.select_initial_step(sysfn, m, tail_on, ts, y, nb_, ms, f, order_e, rtol,
+                                                           atol, work, work2)
+                        n_rhs += 1
+                        if not ok:
+                            t_bad = min(t_bad, ts + h_abs)
+                else:
+                    t_bad = min(t_bad, ts)
+                if not ok:
+                    gap = t_bad - ts
+                    n_retry += 1
+                    if n_retry > 100 or not gap > 1e-12 * max(1.0, abs(ts)):
+                        nf_stop = True
+                        break
+                    ms = min(max_step, 0.5 * gap)
+                    need = True
+                    continue
+            code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, tail_on, kind, ts, y, f, h_abs, nb_, ms, rtol,
                                                      atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, work)
             n_rhs += nev
             if code == rk.STEP_NON_FINITE:
-                status = ST_NON_FINITE
-                fo[F_TFAIL] = t_new
-                fo[F_TLAST] = ts
-                x_last[:] = y[:n]
-                io[I_FAILMODE] = m
-                io[I_MSG] = 1
-                break
+                t_bad = min(t_bad, t_new)
+                gap = t_bad - ts
+                n_retry += 1
+                if n_retry > 100 or not gap > 1e-12 * max(1.0, abs(ts)):
+                    nf_stop = True
+                    break
+                ms = min(max_step, 0.5 * gap)
+                need = True
+                continue
             if code == rk.STEP_TOO_SMALL:
+                if math.isfinite(t_bad):  # the step collapsed while closing in on a failure of the mode
+                    nf_stop = True
+                    break
                 status = ST_STEP_SIZE
                 fo[F_TFAIL] = ts
                 io[I_FAILMODE] = m
@@ -415,17 +517,19 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                 break
             ta = ts
             tb = t_new
-            ok, t_bad = rk.dense_prepare(sysfn, m, tail_on, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, work)
+            ok, t_stage = rk.dense_prepare(sysfn, m, tail_on, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, work)
             if kind == rk.KIND_DOP853:
                 n_rhs += S - ns - 1
-            if not ok:
-                status = ST_NON_FINITE
-                fo[F_TFAIL] = t_bad
-                fo[F_TLAST] = ts
-                x_last[:] = y[:n]
-                io[I_FAILMODE] = m
-                io[I_MSG] = 1
-                break
+            if not ok:  # DOP853's extra dense-output stages
+                t_bad = min(t_bad, t_stage)
+                gap = t_bad - ts
+                n_retry += 1
+                if n_retry > 100 or not gap > 1e-12 * max(1.0, abs(ts)):
+                    nf_stop = True
+                    break
+                ms = min(max_step, 0.5 * gap)
+                need = True
+                continue
             # interior points of the dense output
             tl[0] = ta
             sv[0] = s_prev
@@ -459,11 +563,31 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                 io[I_MSG] = 2
                 break
             i, which = first_crossing(sv, lo, hi)
+            a = tl[i - 1] if i > 0 else ta
+            b = tl[i] if i > 0 else tb
+            # excursions beyond a level that start and end between two samples (a touch with a tiny
+            # overshoot): parabolic detector on each triple of samples before the first sign change,
+            # then the extremum of s on the interpolant decides (as the scipy engine)
+            cmax = i if i > 0 else n_ev
+            for c in range(1, cmax):
+                hit = 0
+                for sg in (1, -1):
+                    lev = hi if sg > 0 else lo
+                    if peak_candidate(tl[c - 1], tl[c], tl[c + 1], sv[c - 1], sv[c], sv[c + 1], lev, sg):
+                        tm, sm = _extremum(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl[c - 1], tl[c + 1], sg,
+                                           4.0 * EPS * max(1.0, abs(tl[c + 1])), 200)
+                        if (sm > hi) if sg > 0 else (sm < lo):
+                            if hit == 0 or tm < b:
+                                hit = sg
+                                a = tl[c - 1]
+                                b = tm
+                if hit != 0:
+                    i = c + 1
+                    which = hit
+                    break
             if i > 0:
                 level = lo if which < 0 else hi
                 target = lo_t if which < 0 else hi_t
-                a = tl[i - 1]
-                b = tl[i]
                 fa = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, a, buf, n) - level
                 fb = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, b, buf, n) - level
                 if fa == 0.0:
@@ -498,10 +622,13 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                     samp_x[ie] = buf[:n]
                     samp_q[ie] = q
                     ie += 1
-                tl[i] = r
-                sv[i] = sr
-                Xb[i] = work2
-                peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xb, i + 1,
+                pk = 0
+                while pk < i and tl[pk] < r:
+                    pk += 1
+                tl[pk] = r
+                sv[pk] = sr
+                Xb[pk] = work2
+                peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xb, pk + 1,
                                                   peak_y, peak_u, settle_on, settle, settle_t)
                 t = r
                 z[:] = work2
@@ -530,6 +657,19 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
             ts = t_new
             if finished:
                 break
+            if tb > t_bad:
+                # past a transient failure: back to the normal step limit
+                t_bad = math.inf
+                n_retry = 0
+                ms = max_step
+                need = True
+        if nf_stop:
+            status = ST_NON_FINITE
+            fo[F_TFAIL] = t_bad
+            fo[F_TLAST] = ts
+            x_last[:] = y[:n]
+            io[I_FAILMODE] = m
+            io[I_MSG] = 1
         if status != ST_COMPLETED:
             break
         if switched:
@@ -854,8 +994,9 @@ def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, d
         return (Status.NON_FINITE, f"the output is non-finite near t={tf:.17g}", {"t_fail": tf, "mode": mname})
     if st == ST_STEP_SIZE:
         if msg == 1:
-            return (Status.STEP_SIZE, f"step limit max_steps={P.max_steps} reached at t={tf:.17g}",
-                    {"t_fail": tf, "mode": mname})
+            return (Status.STEP_SIZE, f"step limit max_steps={P.max_steps} reached at t={tf:.17g} in mode "
+                    f"{mname!r} ({method_name}); the mode may be stiff: try an implicit method such as "
+                    f"method='BDF' or 'Radau' (engine='scipy')", {"t_fail": tf, "mode": mname})
         return (Status.STEP_SIZE,
                 f"step size collapsed at t={tf:.17g} in mode {mname!r} ({method_name}); the mode may be stiff: try "
                 f"an implicit method such as method='BDF' or 'Radau' (engine='scipy')",

@@ -1,0 +1,274 @@
+"""Benchmarks of the engines on the Lorenz case study (issue 3 §5), callable as ``supervisory bench``.
+
+Measures in one run, on the same cases (the supervisory Lorenz runs from (7) and
+(8), with and without the disturbance (9), entry ratio 0.99, ``T = 30``,
+``rtol = 1e-9``, ``atol = 1e-12``):
+
+(a) a plain hand-written ``solve_ivp`` loop with terminal events, restarted at
+    each switch, as a user would write it (the peer we compare against);
+(b) ``engine="scipy"``; (c) ``engine="numba"`` single runs;
+(d) batches of Lorenz runs with the slave's initial state uniform in
+    ``[-15, 15]^3`` (fixed seed, master as in (7)) on 1 and on all cores;
+
+plus the growth of the cost with the horizon (``T = 30, 300, 3000``) and the
+time to the first result in a new process (cold and warm JIT cache).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+__all__ = ["main", "run_benchmarks", "handwritten_loop"]
+
+RTOL, ATOL, T_FINAL, ENTRY = 1e-9, 1e-12, 30.0, 0.99
+
+
+def handwritten_loop(disturbed: bool, x0, t1: float = T_FINAL, rtol: float = RTOL, atol: float = ATOL):
+    """A user's supervisory Lorenz loop: ``solve_ivp`` with terminal events, restarted at every switch.
+
+    Returns ``(J_e, J_u, n_switches)``.
+    """
+    from scipy.integrate import solve_ivp
+
+    sigma, beta, rho, lam, alpha = 10.0, 8.0 / 3.0, 28.0, 0.1, 28.0
+    k = rho + sigma - 2.0 * math.sqrt((1.0 - lam) * sigma)
+    levels = [0.0, 0.1, 1.0, 5.0]
+    entry = [ENTRY * v for v in levels[1:]]
+    modes = ["none", "linear", "cancel", "none"]
+    amp = 1.0 if disturbed else 0.0
+
+    def control(mode, x):
+        e1 = x[0] - x[3]
+        if mode == "cancel":
+            return np.array([(k - x[5]) * e1, x[4] * e1])
+        if mode == "linear":
+            return np.array([alpha * e1, 0.0])
+        return np.zeros(2)
+
+    def make_rhs(mode):
+        def rhs(t, z):
+            x = z[:6]
+            u = control(mode, x)
+            e = x[:3] - x[3:]
+            return [sigma * (x[1] - x[0]) + 5.0 * amp * math.sin(0.5 * t),
+                    x[0] * (rho - x[2]) - x[1] - 5.0 * amp * math.cos(0.1 * t),
+                    x[0] * x[1] - beta * x[2] + 2.5 * amp * math.sin(t),
+                    sigma * (x[4] - x[3]),
+                    x[3] * (rho - x[5]) - x[4] + u[0],
+                    x[3] * x[4] - beta * x[5] + u[1],
+                    e @ e, u @ u]
+        return rhs
+
+    def interval(s):
+        q = 0
+        for i in range(1, 4):
+            if s >= levels[i]:
+                q = i
+        return q
+
+    z = np.concatenate([np.asarray(x0, float), [0.0, 0.0]])
+    t = 0.0
+    q = interval(np.linalg.norm(z[:3] - z[3:6]))
+    n_sw = 0
+    while t < t1:
+        events = []
+        if q > 0:
+            def down(tt, zz, lv=entry[q - 1]):
+                return np.linalg.norm(zz[:3] - zz[3:6]) - lv
+            down.terminal, down.direction = True, -1
+            events.append(down)
+        if q < 3:
+            def up(tt, zz, lv=levels[q + 1]):
+                return np.linalg.norm(zz[:3] - zz[3:6]) - lv
+            up.terminal, up.direction = True, 1
+            events.append(up)
+        sol = solve_ivp(make_rhs(modes[q]), (t, t1), z, method="DOP853", rtol=rtol, atol=atol, events=events)
+        t, z = sol.t[-1], sol.y[:, -1]
+        if sol.status == 1:
+            hit = [i for i, te in enumerate(sol.t_events) if len(te)]
+            fired_down = q > 0 and hit[0] == 0
+            q = q - 1 if fired_down else q + 1
+            n_sw += 1
+    return z[6] / t1, z[7] / t1, n_sw
+
+
+def _median_time(fn, repeats: int) -> tuple[float, Any]:
+    ts, out = [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts), out
+
+
+_FIRST_RESULT = r"""
+import time, sys
+t0 = time.perf_counter()
+import supervisory as sv
+from supervisory.cases import lorenz as L
+r = sv.simulate(L.lorenz_system(False), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic7"), (0, 30),
+                engine="numba", rtol=1e-9, atol=1e-12)
+t1 = time.perf_counter()
+from supervisory.engine import numba_engine as ne
+print(t1 - t0, r.metrics["n_switches"], ne.COMPILE_STATS.get("system", 0.0), ne.COMPILE_STATS.get("kernel_core", 0.0))
+"""
+
+
+def _new_process(cache_dir: str | None) -> dict:
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    t = time.perf_counter()
+    out = subprocess.run([sys.executable, "-W", "ignore", "-c", _FIRST_RESULT], capture_output=True, text=True,
+                         env=env, check=True)
+    wall = time.perf_counter() - t
+    inner, nsw, t_sys, t_kernel = (float(v) for v in out.stdout.split())
+    return dict(wall_s=wall, in_process_s=inner, n_switches=nsw, compile_system_s=t_sys, load_kernel_s=t_kernel)
+
+
+def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int = 1, horizons=(30.0, 300.0, 3000.0),
+                   seed: int = 12345, new_process: bool = True, progress=print) -> dict:
+    """Run every measurement and return them as a JSON-serialisable dict (medians in seconds)."""
+    import supervisory as sv
+    from supervisory.cases import lorenz as L
+
+    kw = dict(rtol=RTOL, atol=ATOL)
+    sup = L.lorenz_supervisors(ENTRY)["supervisory"]
+    out: dict[str, Any] = {"settings": dict(rtol=RTOL, atol=ATOL, T=T_FINAL, entry_ratio=ENTRY, repeats=repeats,
+                                            batch_size=batch_size, cores=os.cpu_count(), seed=seed)}
+    if new_process:
+        progress("new process, cold JIT cache ...")
+        with tempfile.TemporaryDirectory() as d:
+            cold = _new_process(d)
+            progress("new process, warm JIT cache ...")
+            warm = _new_process(d)
+        out["new_process"] = {"cold_cache": cold, "warm_cache": warm}
+    cases = []
+    for ic in ("ic7", "ic8"):
+        for dist in (False, True):
+            system = L.lorenz_system(dist)
+            x0 = L.initial_state(ic)
+            name = f"{ic}{'+d' if dist else ''}"
+            progress(f"case {name}: warm-up ...")
+            sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="numba", **kw)
+            progress(f"case {name}: hand-written solve_ivp loop ...")
+            t_loop, (je_loop, _, nsw_loop) = _median_time(lambda: handwritten_loop(dist, x0), loop_repeats)
+            progress(f"case {name}: engine='scipy' ...")
+            t_sp, r_sp = _median_time(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="scipy", **kw),
+                                      max(1, min(repeats, 2)))
+            progress(f"case {name}: engine='numba' ...")
+            t_nb, r_nb = _median_time(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="numba", **kw),
+                                      max(5, repeats))
+            cases.append(dict(case=name, handwritten_s=t_loop, scipy_s=t_sp, numba_s=t_nb,
+                              n_switches=dict(handwritten=nsw_loop, scipy=int(r_sp.metrics["n_switches"]),
+                                              numba=int(r_nb.metrics["n_switches"])),
+                              J_e=dict(handwritten=float(je_loop), scipy=r_sp.metrics["J_e"], numba=r_nb.metrics["J_e"]),
+                              speedup_numba_vs_handwritten=t_loop / t_nb, speedup_numba_vs_scipy=t_sp / t_nb))
+    out["single"] = cases
+    # batches
+    rng = np.random.default_rng(seed)
+    X = np.column_stack([np.tile(L.MASTER0, (batch_size, 1)), rng.uniform(-15.0, 15.0, (batch_size, 3))])
+    batches = []
+    for dist in (False, True):
+        system = L.lorenz_system(dist)
+        sv.simulate_batch(system, sup, X[:4], (0.0, T_FINAL), **kw)  # warm-up
+        row = {"disturbed": dist, "runs": batch_size}
+        for w in (1, os.cpu_count() or 1):
+            progress(f"batch of {batch_size} ({'with' if dist else 'without'} disturbance), workers={w} ...")
+            t_b, b = _median_time(lambda: sv.simulate_batch(system, sup, X, (0.0, T_FINAL), workers=w, **kw),
+                                  1 if batch_size > 200 else repeats)
+            row[f"workers_{w}_s"] = t_b
+            row["mean_switches"] = float(np.mean(b.n_switches))
+            row["statuses"] = {s: int(np.sum(b.status == s)) for s in set(b.status)}
+        ncore = os.cpu_count() or 1
+        row["speedup_all_cores"] = row["workers_1_s"] / row[f"workers_{ncore}_s"]
+        batches.append(row)
+    out["batch"] = batches
+    # horizons
+    system = L.lorenz_system(False)
+    hz = []
+    for T in horizons:
+        progress(f"horizon T={T:g} ...")
+        t_h, r = _median_time(lambda: sv.simulate(system, sup, L.initial_state("ic7"), (0.0, T), engine="numba",
+                                                  keep_log=False, **kw), 3 if T <= 300 else 1)
+        hz.append(dict(T=T, seconds=t_h, n_switches=int(r.metrics["n_switches"]), n_steps=r.n_steps,
+                       seconds_per_unit_time=t_h / T, switches_per_unit_time=r.metrics["n_switches"] / T))
+    out["horizons"] = hz
+    return out
+
+
+def _table(res: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    t = Table(title=f"Lorenz supervisory runs, T={T_FINAL:g}, rtol={RTOL:g}, atol={ATOL:g} (medians)")
+    for c in ("case", "switches (loop/scipy/numba)", "hand-written loop", "engine=scipy", "engine=numba",
+              "numba vs loop", "numba vs scipy"):
+        t.add_column(c, justify="right")
+    for c in res["single"]:
+        ns = c["n_switches"]
+        t.add_row(c["case"], f"{ns['handwritten']}/{ns['scipy']}/{ns['numba']}", f"{c['handwritten_s'] * 1e3:.0f} ms",
+                  f"{c['scipy_s'] * 1e3:.0f} ms", f"{c['numba_s'] * 1e3:.1f} ms",
+                  f"{c['speedup_numba_vs_handwritten']:.0f}x", f"{c['speedup_numba_vs_scipy']:.0f}x")
+    con.print(t)
+    bt = Table(title="batches (slave uniform in [-15, 15]^3)")
+    ncore = res["settings"]["cores"]
+    for c in ("disturbance", "runs", "mean switches", "1 core", f"{ncore} cores", "speed-up"):
+        bt.add_column(c, justify="right")
+    for b in res["batch"]:
+        bt.add_row("yes" if b["disturbed"] else "no", str(b["runs"]), f"{b['mean_switches']:.0f}",
+                   f"{b['workers_1_s']:.2f} s", f"{b[f'workers_{ncore}_s']:.2f} s", f"{b['speedup_all_cores']:.2f}x")
+    con.print(bt)
+    ht = Table(title="cost vs horizon (numba, case ic7, keep_log=False)")
+    for c in ("T", "seconds", "switches", "s / unit time", "switches / unit time"):
+        ht.add_column(c, justify="right")
+    for h in res["horizons"]:
+        ht.add_row(f"{h['T']:g}", f"{h['seconds']:.3f}", str(h["n_switches"]), f"{h['seconds_per_unit_time'] * 1e3:.3f} ms",
+                   f"{h['switches_per_unit_time']:.1f}")
+    con.print(ht)
+    if "new_process" in res:
+        npc = res["new_process"]
+        con.print(f"new process, import + build Lorenz + first simulation: cold JIT cache "
+                  f"{npc['cold_cache']['wall_s']:.2f} s (in-process {npc['cold_cache']['in_process_s']:.2f} s), "
+                  f"warm cache {npc['warm_cache']['wall_s']:.2f} s (in-process {npc['warm_cache']['in_process_s']:.2f} s; "
+                  f"user functions compile {npc['warm_cache']['compile_system_s']:.2f} s)")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (``python benchmarks/lorenz.py``, ``supervisory bench``)."""
+    p = argparse.ArgumentParser(prog="supervisory bench", description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="bench_lorenz.json", help="JSON file to write (default bench_lorenz.json)")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--batch-size", type=int, default=1000)
+    p.add_argument("--horizons", default="30,300,3000")
+    p.add_argument("--no-new-process", action="store_true", help="skip the time-to-first-result measurement")
+    p.add_argument("--quiet", action="store_true")
+    a = p.parse_args(argv)
+    import warnings
+
+    warnings.filterwarnings("ignore", message=".*First-class function type feature is experimental.*")
+    res = run_benchmarks(repeats=a.repeats, batch_size=a.batch_size,
+                         horizons=tuple(float(v) for v in a.horizons.split(",")),
+                         new_process=not a.no_new_process,
+                         progress=(lambda *_: None) if a.quiet else (lambda m: print(m, file=sys.stderr)))
+    with open(a.out, "w") as fh:
+        json.dump(res, fh, indent=2)
+    _table(res)
+    print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
