@@ -25,7 +25,8 @@ from hypothesis import strategies as st
 
 import supervisory as sv
 
-RATES = (-3.0, -2.0, -1.0, -0.5, 0.5, 1.0, 2.0, 3.0)
+# a small pool: the compiled engine compiles once per set of modes a partition uses (15 sets here)
+RATES = (-2.0, -1.0, 1.0, 3.0)
 OMEGA = 2.0
 T_END = 2.0
 MAX_SW = 60
