@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from ..result import SimulationResult, Status, SwitchLog
+from . import logic
 from .problem import Problem
 
 
@@ -55,7 +56,7 @@ def build_result(P: Problem, *, samples_t, samples_x, samples_q, log, quad, peak
     qs = np.asarray(samples_q, dtype=np.int64)
     h = P.system.output
     ys = np.array([np.asarray(h(x), dtype=float).reshape(-1) for x in xs]).reshape(len(ts), P.n_output)
-    ss = np.sqrt(np.sum(ys * ys, axis=1))
+    ss = np.array([logic.norm2(y) for y in ys]) if len(ts) else np.zeros(0)
     names = tuple(spec.mode_names[spec.mode_index[q]] for q in qs)
     metrics = metrics_from(P, quad, peak_y, peak_u, log.t, settle_t, t_final, n_switches)
     return SimulationResult(

@@ -121,14 +121,14 @@ def next_sample_level(s_values, level):
 def norm2(y):
     """Euclidean norm of ``y`` without underflow or overflow (``|y|`` of order 1e-300 stays exact)."""
     scale = 0.0
-    for i in range(y.shape[0]):
+    for i in range(len(y)):
         a = abs(y[i])
         if a > scale:
             scale = a
     if scale == 0.0 or not math.isfinite(scale):
         return scale if not math.isnan(scale) else math.nan
     acc = 0.0
-    for i in range(y.shape[0]):
+    for i in range(len(y)):
         r = y[i] / scale
         acc += r * r
     return scale * math.sqrt(acc)
