@@ -188,11 +188,13 @@ def simulate_batch(
 
         a = ne.prepare_arrays(P, method)
         sysfn = ne.compile_system(P)
-        entry = ne._entry("batch")
+        # every run goes through the very same compiled entry point as a single run, so a batch
+        # gives bit-for-bit the numbers of the runs one by one (a separately compiled batch
+        # kernel may be optimised differently by LLVM); the kernel releases the GIL
+        core = ne._entry("core")
         out_f = np.zeros((R, ne.NFO))
         out_i = np.zeros((R, ne.NIO), np.int64)
-        chunk = max(1, min(16, R // (8 * nw) or 1))
-        starts = list(range(0, R, chunk))
+        te0 = np.zeros(0)
         lock = threading.Lock()
         nxt = [0]
         errors: list[BaseException] = []
@@ -201,19 +203,20 @@ def simulate_batch(
             try:
                 while True:
                     with lock:
-                        k = nxt[0]
+                        r = nxt[0]
                         nxt[0] += 1
-                    if k >= len(starts):
+                    if r >= R:
                         return
-                    idx = np.arange(starts[k], min(starts[k] + chunk, R), dtype=np.int64)
-                    entry(*ne._batch_args(sysfn, a, X, idx, out_f, out_i))
+                    fo, io = core(*ne._core_args(sysfn, a, np.ascontiguousarray(X[r]), False, te0))[:2]
+                    out_f[r, :] = fo
+                    out_i[r, :] = io
             except BaseException as exc:  # pragma: no cover - re-raised below
                 errors.append(exc)
 
         if nw == 1:
             worker()
         else:
-            threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(nw, len(starts)))]
+            threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(nw, R))]
             for th in threads:
                 th.start()
             for th in threads:

@@ -70,52 +70,46 @@ def _make_functions(sigma, beta, rho, lam, alpha, disturbed):
     k_cancel = rho + sigma - 2.0 * math.sqrt((1.0 - lam) * sigma)
     dist_on = 1.0 if disturbed else 0.0
 
+    # The functions return tuples: the numba engine then needs no heap allocation per
+    # evaluation (the scipy engine takes tuples as well); each is written out in full
+    # (no helper calls) so that numba compiles it as it is.
     def disturbance(t):
-        return np.array([5.0 * math.sin(0.5 * t) * dist_on, -5.0 * math.cos(0.1 * t) * dist_on,
-                         2.5 * math.sin(t) * dist_on])
+        return (5.0 * math.sin(0.5 * t) * dist_on, -5.0 * math.cos(0.1 * t) * dist_on, 2.5 * math.sin(t) * dist_on)
 
     def output(x):
-        return np.array([x[0] - x[3], x[1] - x[4], x[2] - x[5]])
+        return (x[0] - x[3], x[1] - x[4], x[2] - x[5])
 
     def ctrl_cancel(t, x):
         e1 = x[0] - x[3]
-        return np.array([(k_cancel - x[5]) * e1, x[4] * e1])
+        return ((k_cancel - x[5]) * e1, x[4] * e1)
 
     def ctrl_linear(t, x):
-        return np.array([alpha * (x[0] - x[3]), 0.0])
+        return (alpha * (x[0] - x[3]), 0.0)
 
-    # Each right-hand side is written out in full (no helper calls) so that numba
-    # can compile it as it is.
     def rhs_cancel(t, x, d):
         e1 = x[0] - x[3]
-        out = np.empty(6)
-        out[0] = sigma * (x[1] - x[0]) + d[0]
-        out[1] = x[0] * (rho - x[2]) - x[1] + d[1]
-        out[2] = x[0] * x[1] - beta * x[2] + d[2]
-        out[3] = sigma * (x[4] - x[3])
-        out[4] = x[3] * (rho - x[5]) - x[4] + (k_cancel - x[5]) * e1
-        out[5] = x[3] * x[4] - beta * x[5] + x[4] * e1
-        return out
+        return (sigma * (x[1] - x[0]) + d[0],
+                x[0] * (rho - x[2]) - x[1] + d[1],
+                x[0] * x[1] - beta * x[2] + d[2],
+                sigma * (x[4] - x[3]),
+                x[3] * (rho - x[5]) - x[4] + (k_cancel - x[5]) * e1,
+                x[3] * x[4] - beta * x[5] + x[4] * e1)
 
     def rhs_linear(t, x, d):
-        out = np.empty(6)
-        out[0] = sigma * (x[1] - x[0]) + d[0]
-        out[1] = x[0] * (rho - x[2]) - x[1] + d[1]
-        out[2] = x[0] * x[1] - beta * x[2] + d[2]
-        out[3] = sigma * (x[4] - x[3])
-        out[4] = x[3] * (rho - x[5]) - x[4] + alpha * (x[0] - x[3])
-        out[5] = x[3] * x[4] - beta * x[5]
-        return out
+        return (sigma * (x[1] - x[0]) + d[0],
+                x[0] * (rho - x[2]) - x[1] + d[1],
+                x[0] * x[1] - beta * x[2] + d[2],
+                sigma * (x[4] - x[3]),
+                x[3] * (rho - x[5]) - x[4] + alpha * (x[0] - x[3]),
+                x[3] * x[4] - beta * x[5])
 
     def rhs_free(t, x, d):
-        out = np.empty(6)
-        out[0] = sigma * (x[1] - x[0]) + d[0]
-        out[1] = x[0] * (rho - x[2]) - x[1] + d[1]
-        out[2] = x[0] * x[1] - beta * x[2] + d[2]
-        out[3] = sigma * (x[4] - x[3])
-        out[4] = x[3] * (rho - x[5]) - x[4]
-        out[5] = x[3] * x[4] - beta * x[5]
-        return out
+        return (sigma * (x[1] - x[0]) + d[0],
+                x[0] * (rho - x[2]) - x[1] + d[1],
+                x[0] * x[1] - beta * x[2] + d[2],
+                sigma * (x[4] - x[3]),
+                x[3] * (rho - x[5]) - x[4],
+                x[3] * x[4] - beta * x[5])
 
     return dict(
         disturbance=disturbance, output=output, ctrl_cancel=ctrl_cancel, ctrl_linear=ctrl_linear,

@@ -745,8 +745,21 @@ def _jitted(fn):
     return nb.njit(fn)
 
 
+def _vector_kind(rt):
+    """``("array", None)``, ``("tuple", count)`` or ``None`` for a numba return type."""
+    if isinstance(rt, types.Array) and rt.ndim == 1 and isinstance(rt.dtype, (types.Float, types.Integer)):
+        return ("array", None)
+    if isinstance(rt, types.BaseTuple) and all(isinstance(e, (types.Float, types.Integer)) for e in rt.types):
+        return ("tuple", len(rt.types))
+    return None
+
+
 def _compile_user(fn, argtypes, field, want_array=True):
-    """Compile one user function for ``argtypes``; ``ConfigError`` naming ``field`` if numba cannot."""
+    """Compile one user function for ``argtypes``; ``ConfigError`` naming ``field`` if numba cannot.
+
+    Returns ``(dispatcher, return_type)``.  Vector results may be 1-D arrays or
+    tuples of numbers; tuples need no heap allocation, so they are the fast choice.
+    """
     try:
         disp = _jitted(fn)
         disp.compile(argtypes)
@@ -764,15 +777,32 @@ def _compile_user(fn, argtypes, field, want_array=True):
             f"Python callables",
         ) from None
     if want_array:
-        if not (isinstance(rt, types.Array) and rt.ndim == 1 and isinstance(rt.dtype, (types.Float, types.Integer))):
-            raise ConfigError(field, f"must return a 1-D float array for the numba engine, returns {rt}; "
-                                     f"use engine='scipy' otherwise")
+        if _vector_kind(rt) is None:
+            raise ConfigError(field, f"must return a 1-D float array or a tuple of numbers for the numba engine, "
+                                     f"returns {rt}; use engine='scipy' otherwise")
     elif not isinstance(rt, (types.Float, types.Integer)):
         raise ConfigError(field, f"must return a number for the numba engine, returns {rt}")
-    return disp
+    return disp, rt
 
 
-def _gen_source(n, used, ctrl_of, has_dwell):
+def _sumsq(var, vk, acc, w, indent):
+    """Generated lines adding ``|var|²`` to ``acc`` (unrolled for tuples)."""
+    if vk[0] == "tuple":
+        terms = " + ".join(f"{var}[{k}] * {var}[{k}]" for k in range(vk[1])) or "0.0"
+        w(f"{indent}{acc} += {terms}")
+    else:
+        w(f"{indent}for k in range({var}.shape[0]):")
+        w(f"{indent}    {acc} += {var}[k] * {var}[k]")
+
+
+def _as_floats(var, vk, w, indent):
+    """Generated line turning a tuple result into a homogeneous float tuple (so ``norm2`` can index it)."""
+    if vk[0] == "tuple":
+        items = ", ".join(f"float({var}[{k}])" for k in range(vk[1]))
+        w(f"{indent}{var} = ({items}{',' if vk[1] == 1 else ''})")
+
+
+def _gen_source(n, used, ctrl_of, has_dwell, kinds):
     L = []
     w = L.append
     w("def sysfn(op, m, t, z, out):")
@@ -783,29 +813,29 @@ def _gen_source(n, used, ctrl_of, has_dwell):
     for j, i in enumerate(used):
         w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
         w(f"            dx = RHS_{i}(t, x, d)")
-        w(f"            for k in range({n}):")
-        w("                out[k] = dx[k]")
+        for k in range(n):
+            w(f"            out[{k}] = dx[{k}]")
         if ctrl_of[i]:
             w(f"            u = CTRL_{i}(t, x)")
-            w("            for k in range(u.shape[0]):")
-            w("                uu += u[k] * u[k]")
+            _sumsq("u", kinds[f"CTRL_{i}"], "uu", w, "            ")
     w("        else:")
     w("            for k in range(%d):" % n)
     w("                out[k] = math.nan")
     w("        y = OUT(x)")
     w("        yy = 0.0")
-    w("        for k in range(y.shape[0]):")
-    w("            yy += y[k] * y[k]")
+    _sumsq("y", kinds["OUT"], "yy", w, "        ")
     w(f"        out[{n}] = yy")
     w(f"        out[{n + 1}] = uu")
     w("        return 0.0")
     w("    elif op == 1:")
     w("        y = OUT(x)")
+    _as_floats("y", kinds["OUT"], w, "        ")
     w("        return NORM(y)")
     w("    elif op == 2:")
     for j, i in enumerate([i for i in used if ctrl_of[i]]):
         w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
         w(f"            u = CTRL_{i}(t, x)")
+        _as_floats("u", kinds[f"CTRL_{i}"], w, "            ")
         w("            return NORM(u)")
     w("        return 0.0")
     w("    else:")
@@ -821,13 +851,22 @@ def _norm_sqrt(y):
     return math.sqrt(acc)
 
 
+_NO_DISTURBANCE = np.zeros(0)
+
+
+@nb.njit(cache=True)
+def _no_disturbance(t):
+    # a constant (read-only) empty array: no allocation per evaluation
+    return _NO_DISTURBANCE
+
+
 def compile_system(P: Problem):
     """The compiled ``sysfn`` of ``P``'s system (cached per set of user functions)."""
     system = P.system
     spec = P.spec
     names = spec.mode_names
     used = sorted(set(int(i) for i in spec.mode_index))
-    dist = system.disturbance_fn()
+    dist = system.disturbance if system.disturbance is not None else _no_disturbance
     dwell_fn = spec.dwell_fn if spec.kind == KIND_DWELL else None
     fns = [system.output, dist, dwell_fn]
     for i in used:
@@ -841,19 +880,25 @@ def compile_system(P: Problem):
         t_start = time.perf_counter()
         n = system.n_state
         g: dict[str, Any] = {"math": math, "np": np}
-        g["OUT"] = _compile_user(system.output, (_A1C,), "system.output")
-        g["DIST"] = _compile_user(dist, (_F8,), "system.disturbance")
+        kinds: dict[str, Any] = {}
+        g["OUT"], rt = _compile_user(system.output, (_A1C,), "system.output")
+        kinds["OUT"] = _vector_kind(rt)
+        g["DIST"], d_type = _compile_user(dist, (_F8,), "system.disturbance")
         g["NORM"] = norm2 if norm2 is not None else _norm_sqrt
         ctrl_of = {}
         for i in used:
             md = system.modes[names[i]]
-            g[f"RHS_{i}"] = _compile_user(md.rhs, (_F8, _A1C, _A1C), f"system.modes[{names[i]!r}].rhs")
+            g[f"RHS_{i}"], rt = _compile_user(md.rhs, (_F8, _A1C, d_type), f"system.modes[{names[i]!r}].rhs")
+            vk = _vector_kind(rt)
+            if vk[0] == "tuple" and vk[1] != n:
+                raise ConfigError(f"system.modes[{names[i]!r}].rhs", f"returns {vk[1]} values, the state has {n}")
             ctrl_of[i] = md.control is not None
             if md.control is not None:
-                g[f"CTRL_{i}"] = _compile_user(md.control, (_F8, _A1C), f"system.modes[{names[i]!r}].control")
+                g[f"CTRL_{i}"], rt = _compile_user(md.control, (_F8, _A1C), f"system.modes[{names[i]!r}].control")
+                kinds[f"CTRL_{i}"] = _vector_kind(rt)
         if dwell_fn is not None:
-            g["DWELL"] = _compile_user(dwell_fn, (types.int64, _F8), "supervisor.dwell", want_array=False)
-        src = _gen_source(n, used, ctrl_of, dwell_fn is not None)
+            g["DWELL"], _ = _compile_user(dwell_fn, (types.int64, _F8), "supervisor.dwell", want_array=False)
+        src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds)
         fname = f"<supervisory-sysfn-{len(_SYS_CACHE)}>"
         linecache.cache[fname] = (len(src), None, src.splitlines(True), fname)
         exec(compile(src, fname, "exec"), g)

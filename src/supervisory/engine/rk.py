@@ -117,24 +117,32 @@ def select_initial_step(sysfn, m, tail, t0, y0, t_bound, max_step, f0, order, rt
 def rk_step(sysfn, m, tail, t, y, f, h, A, C, B, ns, K, y_new, work):
     """One explicit RK step of size ``h`` (stages ``0..ns-1``, then the FSAL stage ``ns``).
 
-    Fills ``K[0..ns]`` and ``y_new``; returns ``(finite, t_last_stage)``.
+    Fills ``K[0..ns]`` and ``y_new``; returns ``(finite, t_last_stage)``.  The
+    stage sums run over the state index innermost (independent, vectorisable
+    updates rather than one long dependent chain per component).
     """
     N = y.shape[0]
     for i in range(N):
         K[0, i] = f[i]
     for s in range(1, ns):
         for i in range(N):
-            acc = 0.0
-            for j in range(s):
-                acc += K[j, i] * A[s, j]
-            work[i] = y[i] + acc * h
+            work[i] = y[i]
+        for j in range(s):
+            a = A[s, j] * h
+            if a != 0.0:
+                for i in range(N):
+                    work[i] += K[j, i] * a
         if not eval_aug(sysfn, m, tail, t + C[s] * h, work, K[s]):
             return False, t + C[s] * h
     for i in range(N):
-        acc = 0.0
-        for j in range(ns):
-            acc += K[j, i] * B[j]
-        y_new[i] = y[i] + h * acc
+        y_new[i] = 0.0
+    for j in range(ns):
+        b = B[j]
+        if b != 0.0:
+            for i in range(N):
+                y_new[i] += K[j, i] * b
+    for i in range(N):
+        y_new[i] = y[i] + h * y_new[i]
     return eval_aug(sysfn, m, tail, t + h, y_new, K[ns]), t + h
 
 
