@@ -68,13 +68,16 @@ def initial_state(ic: str = "ic7") -> np.ndarray:
 
 def _make_functions(sigma, beta, rho, lam, alpha, disturbed):
     k_cancel = rho + sigma - 2.0 * math.sqrt((1.0 - lam) * sigma)
-    dist_on = 1.0 if disturbed else 0.0
 
     # The functions return tuples: the numba engine then needs no heap allocation per
     # evaluation (the scipy engine takes tuples as well); each is written out in full
     # (no helper calls) so that numba compiles it as it is.
-    def disturbance(t):
-        return (5.0 * math.sin(0.5 * t) * dist_on, -5.0 * math.cos(0.1 * t) * dist_on, 2.5 * math.sin(t) * dist_on)
+    if disturbed:
+        def disturbance(t):
+            return (5.0 * math.sin(0.5 * t), -5.0 * math.cos(0.1 * t), 2.5 * math.sin(t))
+    else:
+        def disturbance(t):  # d ≡ 0 without evaluating the sines
+            return (0.0, 0.0, 0.0)
 
     def output(x):
         return (x[0] - x[3], x[1] - x[4], x[2] - x[5])
