@@ -40,10 +40,33 @@ __all__ = [
 ]
 
 
-def __getattr__(name):
-    # heavy or optional parts are imported on first use
-    if name == "simulate_batch":
-        from .batch import simulate_batch
+_LAZY = {
+    "simulate_batch": "batch",
+    "BatchResult": "batch",
+    **{n: "bounds" for n in (
+        "KLBound", "ExponentialKL", "Gain", "LinearGain", "PowerGain", "SNorm", "lure_gain",
+        "partition_from_bounds", "DwellTimeFunction", "check_assumption2", "theorem1_bound", "theorem2_bound",
+        "corollary1_time", "corollary3_time", "certify", "certify_sampled")},
+    **{n: "observers" for n in ("lyapunov_certificate", "solve_lmi9", "lure_family", "pendulum_family")},
+    "fit_exponential_envelope": "empirical",
+    **{n: "design" for n in ("optimal_switching_level", "certified_levels", "design_partition")},
+    **{n: "analyze" for n in ("analyze_case", "render")},
+}
 
-        return simulate_batch
-    raise AttributeError(f"module 'supervisory' has no attribute {name!r}")
+__all__ += sorted(n for n in _LAZY if n not in __all__)
+
+
+def __getattr__(name):
+    # heavier parts (numba batches, the analysis toolkit) are imported on first use
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'supervisory' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
