@@ -13,8 +13,10 @@ K = [10, 25]).  The paper's supervisor is the dwell-time supervisor (eq. 3) on
 dwell ``T_min = 0.01``; the disturbance is ``d = 0.05 sin(0.3 t)``.
 
 The paper gives neither the initial condition nor the entry levels χ: we use
-``x(0) = (0.5, 0)``, ``z(0) = (-3.5, -4)`` (so ``|e(0)| = 5.66 > 5``) and an entry
-ratio of 0.9 (``χ_q = 0.9 Δ_{q+1}``); both are parameters.
+``x(0) = (0.5, 0)``, ``z(0) = (-5, -1.5)`` (so ``e(0) = (5.5, 1.5)``,
+``|e(0)| = 5.70 > 5``: the fast observer peaks at ``|e| = 9.0`` from there) and an
+entry ratio of 0.9 (``χ_q = 0.9 Δ_{q+1}``); both are parameters.  See
+docs/pendulum.md for how the outcome depends on the direction of ``e(0)``.
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ GAINS = {name: (l1 + l2, l1 * l2) for name, (l1, l2) in POLES.items()}
 LEVELS = (0.1, 2.0, 5.0)
 INTERVAL_MODES = ("median", "fast", "median", "slow")
 T_MIN = 0.01
-X0 = (0.5, 0.0, -3.5, -4.0)
+X0 = (0.5, 0.0, -5.0, -1.5)
 DEFAULT_ENTRY_RATIO = 0.9
 T_FINAL = 20.0
 SETTLE_LEVEL = 0.05
