@@ -23,6 +23,8 @@ from __future__ import annotations
 import dataclasses
 import linecache
 import math
+import os
+import sys
 import threading
 import time
 import types as pytypes
@@ -42,7 +44,7 @@ from .tableaux import get_tableau
 
 __all__ = ["run", "compile_system", "prepare_arrays", "simulate_core", "COMPILE_STATS"]
 
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+_jit = rk.cached_jit()
 
 # The supervisor rules: the very functions of logic.py, compiled.  They call each other by
 # global name, so each is compiled as a copy whose globals see the compiled versions.
@@ -96,7 +98,7 @@ COMPILE_STATS: dict[str, float] = {}
 # ---------------------------------------------------------------------------------------------
 
 
-@_jit
+@rk.cached_jit(inline="always")
 def _s_at(sysfn, m, kind, ta, h, y_old, F, nF, tt, buf, n):
     rk.dense_eval(kind, ta, h, y_old, F, nF, tt, buf, n)
     return sysfn(1, m, tt, buf, buf)
@@ -371,20 +373,54 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
     N = n + 3
     S = A.shape[0]
     nF = 7 if kind == rk.KIND_DOP853 else Dn.shape[1]
+    # reference-count-free views of the inputs (the caller keeps them alive) and of the work
+    # arrays (their owners are kept alive to the end by rk.keep): no atomic incref/decref in the loop
+    A = rk.borrow(A)
+    C = rk.borrow(C)
+    B = rk.borrow(B)
+    E0 = rk.borrow(E0)
+    E1 = rk.borrow(E1)
+    Dn = rk.borrow(Dn)
+    x0 = rk.borrow(x0)
+    atol = rk.borrow(atol)
+    levels = rk.borrow(levels)
+    entry = rk.borrow(entry)
+    mode_index = rk.borrow(mode_index)
+    has_ctrl = rk.borrow(has_ctrl)
+    dwell = rk.borrow(dwell)
+    te = rk.borrow(te)
     fo = np.zeros(NFO)
     io = np.zeros(NIO, np.int64)
-    # work arrays (allocated once per run)
-    K = np.zeros((S, N))
-    Fd = np.zeros((nF, N))
-    f = np.zeros(N)
-    y = np.zeros(N)
-    y_new = np.zeros(N)
-    work = np.zeros(N)
-    work2 = np.zeros(N)
-    buf = np.zeros(N)
-    tl = np.zeros(n_ev + 1)
-    sv = np.zeros(n_ev + 1)
-    Xb = np.zeros((n_ev + 1, N))
+    # work arrays (allocated once per run, in one block)
+    nwork = S * N + nF * N + 9 * N + 2 * (n_ev + 1) + (n_ev + 1) * N
+    work_owner = np.zeros(nwork)
+    wk = rk.borrow(work_owner)
+    o = 0
+    K = wk[o:o + S * N].reshape((S, N))
+    o += S * N
+    Fd = wk[o:o + nF * N].reshape((nF, N))
+    o += nF * N
+    f = wk[o:o + N]
+    o += N
+    y = wk[o:o + N]
+    o += N
+    y_new = wk[o:o + N]
+    o += N
+    work = wk[o:o + N]
+    o += N
+    work2 = wk[o:o + N]
+    o += N
+    buf = wk[o:o + N]
+    o += N
+    z = wk[o:o + N]
+    o += N
+    z_run = wk[o:o + N]
+    o += N
+    tl = wk[o:o + n_ev + 1]
+    o += n_ev + 1
+    sv = wk[o:o + n_ev + 1]
+    o += n_ev + 1
+    Xb = wk[o:o + (n_ev + 1) * N].reshape((n_ev + 1, N))
     cap = 64 if keep_log else 0
     log_t = np.zeros(cap)
     log_f = np.zeros(cap, np.int64)
@@ -397,7 +433,6 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
     x_last = np.zeros(n)
     ie = 0
 
-    z = np.zeros(N)
     z[:n] = x0
     t = t0
     s_cur = sysfn(1, 0, t0, z, buf)
@@ -422,7 +457,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
         settle_t = t0
     status = ST_COMPLETED
     t_run = t
-    z_run = z.copy()
+    z_run[:] = z
 
     if sup_kind == KIND_HYSTERESIS:
         lo, lo_t, hi, hi_t = hysteresis_guards(levels, entry, q)
@@ -706,6 +741,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
     io[I_NSAMP] = ie
     io[I_QFINAL] = q
     io[I_NLOG] = nsw if keep_log else 0
+    rk.keep(work_owner)
     return fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last
 
 
@@ -737,12 +773,66 @@ _SYS_CACHE: dict = {}
 _SYS_LOCK = threading.Lock()
 
 
+_PLAIN = (int, float, complex, bool, str, bytes, type(None))
+
+
+def _plain_value(v):
+    if isinstance(v, _PLAIN):
+        return True
+    if isinstance(v, tuple):
+        return all(_plain_value(e) for e in v)
+    return isinstance(v, np.ndarray) and v.dtype.kind in "biufc"
+
+
+def _cache_identity(fn):
+    """A string that identifies ``fn``'s compiled code completely, or ``None`` if it cannot be cached safely.
+
+    Only plain Python functions from a real source file qualify, whose closure
+    cells hold plain values (numbers, strings, tuples of them, numeric arrays)
+    and whose global names refer only to modules (``math``, ``np``): numba freezes
+    globals and closure values into the compiled code, so anything else could make
+    a cached copy stale.  The identity covers the file's contents, the code object
+    and the closure values.
+    """
+    import hashlib
+    import inspect
+    import os
+    import pickle
+
+    if not isinstance(fn, pytypes.FunctionType):
+        return None
+    code = fn.__code__
+    try:
+        path = inspect.getfile(fn)
+    except TypeError:
+        return None
+    if not os.path.isfile(path):
+        return None
+    if any(isinstance(c, pytypes.CodeType) for c in code.co_consts):
+        return None
+    for name in code.co_names:
+        if name in fn.__globals__ and not isinstance(fn.__globals__[name], pytypes.ModuleType):
+            return None
+    cells = tuple(c.cell_contents for c in fn.__closure__ or ())
+    if not all(_plain_value(v) for v in cells):
+        return None
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        h.update(fh.read())
+    h.update(repr((path, fn.__qualname__, code.co_firstlineno, code.co_code, code.co_consts, code.co_names,
+                   code.co_varnames)).encode())
+    h.update(pickle.dumps(cells, protocol=4))
+    return h.hexdigest()
+
+
 def _jitted(fn):
     from numba.core.registry import CPUDispatcher
 
     if isinstance(fn, CPUDispatcher):
         return fn
-    return nb.njit(fn)
+    # a user function that can be cached safely is cached on disk (numba's index key covers its code and
+    # closure values; the source file stamp covers the rest, see _cache_identity)
+    return nb.njit(cache=_cache_identity(fn) is not None)(fn)
 
 
 def _vector_kind(rt):
@@ -860,6 +950,47 @@ def _no_disturbance(t):
     return _NO_DISTURBANCE
 
 
+def _sysfn_file(src, fns, kinds, stamp):
+    """A real source file for the generated ``sysfn`` so that numba can cache it, or ``None``.
+
+    The file lives in the numba cache directory under a name that hashes the
+    generated source, the engine and the complete identity of every user function
+    (:func:`_cache_identity`): different user functions can never share a cached
+    ``sysfn``.  ``None`` if a user function cannot be cached safely.
+    """
+    import hashlib
+    import os
+    import tempfile
+
+    from numba.core.registry import CPUDispatcher
+
+    h = hashlib.sha256(src.encode())
+    h.update(stamp)
+    h.update(repr(sorted((k, str(v)) for k, v in kinds.items())).encode())
+    for fn in fns:
+        if fn is None or fn is _no_disturbance:
+            h.update(repr(fn is None).encode())
+            continue
+        py = fn.py_func if isinstance(fn, CPUDispatcher) else fn
+        ident = _cache_identity(py)
+        if ident is None or (isinstance(fn, CPUDispatcher) and fn.targetoptions.get("cache") is not True):
+            return None
+        h.update(ident.encode())
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(tempfile.gettempdir(), "supervisory-numba")
+    folder = os.path.join(base, "supervisory_sysfn")
+    path = os.path.join(folder, f"sysfn_{h.hexdigest()[:32]}.py")
+    try:
+        os.makedirs(folder, exist_ok=True)
+        if not os.path.isfile(path):
+            tmp = f"{path}.{os.getpid()}.{threading.get_ident()}.tmp"
+            with open(tmp, "w") as fh:
+                fh.write(src)
+            os.replace(tmp, path)
+    except OSError:
+        return None
+    return path
+
+
 def compile_system(P: Problem):
     """The compiled ``sysfn`` of ``P``'s system (cached per set of user functions)."""
     system = P.system
@@ -899,11 +1030,21 @@ def compile_system(P: Problem):
         if dwell_fn is not None:
             g["DWELL"], _ = _compile_user(dwell_fn, (types.int64, _F8), "supervisor.dwell", want_array=False)
         src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds)
-        fname = f"<supervisory-sysfn-{len(_SYS_CACHE)}>"
-        linecache.cache[fname] = (len(src), None, src.splitlines(True), fname)
+        fname = _sysfn_file(src, fns, kinds, rk.ENGINE_STAMP)
+        cache = fname is not None
+        if fname is None:
+            fname = f"<supervisory-sysfn-{len(_SYS_CACHE)}>"
+            linecache.cache[fname] = (len(src), None, src.splitlines(True), fname)
+        modname = "supervisory_sysfn_" + (os.path.basename(fname)[6:-3] if cache else str(len(_SYS_CACHE)))
+        mod = pytypes.ModuleType(modname)
+        mod.__dict__.update(g)
+        mod.__file__ = fname
+        sys.modules[modname] = mod  # a cached sysfn finds its module (and globals) by name
+        g = mod.__dict__
         exec(compile(src, fname, "exec"), g)
         try:
-            sysfn = nb.njit(rk.SYSFN_SIG, nogil=True)(g["sysfn"])
+            sysfn = nb.njit(cache=cache, nogil=True)(g["sysfn"])
+            sysfn.compile(rk.SYSFN_SIG)
         except Exception as exc:
             raise ConfigError("system", f"numba cannot combine the system's functions ({type(exc).__name__}: "
                                         f"{str(exc).strip().splitlines()[0][:200]}); use engine='scipy'") from None
@@ -979,10 +1120,11 @@ def _entry(name):
             e = _entries.get(name)
             if e is None:
                 t_start = time.perf_counter()
-                if name == "core":
-                    e = nb.njit(CORE_SIG, cache=True, nogil=True)(_core_entry_py)
-                else:
-                    e = nb.njit(BATCH_SIG, cache=True, nogil=True)(_batch_entry_py)
+                # stamped before the signature is compiled (njit(sig) would load the cache at once)
+                fn, sig = (_core_entry_py, CORE_SIG) if name == "core" else (_batch_entry_py, BATCH_SIG)
+                e = rk.stamped(nb.njit(cache=True, nogil=True)(fn))
+                e.compile(sig)
+                e.disable_compile()
                 COMPILE_STATS[f"kernel_{name}"] = time.perf_counter() - t_start
                 _entries[name] = e
     return e

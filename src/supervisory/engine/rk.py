@@ -30,6 +30,8 @@ import math
 import numba as nb
 import numpy as np
 from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 __all__ = [
     "SYSFN_SIG", "SYSFN_TYPE", "KIND_DOP853", "KIND_POLY", "SAFETY", "MIN_FACTOR", "MAX_FACTOR",
@@ -53,7 +55,85 @@ STEP_OK = 0
 STEP_TOO_SMALL = 1
 STEP_NON_FINITE = 2
 
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+def _engine_stamp():
+    import hashlib
+    import os
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    h = hashlib.sha256()
+    for name in ("rk.py", "tableaux.py", "logic.py", "numba_engine.py"):
+        with open(os.path.join(here, name), "rb") as fh:
+            h.update(fh.read())
+    return h.digest()
+
+
+ENGINE_STAMP = _engine_stamp()
+"""Hash of all the engine's compiled sources.
+
+numba's disk cache checks only the source file of the cached function itself, so
+an edit of ``rk.py`` would leave the cached ``simulate_core`` of
+``numba_engine.py`` (with the old step kernel inlined) in use.  Every cached
+engine function is therefore stamped with this hash of all engine files
+(:func:`stamped`)."""
+
+
+def stamped(disp):
+    """Make ``disp``'s disk cache valid only for the current :data:`ENGINE_STAMP`."""
+    cache_file = getattr(getattr(disp, "_cache", None), "_cache_file", None)
+    if cache_file is not None and hasattr(cache_file, "_source_stamp"):
+        cache_file._source_stamp = ENGINE_STAMP
+    return disp
+
+
+def cached_jit(**opts):
+    """``numba.njit(cache=True, nogil=True, error_model="numpy", **opts)`` stamped with :data:`ENGINE_STAMP`."""
+    def deco(fn):
+        return stamped(nb.njit(cache=True, nogil=True, error_model="numpy", **opts)(fn))
+    return deco
+
+
+_jit = cached_jit()
+_jit_inline = cached_jit(inline="always")
+
+
+@intrinsic
+def borrow(typingctx, arr):
+    """A view of ``arr`` without a reference count (its ``meminfo`` is NULL).
+
+    Profiling showed that more than half of a run's time went into ``NRT_incref`` /
+    ``NRT_decref`` (atomic ``lock inc/dec``) on the work arrays, their row views and
+    the arrays passed to the non-inlined kernels; on two threads sharing the
+    tableau arrays these atomics also bounce cache lines between the cores.  A
+    view with a NULL meminfo makes every incref/decref a no-op, as do all views
+    taken from it.  The caller must keep ``arr`` itself alive (see :func:`keep`)
+    for as long as the view is used.
+    """
+    if not isinstance(arr, types.Array):
+        return None
+    sig = arr(arr)
+
+    def codegen(context, builder, sig, args):
+        aty = sig.args[0]
+        src = context.make_array(aty)(context, builder, args[0])
+        dst = context.make_array(aty)(context, builder)
+        for name in ("nitems", "itemsize", "data", "shape", "strides"):
+            setattr(dst, name, getattr(src, name))
+        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+        dst.parent = cgutils.get_null_value(dst.parent.type)
+        return dst._getvalue()
+
+    return sig, codegen
+
+
+@intrinsic
+def keep(typingctx, arr):
+    """No-op use of its argument: keeps the owner of :func:`borrow` views alive up to this point."""
+    sig = types.none(arr)
+
+    def codegen(context, builder, sig, args):
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 
 @_jit
@@ -65,7 +145,7 @@ def rms_norm(v):
     return math.sqrt(acc) / math.sqrt(v.shape[0])
 
 
-@_jit
+@_jit_inline
 def eval_aug(sysfn, m, tail, t, z, out):
     """Augmented right-hand side ``(dx, |y|², |u|², tail·|y|²)``; ``False`` if anything is non-finite."""
     n = z.shape[0] - 3
@@ -265,10 +345,23 @@ def dense_prepare(sysfn, m, tail, kind, t_old, h, y_old, y_new, K, A, C, Dn, ns,
     return True, t_old
 
 
-@_jit
+@_jit_inline
 def dense_eval(kind, t_old, h, y_old, F, nF, t, out, nout):
     """The dense output at ``t`` for the first ``nout`` components into ``out``."""
     x = (t - t_old) / h
+    if kind == KIND_DOP853 and nF == 7:
+        # Hairer's nested form unrolled (the same operations, in the same order, as the loop below)
+        x1 = 1.0 - x
+        for i in range(nout):
+            v = F[6, i] * x
+            v = (v + F[5, i]) * x1
+            v = (v + F[4, i]) * x
+            v = (v + F[3, i]) * x1
+            v = (v + F[2, i]) * x
+            v = (v + F[1, i]) * x1
+            v = (v + F[0, i]) * x
+            out[i] = v + y_old[i]
+        return
     if kind == KIND_DOP853:
         for i in range(nout):
             v = 0.0
