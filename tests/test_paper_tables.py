@@ -83,9 +83,12 @@ def chaotic():
 
 
 def test_packaged_copy_matches_shared_reference():
-    if not SHARED.exists():
-        pytest.skip("shared reference not present; the packaged copy is the reference")
-    assert json.loads(PACKAGED.read_text()) == json.loads(SHARED.read_text())
+    packaged = json.loads(PACKAGED.read_text())
+    if SHARED.exists():  # the CI layout: the packaged copy must be the shared reference
+        assert packaged == json.loads(SHARED.read_text())
+    for table in TABLES:  # and in any case it holds both tables, every controller, both columns
+        for ctrl in CONTROLLERS + ("no_control",):
+            assert all(len(packaged[table][ctrl][fn]) == 2 for fn in ("J_e", "J_a", "J_u"))
 
 
 def test_all_runs_completed(base, tight):
