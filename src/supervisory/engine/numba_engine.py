@@ -746,6 +746,13 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
 
 
 @_jit
+def sample_outputs(sysfn, xs, ys, ss):
+    """``ys[j] = y(xs[j])`` and ``ss[j] = |y(xs[j])|`` (sysfn op 4) for the samples of a run."""
+    for j in range(xs.shape[0]):
+        ss[j] = sysfn(4, 0, 0.0, xs[j], ys[j])
+
+
+@_jit
 def batch_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                X0, idx, t0, t1, rtol, atol, max_step, first_step, max_switches, max_steps, settle, tail_start,
                n_ev, blow, sup_kind, levels, entry, mode_index, has_ctrl, dwell, out_f, out_i):
@@ -928,6 +935,12 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds):
         _as_floats("u", kinds[f"CTRL_{i}"], w, "            ")
         w("            return NORM(u)")
     w("        return 0.0")
+    w("    elif op == 4:")
+    w("        y = OUT(x)")
+    _as_floats("y", kinds["OUT"], w, "        ")
+    w("        for k in range(len(y)):")
+    w("            out[k] = y[k]")
+    w("        return NORM(y)")
     w("    else:")
     w("        return float(DWELL(m, t))" if has_dwell else "        return 0.0")
     return "\n".join(L) + "\n"
@@ -1121,7 +1134,8 @@ def _entry(name):
             if e is None:
                 t_start = time.perf_counter()
                 # stamped before the signature is compiled (njit(sig) would load the cache at once)
-                fn, sig = (_core_entry_py, CORE_SIG) if name == "core" else (_batch_entry_py, BATCH_SIG)
+                fn, sig = {"core": (_core_entry_py, CORE_SIG), "batch": (_batch_entry_py, BATCH_SIG),
+                           "samples": (_samples_entry_py, SAMPLES_SIG)}[name]
                 e = rk.stamped(nb.njit(cache=True, nogil=True)(fn))
                 e.compile(sig)
                 e.disable_compile()
@@ -1136,6 +1150,13 @@ def _core_entry_py(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e
     return simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, x0, t0, t1, rtol, atol,
                          max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind,
                          levels, entry, mode_index, has_ctrl, dwell, keep_log, te)
+
+
+SAMPLES_SIG = (rk.SYSFN_TYPE, _A2, _A2, _A1)
+
+
+def _samples_entry_py(sysfn, xs, ys, ss):
+    sample_outputs(sysfn, xs, ys, ss)
 
 
 def _batch_entry_py(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, X0, idx, t0, t1, rtol, atol,
@@ -1223,12 +1244,25 @@ def run(P: Problem, method: str = "DOP853"):
     ns_ = int(io[I_NSAMP])
     info = {"engine": "numba", "method": a["method_name"], "rtol": P.rtol, "atol": P.atol, **info}
     settle = float(fo[F_SETTLE])
+    # the sampled outputs and their norms are computed by the compiled output function (sysfn op 4):
+    # build_result would call the Python output function once per sample (~4 ms for 1001 samples)
+    ts = np.array(samp_t[:ns_], float)
+    xs = np.ascontiguousarray(samp_x[:ns_], float)
+    qs = np.array(samp_q[:ns_], np.int64)
+    ys = np.zeros((ns_, P.n_output))
+    ss = np.zeros(ns_)
+    if ns_:
+        _entry("samples")(sysfn, xs, ys, ss)
     res = build_result(
-        P, samples_t=samp_t[:ns_], samples_x=samp_x[:ns_], samples_q=samp_q[:ns_], log=log, quad=fo[F_J0:F_J2 + 1],
+        P, samples_t=ts[:0], samples_x=xs[:0], samples_q=qs[:0], log=log, quad=fo[F_J0:F_J2 + 1],
         peak_y=float(fo[F_PEAK_Y]), peak_u=float(fo[F_PEAK_U]), settle_t=None if math.isnan(settle) else settle,
         t_final=float(fo[F_TFINAL]), status=status, message=message, n_steps=int(io[I_STEPS]),
         n_rhs=int(io[I_RHS]), q0=int(io[I_Q0]), info=info, n_switches=int(io[I_NSW]),
     )
+    names = P.spec.mode_names
+    mi = P.spec.mode_index
+    by_q = [names[mi[k]] for k in range(len(mi))]
+    upd = dict(t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(by_q[k] for k in qs.tolist()))
     if not P.keep_log:
-        res = dataclasses.replace(res, metrics={**res.metrics, "min_gap": float(fo[F_MINGAP])})
-    return res
+        upd["metrics"] = {**res.metrics, "min_gap": float(fo[F_MINGAP])}
+    return dataclasses.replace(res, **upd)
