@@ -36,7 +36,7 @@ def rep(request, paper, undisturbed):
 def test_initial_error_is_large(paper):
     assert paper.x0 == tuple(Pd.X0)
     assert paper.e0_norm > 5.0
-    assert paper.e0_norm == pytest.approx(math.hypot(0.5 + 3.5, 0.0 + 4.0))
+    assert paper.e0_norm == pytest.approx(math.hypot(Pd.X0[0] - Pd.X0[2], Pd.X0[1] - Pd.X0[3]))
 
 
 def test_all_runs_completed(rep):
