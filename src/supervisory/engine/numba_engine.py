@@ -389,6 +389,8 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
     has_ctrl = rk.borrow(has_ctrl)
     dwell = rk.borrow(dwell)
     te = rk.borrow(te)
+    # DOP853's tableau: the generated kernels with literal coefficients
+    gen = kind == rk.KIND_DOP853 and rk.dop853_matches(A, C, B, E0, E1, Dn, ns)
     fo = np.zeros(NFO)
     io = np.zeros(NIO, np.int64)
     # work arrays (allocated once per run, in one block)
@@ -522,7 +524,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                     need = True
                     continue
             code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, tail_on, kind, ts, y, f, h_abs, nb_, ms, rtol,
-                                                     atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, work)
+                                                     atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, work, gen)
             n_rhs += nev
             if code == rk.STEP_NON_FINITE:
                 t_bad = min(t_bad, t_new)
@@ -552,7 +554,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                 break
             ta = ts
             tb = t_new
-            ok, t_stage = rk.dense_prepare(sysfn, m, tail_on, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, work)
+            ok, t_stage = rk.dense_prepare(sysfn, m, tail_on, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, work, gen)
             if kind == rk.KIND_DOP853:
                 n_rhs += S - ns - 1
             if not ok:  # DOP853's extra dense-output stages
