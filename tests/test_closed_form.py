@@ -154,3 +154,48 @@ def test_fixed_mode_never_switches():
     assert len(res.switches) == 0
     assert res.x[-1, 0] == pytest.approx(math.exp(2.0), rel=1e-9)
     assert sv.check_switch_log(res, sv.FixedMode("b")).ok
+
+
+# --- empty entry bands (χ_q = Δ_q): such an interval can never be entered -----------------------
+
+def _grow_decay():
+    def grow(t, x, d):
+        return (1.0 * x[0],)
+
+    def decay(t, x, d):
+        return (-1.0 * x[0],)
+
+    def out(x):
+        return (x[0],)
+
+    return sv.SwitchedSystem({"g": sv.Mode(grow), "d": sv.Mode(decay)}, output=out, n_state=1)
+
+
+def test_empty_band_is_never_entered_by_the_dwell_supervisor(engine):
+    sysm = _grow_decay()
+    # band of interval 1 is empty: χ_1 = Δ_1 = 1
+    part = sv.Partition([1.0, 2.0, 4.0], ["g", "g", "g", "g"], entry=[0.5, 1.0, 3.0])
+    sup = sv.DwellTimeSupervisor(part, dwell=0.01)
+    res = sv.simulate(sysm, sup, [0.5], (0.0, 2.5), engine=engine, **TOL)
+    # rising from 0.5: passes Δ_1 = 1 (empty band 1), switches on entering band 2 at Δ_2 = 2, then band 3
+    np.testing.assert_allclose(res.switches.t, [math.log(4.0), math.log(8.0)], rtol=0, atol=1e-9)
+    assert list(res.switches.to_interval) == [2, 3]
+    assert sv.check_switch_log(res, sup).ok
+    part_d = sv.Partition([1.0, 2.0, 4.0], ["d", "d", "d", "d"], entry=[0.5, 1.0, 3.0])
+    sup_d = sv.DwellTimeSupervisor(part_d, dwell=0.01)
+    res = sv.simulate(sysm, sup_d, [5.0], (0.0, 3.0), engine=engine, **TOL)
+    # falling from 5: below χ_2 = 3 into band 2, then past the empty band 1 down to χ_0 = 0.5
+    np.testing.assert_allclose(res.switches.t, [math.log(5.0 / 3.0), math.log(10.0)], rtol=0, atol=1e-9)
+    assert list(res.switches.to_interval) == [2, 0]
+    assert sv.check_switch_log(res, sup_d).ok
+
+
+def test_empty_band_switches_off_the_hysteresis_guard(engine):
+    sysm = _grow_decay()
+    part = sv.Partition([1.0, 2.0], ["g", "g", "g"], entry=[0.5, 1.0])  # band 1 empty
+    sup = sv.HysteresisSupervisor(part)
+    res = sv.simulate(sysm, sup, [0.5], (0.0, 2.0), engine=engine, **TOL)
+    # eq. (7) only looks at the adjacent bands; band 1 can never hold s: no switch at all
+    assert len(res.switches) == 0
+    assert res.x[-1, 0] == pytest.approx(0.5 * math.exp(2.0), rel=1e-9)
+    assert sv.check_switch_log(res, sup).ok

@@ -95,6 +95,8 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
         if expect != q0:
             v.append(f"initial interval {q0} but s(t0)={result.s[0]!r} lies in interval {expect}")
     for j in range(ts.size):
+        if 0 <= to[j] < M and entry[to[j]] <= levels[to[j]]:
+            v.append(f"switch {j}: into interval {to[j]}, whose entry band [Δ, χ) is empty")
         prev = q0 if j == 0 else to[j - 1]
         if frm[j] != prev:
             v.append(f"switch {j}: from={frm[j]} but the active interval was {prev}")
@@ -124,10 +126,13 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
         for k in range(result.t.size):
             q = int(result.interval[k])
             s = result.s[k]
-            if q < M and s > levels[q + 1] + st(levels[q + 1]):
+            # a neighbour whose band is empty (χ = Δ) can never be entered, so its guard is off
+            up_open = q < M and (q + 1 == M or entry[q + 1] > levels[q + 1])
+            down_open = q > 0 and entry[q - 1] > levels[q - 1]
+            if up_open and s > levels[q + 1] + st(levels[q + 1]):
                 v.append(f"sample t={result.t[k]!r}: s={s!r} above Δ_{q + 1} while in interval {q}")
                 break
-            if q > 0 and s < entry[q - 1] - st(entry[q - 1]):
+            if down_open and s < entry[q - 1] - st(entry[q - 1]):
                 v.append(f"sample t={result.t[k]!r}: s={s!r} below χ_{q - 1} while in interval {q}")
                 break
     elif isinstance(supervisor, DwellTimeSupervisor):

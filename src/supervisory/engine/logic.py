@@ -48,15 +48,19 @@ def band_of(levels, entry, s):
 
 
 def hysteresis_guards(levels, entry, q):
-    """Guards of interval ``q``: below ``χ_{q-1}`` → ``q-1``, above ``Δ_{q+1}`` → ``q+1``."""
+    """Guards of interval ``q``: below ``χ_{q-1}`` → ``q-1``, above ``Δ_{q+1}`` → ``q+1``.
+
+    A guard into an empty band (``χ_k = Δ_k``) is off: eq. (7) can never find
+    ``s`` in ``[Δ_k, χ_k)``, so that neighbour is never entered.
+    """
     M = levels.shape[0] - 1
-    if q > 0:
+    if q > 0 and entry[q - 1] > levels[q - 1]:
         lo = entry[q - 1]
         lo_t = q - 1
     else:
         lo = -math.inf
         lo_t = NO_TARGET
-    if q < M:
+    if q < M and (q + 1 == M or entry[q + 1] > levels[q + 1]):
         hi = levels[q + 1]
         hi_t = q + 1
     else:
@@ -68,19 +72,31 @@ def hysteresis_guards(levels, entry, q):
 def dwell_guards(levels, entry, q, s):
     """Guards of the dwell-time supervisor in interval ``q`` after its dwell, at ``s``.
 
-    ``s`` must lie in no band ``k != q``.  Inside ``[χ_{q-1}, Δ_{q+1})`` the next
-    band reached is ``q-1`` (falling below ``χ_{q-1}``) or ``q+1`` (rising to
-    ``Δ_{q+1}``), as for the hysteresis supervisor.  Elsewhere ``s`` lies in a cell
-    ``[χ_k, Δ_{k+1})`` of the hysteresis set with ``k, k+1 != q``, whose
-    neighbouring bands are ``k`` (below ``χ_k``) and ``k+1`` (above ``Δ_{k+1}``).
+    ``s`` must lie in no band ``k != q``.  The next switch happens when ``s``
+    enters the nearest non-empty band of another interval: from above, the first
+    band ``b != q`` with ``Δ_b > s`` (it fires when ``s`` rises above ``Δ_b``);
+    from below, the last band ``b != q`` with ``χ_b <= s`` (it fires when ``s``
+    falls below ``χ_b``).  Inside ``[χ_{q-1}, Δ_{q+1})`` these are the hysteresis
+    guards ``χ_{q-1}`` and ``Δ_{q+1}``; in a cell ``[χ_k, Δ_{k+1})`` of the
+    hysteresis set with ``k, k+1 != q`` they are ``χ_k`` and ``Δ_{k+1}``.  Empty
+    bands (``χ_b = Δ_b``) can never be entered and are passed over.
     """
     M = levels.shape[0] - 1
-    lo_ok = q == 0 or s >= entry[q - 1]
-    hi_ok = q == M or s < levels[q + 1]
-    if lo_ok and hi_ok:
-        return hysteresis_guards(levels, entry, q)
-    k = interval_of(levels, s)
-    return entry[k], k, levels[k + 1], k + 1
+    hi = math.inf
+    hi_t = NO_TARGET
+    for b in range(1, M + 1):
+        if levels[b] > s and b != q and (b == M or entry[b] > levels[b]):
+            hi = levels[b]
+            hi_t = b
+            break
+    lo = -math.inf
+    lo_t = NO_TARGET
+    for b in range(M - 1, -1, -1):
+        if entry[b] <= s and b != q and entry[b] > levels[b]:
+            lo = entry[b]
+            lo_t = b
+            break
+    return lo, lo_t, hi, hi_t
 
 
 def crossed_lo(s, lo):
