@@ -259,7 +259,7 @@ def error_norm(kind, K, h, y, y_new, rtol, atol, E0, E1, ns):
     return math.sqrt(acc) / math.sqrt(N)
 
 
-@_jit
+@_jit_inline
 def step_impl(sysfn, m, tail, kind, t, y, f, h_abs, t_bound, max_step, rtol, atol, error_exponent,
               A, C, B, E0, E1, ns, K, y_new, work, gen=False):
     """scipy's ``RungeKutta._step_impl``: retry until the error norm is below one.
@@ -313,7 +313,7 @@ def step_impl(sysfn, m, tail, kind, t, y, f, h_abs, t_bound, max_step, rtol, ato
         step_rejected = True
 
 
-@_jit
+@_jit_inline
 def dense_prepare(sysfn, m, tail, kind, t_old, h, y_old, y_new, K, A, C, Dn, ns, F, work, gen=False):
     """Coefficients ``F`` of the step's dense output (DOP853: 3 extra stages are evaluated).
 
