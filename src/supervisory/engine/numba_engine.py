@@ -329,17 +329,17 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
 
 
 @_jit
-def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xb, cnt, peak_y, peak_u,
+def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, cnt, peak_y, peak_u,
            settle_on, L, settle_t):
     """Peaks and settling time over the evaluated points ``tl[0..cnt-1]`` (``track`` of the scipy engine)."""
     for j in range(cnt):
         if sv[j] > peak_y:
             peak_y = sv[j]
-    if has_ctrl:
-        for j in range(1, cnt):
-            v = sysfn(2, m, tl[j], Xb[j], Xb[j])
-            if v > peak_u:
-                peak_u = v
+    if has_ctrl and cnt > 1:
+        # the max over the samples in one sysfn call (op 6): the same peak as one op-2 call per sample
+        v = sysfn(6, m, float(cnt), Xbf, tl)
+        if v > peak_u:
+            peak_u = v
     if settle_on:
         jl = next_sample_level(sv[:cnt], L)
         if jl == cnt - 1:
@@ -422,7 +422,10 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
     o += n_ev + 1
     sv = wk[o:o + n_ev + 1]
     o += n_ev + 1
-    Xb = wk[o:o + (n_ev + 1) * N].reshape((n_ev + 1, N))
+    Xbf = wk[o:o + (n_ev + 1) * N]  # the rows of Xb, flat (for sysfn's ops 5 and 6)
+    Xb = Xbf.reshape((n_ev + 1, N))
+    Xbf1 = Xbf[N:]
+    sv1 = sv[1:]
     cap = 64 if keep_log else 0
     log_t = np.zeros(cap)
     log_f = np.zeros(cap, np.int64)
@@ -587,11 +590,11 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                 fo[F_TFAIL] = tl[jb + 1]
                 io[I_FAILMODE] = m
                 break
+            # |y| at the n_ev points in one sysfn call (op 5: the same values as one op-1 call per point)
+            sysfn(5, m, float(n_ev), Xbf1, sv1)
             fin = True
             for j in range(n_ev):
-                v = sysfn(1, m, tl[j + 1], Xb[j + 1], buf)
-                sv[j + 1] = v
-                if not math.isfinite(v):
+                if not math.isfinite(sv[j + 1]):
                     fin = False
             if not (fin and math.isfinite(sv[0])):
                 status = ST_NON_FINITE
@@ -665,7 +668,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                 tl[pk] = r
                 sv[pk] = sr
                 Xb[pk] = work2
-                peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xb, pk + 1,
+                peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, pk + 1,
                                                   peak_y, peak_u, settle_on, settle, settle_t)
                 t = r
                 z[:] = work2
@@ -684,7 +687,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                 samp_x[ie] = buf[:n]
                 samp_q[ie] = q
                 ie += 1
-            peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xb, n_ev + 1,
+            peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, n_ev + 1,
                                               peak_y, peak_u, settle_on, settle, settle_t)
             t_run = tb
             z_run[:] = y_new
@@ -937,6 +940,25 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds):
         _as_floats("u", kinds[f"CTRL_{i}"], w, "            ")
         w("            return NORM(u)")
     w("        return 0.0")
+    # op 5: |y| of ``int(t)`` states, the rows of z (row length n + 3), into out[:int(t)]
+    w("    elif op == 5:")
+    w("        for j in range(int(t)):")
+    w(f"            y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
+    _as_floats("y", kinds["OUT"], w, "            ")
+    w("            out[j] = NORM(y)")
+    w("        return 0.0")
+    # op 6: max of |u| of mode m over the rows 1..int(t)-1 of z at the times out[j] (-inf if none)
+    w("    elif op == 6:")
+    w("        mx = -math.inf")
+    for j, i in enumerate([i for i in used if ctrl_of[i]]):
+        w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
+        w("            for j in range(1, int(t)):")
+        w(f"                u = CTRL_{i}(out[j], z[j * {n + 3}:j * {n + 3} + {n}])")
+        _as_floats("u", kinds[f"CTRL_{i}"], w, "                ")
+        w("                v = NORM(u)")
+        w("                if v > mx:")
+        w("                    mx = v")
+    w("        return mx")
     w("    elif op == 4:")
     w("        y = OUT(x)")
     _as_floats("y", kinds["OUT"], w, "        ")
