@@ -908,7 +908,10 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds):
     L = []
     w = L.append
     w("def sysfn(op, m, t, z, out):")
-    w(f"    x = z[:{n}]")
+    w("    if op == 5 or op == 6:")
+    w("        x = z  # unused: ops 5 and 6 slice the rows of z themselves")
+    w("    else:")
+    w(f"        x = z[:{n}]")
     w("    if op == 0:")
     w("        d = DIST(t)")
     w("        uu = 0.0")
@@ -1285,8 +1288,8 @@ def run(P: Problem, method: str = "DOP853"):
     )
     names = P.spec.mode_names
     mi = P.spec.mode_index
-    by_q = [names[mi[k]] for k in range(len(mi))]
-    upd = dict(t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(by_q[k] for k in qs.tolist()))
+    by_q = np.array([names[mi[k]] for k in range(len(mi))], dtype=object)
+    upd = dict(t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(by_q[qs].tolist()))
     if not P.keep_log:
         upd["metrics"] = {**res.metrics, "min_gap": float(fo[F_MINGAP])}
     return dataclasses.replace(res, **upd)
