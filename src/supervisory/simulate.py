@@ -59,6 +59,12 @@ def simulate(
         Interior points of each step at which the guards are checked (default 8).
     blow_up : float
         The run ends with status ``blow_up`` when ``max|x_i|`` exceeds this (default 1e12).
+    keep_log : bool
+        Keep the switch log and the samples (default ``True``).  With ``False`` only the
+        metrics are kept (``n_switches`` and ``min_gap`` included): memory does not grow
+        with the number of switches.
+    max_steps : int
+        Limit on accepted steps; reaching it ends the run with status ``step_size``.
 
     Returns
     -------
