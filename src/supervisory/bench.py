@@ -212,7 +212,7 @@ def _table(res: dict) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    con = Console()
+    con = Console(width=max(Console().width, 132))  # the tables are wide: do not truncate cells
     t = Table(title=f"Lorenz supervisory runs, T={T_FINAL:g}, rtol={RTOL:g}, atol={ATOL:g} (medians)")
     for c in ("case", "switches (loop/scipy/numba)", "hand-written loop", "engine=scipy", "engine=numba",
               "numba vs loop", "numba vs scipy"):
