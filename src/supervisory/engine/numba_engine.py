@@ -101,7 +101,7 @@ COMPILE_STATS: dict[str, float] = {}
 @rk.cached_jit(inline="always")
 def _s_at(sysfn, m, kind, ta, h, y_old, F, nF, tt, buf, n):
     rk.dense_eval(kind, ta, h, y_old, F, nF, tt, buf, n)
-    return sysfn(1, m, tt, buf, buf)
+    return sysfn(1, m, tt, rk.ptr(buf), rk.ptr(buf))
 
 
 @_jit
@@ -313,7 +313,7 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
             hi_t = -1
             T = dwell[q]
             if math.isnan(T):
-                T = sysfn(3, q, s, log_s, log_s)
+                T = sysfn(3, q, s, rk.ptr(log_s), rk.ptr(log_s))
                 if not (math.isfinite(T) and T >= 0.0 and (T > 0.0 or q == 0)):
                     status = ST_BAD_DWELL
                     io[I_BADQ] = q
@@ -337,7 +337,7 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
             peak_y = sv[j]
     if has_ctrl and cnt > 1:
         # the max over the samples in one sysfn call (op 6): the same peak as one op-2 call per sample
-        v = sysfn(6, m, float(cnt), Xbf, tl)
+        v = sysfn(6, m, float(cnt), rk.ptr(Xbf), rk.ptr(tl))
         if v > peak_u:
             peak_u = v
     if settle_on:
@@ -440,7 +440,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
 
     z[:n] = x0
     t = t0
-    s_cur = sysfn(1, 0, t0, z, buf)
+    s_cur = sysfn(1, 0, t0, rk.ptr(z), rk.ptr(buf))
     q = 0 if sup_kind == KIND_FIXED else interval_of(levels, s_cur)
     io[I_Q0] = q
     tail_on = t >= tail_start
@@ -455,7 +455,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
     n_steps = 0
     n_rhs = 0
     peak_y = s_cur
-    peak_u = sysfn(2, mode_index[q], t0, z, buf) if has_ctrl[mode_index[q]] else 0.0
+    peak_u = sysfn(2, mode_index[q], t0, rk.ptr(z), rk.ptr(buf)) if has_ctrl[mode_index[q]] else 0.0
     settle_on = not math.isnan(settle)
     settle_t = math.nan
     if settle_on and s_cur < settle:
@@ -591,7 +591,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                 io[I_FAILMODE] = m
                 break
             # |y| at the n_ev points in one sysfn call (op 5: the same values as one op-1 call per point)
-            sysfn(5, m, float(n_ev), Xbf1, sv1)
+            sysfn(5, m, float(n_ev), rk.ptr(Xbf1), rk.ptr(sv1))
             fin = True
             for j in range(n_ev):
                 if not math.isfinite(sv[j + 1]):
@@ -655,7 +655,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                         break
                     r = min(np.nextafter(r, math.inf), b)
                 rk.dense_eval(kind, ta, h, y, Fd, nF, r, work2, N)
-                sr = sysfn(1, m, r, work2, buf)
+                sr = sysfn(1, m, r, rk.ptr(work2), rk.ptr(buf))
                 while ie < nte and te[ie] < r:
                     samp_t[ie] = te[ie]
                     rk.dense_eval(kind, ta, h, y, Fd, nF, te[ie], buf, n)
@@ -754,7 +754,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
 def sample_outputs(sysfn, xs, ys, ss):
     """``ys[j] = y(xs[j])`` and ``ss[j] = |y(xs[j])|`` (sysfn op 4) for the samples of a run."""
     for j in range(xs.shape[0]):
-        ss[j] = sysfn(4, 0, 0.0, xs[j], ys[j])
+        ss[j] = sysfn(4, 0, 0.0, rk.ptr(xs[j]), rk.ptr(ys[j]))
 
 
 @_jit
@@ -907,11 +907,15 @@ def _as_floats(var, vk, w, indent):
 def _gen_source(n, used, ctrl_of, has_dwell, kinds):
     L = []
     w = L.append
-    w("def sysfn(op, m, t, z, out):")
+    # z and out are raw data pointers (no array structs, so no reference counting on the hot path)
+    w("def sysfn(op, m, t, zp, outp):")
     w("    if op == 5 or op == 6:")
+    w(f"        z = carray(zp, (int(t) * {n + 3},))")
+    w("        out = carray(outp, (int(t),))")
     w("        x = z  # unused: ops 5 and 6 slice the rows of z themselves")
     w("    else:")
-    w(f"        x = z[:{n}]")
+    w(f"        x = carray(zp, ({n},))")
+    w(f"        out = carray(outp, ({n + 3},))")
     w("    if op == 0:")
     w("        d = DIST(t)")
     w("        uu = 0.0")
@@ -965,8 +969,9 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds):
     w("    elif op == 4:")
     w("        y = OUT(x)")
     _as_floats("y", kinds["OUT"], w, "        ")
+    w("        o4 = carray(outp, (len(y),))")
     w("        for k in range(len(y)):")
-    w("            out[k] = y[k]")
+    w("            o4[k] = y[k]")
     w("        return NORM(y)")
     w("    else:")
     w("        return float(DWELL(m, t))" if has_dwell else "        return 0.0")
@@ -1031,6 +1036,26 @@ def _sysfn_file(src, fns, kinds, stamp):
     return path
 
 
+def _cache_function_value(sysfn):
+    """Make the per-call conversion of ``sysfn`` to a first-class function value cheap.
+
+    Every kernel call unboxes ``sysfn`` by asking numba for the addresses of its
+    compiled code (``get_compile_result`` and an LLVM symbol lookup, ~20 µs per
+    call).  numba reads the cfunc-wrapper address from ``__wrapper_address__`` when
+    the object has one, and the compile result is fixed (one signature): both are
+    looked up once here.  The addresses are the same, so the compiled code is too.
+    """
+    cres = sysfn.get_compile_result(rk.SYSFN_SIG)
+    addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
+    orig = sysfn.get_compile_result
+
+    def get_compile_result(sig, _cres=cres, _sig=rk.SYSFN_SIG):
+        return _cres if sig is _sig or sig == _sig else orig(sig)
+
+    sysfn.__wrapper_address__ = lambda: addr
+    sysfn.get_compile_result = get_compile_result
+
+
 def compile_system(P: Problem):
     """The compiled ``sysfn`` of ``P``'s system (cached per set of user functions)."""
     system = P.system
@@ -1050,7 +1075,7 @@ def compile_system(P: Problem):
             return hit[0]
         t_start = time.perf_counter()
         n = system.n_state
-        g: dict[str, Any] = {"math": math, "np": np}
+        g: dict[str, Any] = {"math": math, "np": np, "carray": nb.carray}
         kinds: dict[str, Any] = {}
         g["OUT"], rt = _compile_user(system.output, (_A1C,), "system.output")
         kinds["OUT"] = _vector_kind(rt)
@@ -1088,6 +1113,7 @@ def compile_system(P: Problem):
         except Exception as exc:
             raise ConfigError("system", f"numba cannot combine the system's functions ({type(exc).__name__}: "
                                         f"{str(exc).strip().splitlines()[0][:200]}); use engine='scipy'") from None
+        _cache_function_value(sysfn)
         COMPILE_STATS["system"] = time.perf_counter() - t_start
         _SYS_CACHE[key] = (sysfn, fns)
         return sysfn
@@ -1126,11 +1152,18 @@ def prepare_arrays(P: Problem, method: str) -> dict:
     )
 
 
-def _core_args(sysfn, a, x0, keep_log, te):
+def _core_args(sysfn, a, x0, keep_log, te, ys=None, ss=None):
+    """The arguments of the core entry; ``ys``, ``ss`` receive the sampled outputs and their norms."""
+    if ys is None:
+        ys, ss = _NO_YS, _NO_SS
     return (sysfn, a["kind"], a["A"], a["C"], a["B"], a["E0"], a["E1"], a["Dn"], a["ns"], a["error_exponent"],
             a["order_e"], x0, a["t0"], a["t1"], a["rtol"], a["atol"], a["max_step"], a["first_step"],
             a["max_switches"], a["max_steps"], a["settle"], a["tail_start"], a["n_ev"], a["blow"], a["sup_kind"],
-            a["levels"], a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], keep_log, te)
+            a["levels"], a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], keep_log, te, ys, ss)
+
+
+_NO_YS = np.zeros((0, 1))
+_NO_SS = np.zeros(0)
 
 
 def _batch_args(sysfn, a, X0, idx, out_f, out_i):
@@ -1145,7 +1178,7 @@ _A2 = types.float64[:, ::1]
 _TAB = (_I8, _A2, _A1, _A1, _A1, _A1, _A2, _I8, _F8, _I8)
 _OPTS = (_F8, _F8, _F8, _A1, _F8, _F8, _I8, _I8, _F8, _F8, _I8, _F8, _I8, _A1, _A1, types.int64[::1],
          types.boolean[::1], _A1)
-CORE_SIG = (rk.SYSFN_TYPE,) + _TAB + (_A1,) + _OPTS + (types.boolean, _A1)
+CORE_SIG = (rk.SYSFN_TYPE,) + _TAB + (_A1,) + _OPTS + (types.boolean, _A1, _A2, _A1)
 BATCH_SIG = (rk.SYSFN_TYPE,) + _TAB + (_A2, types.int64[::1]) + _OPTS + (_A2, types.int64[:, ::1])
 
 _entry_lock = threading.Lock()
@@ -1173,10 +1206,14 @@ def _entry(name):
 
 def _core_entry_py(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, x0, t0, t1, rtol, atol,
                    max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind, levels,
-                   entry, mode_index, has_ctrl, dwell, keep_log, te):
-    return simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, x0, t0, t1, rtol, atol,
-                         max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind,
-                         levels, entry, mode_index, has_ctrl, dwell, keep_log, te)
+                   entry, mode_index, has_ctrl, dwell, keep_log, te, ys, ss):
+    res = simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, x0, t0, t1, rtol, atol,
+                        max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind,
+                        levels, entry, mode_index, has_ctrl, dwell, keep_log, te)
+    # the sampled outputs in the same call (no second entry call with its argument conversion)
+    nsamp = min(res[1][I_NSAMP], ys.shape[0])
+    sample_outputs(sysfn, res[7][:nsamp], ys[:nsamp], ss[:nsamp])
+    return res
 
 
 SAMPLES_SIG = (rk.SYSFN_TYPE, _A2, _A2, _A1)
@@ -1261,8 +1298,11 @@ def run(P: Problem, method: str = "DOP853"):
     sysfn = compile_system(P)
     core = _entry("core")
     te = np.array(P.t_eval, float) if P.keep_log else np.zeros(0)
+    nte = te.shape[0]
+    ys_all = np.zeros((nte, P.n_output))
+    ss_all = np.zeros(nte)
     fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last = core(
-        *_core_args(sysfn, a, np.array(P.x0, float), bool(P.keep_log), te))
+        *_core_args(sysfn, a, np.array(P.x0, float), bool(P.keep_log), te, ys_all, ss_all))
     status, message, info = status_message(P, fo, io, a["method_name"])
     if status == Status.NON_FINITE and int(io[I_MSG]) == 1:
         info["x_last"] = np.array(x_last)
@@ -1276,10 +1316,8 @@ def run(P: Problem, method: str = "DOP853"):
     ts = np.array(samp_t[:ns_], float)
     xs = np.ascontiguousarray(samp_x[:ns_], float)
     qs = np.array(samp_q[:ns_], np.int64)
-    ys = np.zeros((ns_, P.n_output))
-    ss = np.zeros(ns_)
-    if ns_:
-        _entry("samples")(sysfn, xs, ys, ss)
+    ys = ys_all if ns_ == nte else ys_all[:ns_].copy()
+    ss = ss_all if ns_ == nte else ss_all[:ns_].copy()
     res = build_result(
         P, samples_t=ts[:0], samples_x=xs[:0], samples_q=qs[:0], log=log, quad=fo[F_J0:F_J2 + 1],
         peak_y=float(fo[F_PEAK_Y]), peak_u=float(fo[F_PEAK_U]), settle_t=None if math.isnan(settle) else settle,

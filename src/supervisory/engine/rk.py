@@ -39,7 +39,8 @@ __all__ = [
     "dense_eval",
 ]
 
-SYSFN_SIG = types.float64(types.int64, types.int64, types.float64, types.float64[::1], types.float64[::1])
+SYSFN_SIG = types.float64(types.int64, types.int64, types.float64, types.CPointer(types.float64),
+                          types.CPointer(types.float64))
 """Signature of the user-side system function ``sysfn(op, m, t, z, out) -> float``."""
 SYSFN_TYPE = types.FunctionType(SYSFN_SIG)
 """Its numba first-class function type (what the cached kernels are compiled for)."""
@@ -126,6 +127,19 @@ def borrow(typingctx, arr):
 
 
 @intrinsic
+def ptr(typingctx, arr):
+    """The data pointer of ``arr`` (what :data:`SYSFN_SIG` takes: no array struct, no reference count)."""
+    if not isinstance(arr, types.Array):
+        return None
+    sig = types.CPointer(arr.dtype)(arr)
+
+    def codegen(context, builder, sig, args):
+        return context.make_array(sig.args[0])(context, builder, args[0]).data
+
+    return sig, codegen
+
+
+@intrinsic
 def keep(typingctx, arr):
     """No-op use of its argument: keeps the owner of :func:`borrow` views alive up to this point."""
     sig = types.none(arr)
@@ -149,7 +163,7 @@ def rms_norm(v):
 def eval_aug(sysfn, m, tail, t, z, out):
     """Augmented right-hand side ``(dx, |y|², |u|², tail·|y|²)``; ``False`` if anything is non-finite."""
     n = z.shape[0] - 3
-    sysfn(0, m, t, z, out)
+    sysfn(0, m, t, ptr(z), ptr(out))
     out[n + 2] = out[n] if tail else 0.0
     for i in range(z.shape[0]):
         if not math.isfinite(out[i]):
