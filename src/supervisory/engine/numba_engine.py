@@ -98,7 +98,10 @@ COMPILE_STATS: dict[str, float] = {}
 # ---------------------------------------------------------------------------------------------
 
 
-@rk.cached_jit(inline="always")
+_jit_inline = rk.cached_jit(inline="always")
+
+
+@_jit_inline
 def _s_at(sysfn, m, kind, ta, h, y_old, F, nF, tt, buf, n):
     rk.dense_eval(kind, ta, h, y_old, F, nF, tt, buf, n)
     return sysfn(1, m, tt, rk.ptr(buf), rk.ptr(buf))
@@ -257,7 +260,7 @@ def _grow(a, cap):
     return b
 
 
-@_jit
+@_jit_inline
 def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
                keep_log, log_t, log_f, log_to, log_s, fo, io):
     """Process a supervisor event at ``(tnow, s)``: ``ev = 0`` arm in ``q``, ``1`` switch to ``k``, ``2`` end of dwell.
@@ -328,7 +331,7 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
     return (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status, log_t, log_f, log_to, log_s)
 
 
-@_jit
+@_jit_inline
 def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, cnt, peak_y, peak_u,
            settle_on, L, settle_t):
     """Peaks and settling time over the evaluated points ``tl[0..cnt-1]`` (``track`` of the scipy engine)."""
