@@ -42,6 +42,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from ._validate import finite_float
 from .errors import ConfigError
 from .partition import Partition
 
@@ -76,12 +77,7 @@ _XTOL = 1e-15
 
 
 def _pos_float(value, field_name: str, *, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(field_name, f"must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ConfigError(field_name, f"must be finite, got {v!r}")
+    v = finite_float(value, field_name)
     if v < 0.0 or (v == 0.0 and not allow_zero):
         raise ConfigError(field_name, f"must be {'>= 0' if allow_zero else '> 0'}, got {v}")
     return v

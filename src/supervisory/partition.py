@@ -2,25 +2,15 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
+from ._validate import finite_float as _finite_float
 from .errors import ConfigError
 
 __all__ = ["Partition"]
-
-
-def _finite_float(value, field: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(field, f"must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ConfigError(field, f"must be finite, got {v!r}")
-    return v
 
 
 @dataclass(frozen=True, init=False)
