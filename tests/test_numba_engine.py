@@ -102,6 +102,7 @@ def test_keep_log_false_same_metrics():
     assert len(b.switches) == 0 and b.t.shape[0] == 0
     assert a.metrics == b.metrics
     assert a.metrics["n_switches"] == len(a.switches) > 10
+    assert b.n_switches == a.n_switches  # counted even without the log
 
 
 class _Opaque:

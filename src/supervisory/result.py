@@ -126,6 +126,9 @@ class SimulationResult:
 
     @property
     def n_switches(self) -> int:
+        """Number of switches (counted also when the log was not kept, ``keep_log=False``)."""
+        if "n_switches" in self.metrics:
+            return int(self.metrics["n_switches"])
         return len(self.switches)
 
     def plot(self, ax=None, *, what: str = "s", levels=None):
