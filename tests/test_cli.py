@@ -198,6 +198,23 @@ def test_lorenz_markdown_and_table_mark_chaotic_rows(small_lorenz):
     assert "magnitude only" in text and "paper / ours / deviation" in text
 
 
+def test_lorenz_json_reports_the_ensembles(lorenz_json):
+    """Supervisory cells are ensemble medians; the nominal run and the band come with them."""
+    data, _, _ = lorenz_json
+    ens = data["ensemble"]
+    assert ens["n"] == 64 and ens["eps"] == 1e-15
+    for table in TABLES:
+        assert set(ens[table]) == {"supervisory"}
+        for fn in FUNCTIONALS:
+            for i in range(2):
+                e = ens[table]["supervisory"][fn][i]
+                assert e["median"] == data[table]["supervisory"][fn][i]
+                assert e["q10"] <= e["median"] <= e["q90"]
+                assert e["relative_spread"] >= 0.0
+    j_a = ens["table1_no_disturbance"]["supervisory"]["J_a"]
+    assert all(e["relative_spread"] > 1e-2 for e in j_a)  # the ill-conditioned cell
+
+
 # ----------------------------------------------------------------------------- errors
 
 
@@ -223,6 +240,8 @@ def _one_error_line(proc: subprocess.CompletedProcess) -> str:
     (["reproduce"], "CASE"),
     (["nosuchcommand"], "nosuchcommand"),
     (["reproduce", "pendulum", "--entry-sweep"], "lorenz"),
+    (["reproduce", "pendulum", "--ensemble", "8"], "lorenz"),
+    (["reproduce", "lorenz", "--ensemble", "-1"], "ensemble"),
 ])
 def test_bad_input_one_line_exit_2(args, needle):
     proc = run(*args, timeout=120)

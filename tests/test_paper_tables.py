@@ -3,14 +3,20 @@
 * every cell of the cancellation, linear and supervisory rows within 10 % of the
   paper (a printed 0 is matched by a value that prints as 0.000);
 * the no-control rows are chaotic: only their magnitude is checked (factor 3);
+* the supervisory rows are ill-conditioned: moving the initial state by a few
+  ulps moves Table 1's ``J_a`` by more than 1e-2 (checked below), so no
+  tolerance converges the value of one run; their cells report the median over
+  a perturbation ensemble (``reproduce.ENSEMBLE_SIZE`` runs from x0 and
+  ``x0 + 1e-15·max|x0|·ξ``), which is well defined;
 * convergence: rerunning at 100× tighter tolerances (on the scipy engine
   ``rtol`` is clamped at ``100 eps`` ≈ 2.2e-14, as scipy does) changes no
-  cancellation/linear cell by more than 1e-3 relative and no supervisory cell by
-  more than 1e-2.  Table 1's supervisory ``J_a`` does not meet this (measured
-  ~1.1e-2 on scipy, ~2e-2 on numba): it averages the error over the last 3 s
-  while the supervisor chatters near Δ_1 (~5,000 switches), and the chattering
-  pattern moves with the tolerance.  Those two cells are held to the bound they
-  meet (3e-2, ``CHATTER_BOUND``) and reported as sensitive; their values stay within 10 %.
+  cancellation/linear cell by more than 1e-3 relative and no supervisory cell
+  (ensemble median) by more than 1e-2;
+* engines: the cancellation/linear cells of the two engines agree to 1e-6; a
+  supervisory cell whose ensemble spread is below 1e-7 agrees to 1e-6 as well,
+  and every other supervisory nominal value of one engine lies within the
+  other's ensemble range (widened by its width): the engines differ in the last
+  bits of their steps exactly like a perturbation of x0 does.
 
 Both engines are checked (numba when it is installed).
 
@@ -20,6 +26,7 @@ The paper's values are read from ``<repo>/../shared/reference/paper_tables.json`
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import json
 from pathlib import Path
@@ -28,7 +35,8 @@ import numpy as np
 import pytest
 
 from supervisory.cases import lorenz as L
-from supervisory.reproduce import reproduce_lorenz
+from supervisory.reproduce import ENSEMBLE_SIZE, reproduce_lorenz
+from supervisory.sensitivity import perturbation_ensemble
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "reference" / "paper_tables.json"
@@ -63,17 +71,24 @@ def table_engine(request) -> str:
     return request.param
 
 
+@functools.lru_cache(maxsize=None)
+def _reproduction(engine: str, tight: bool):
+    if tight:
+        rt, at = tight_tolerances(engine)
+        return reproduce_lorenz(controllers=CONTROLLERS, n_samples=2, rtol=rt, atol=at, engine=engine)
+    return reproduce_lorenz(controllers=CONTROLLERS, n_samples=2, engine=engine)
+
+
 @pytest.fixture(scope="module")
 def base(table_engine):
-    """The non-chaotic rows at the case study's default tolerances (12 runs)."""
-    return reproduce_lorenz(controllers=CONTROLLERS, n_samples=2, engine=table_engine)
+    """The non-chaotic rows at the case study's default tolerances (12 runs + the ensembles)."""
+    return _reproduction(table_engine, False)
 
 
 @pytest.fixture(scope="module")
 def tight(table_engine):
-    """The same runs at 100× tighter tolerances."""
-    rt, at = tight_tolerances(table_engine)
-    return reproduce_lorenz(controllers=CONTROLLERS, n_samples=2, rtol=rt, atol=at, engine=table_engine)
+    """The same runs at 100× tighter tolerances (the ensembles too)."""
+    return _reproduction(table_engine, True)
 
 
 @pytest.fixture(scope="module")
@@ -95,13 +110,21 @@ def test_all_runs_completed(base, tight):
     for rep in (base, tight):
         for run in rep.runs.values():
             assert run.result.ok, (run.table, run.controller, run.ic, run.result.status)
+        assert set(rep.ensembles) == {(t, "supervisory", ic) for t in TABLES for ic in ICS}
+        for key, ens in rep.ensembles.items():
+            assert ens.all_completed and ens.n == ENSEMBLE_SIZE, key
 
 
 @pytest.mark.parametrize("cell", CELLS, ids=[_id(c) for c in CELLS])
 def test_cell_within_10_percent_of_paper(base, cell):
     table, ctrl, fn, i = cell
     paper = PAPER[table][ctrl][fn][i]
-    ours = base.runs[(table, ctrl, ICS[i])].result.metrics[fn]
+    cell = base.cell(table, ctrl, fn, ICS[i])
+    ours = cell.ours
+    if ctrl == "supervisory":  # the ensemble median; the nominal run is within 10 % as well
+        assert abs(cell.nominal - paper) <= 0.10 * abs(paper), (cell.nominal, paper)
+    else:
+        assert ours == base.runs[(table, ctrl, ICS[i])].result.metrics[fn]
     if paper == 0.0:
         assert abs(ours) <= 5e-4, f"paper prints 0, ours {ours!r}"
     else:
@@ -134,10 +157,18 @@ def test_no_control_rows_have_the_papers_magnitude(chaotic, table, fn):
         assert chaotic.cell(table, "no_control", fn, ic).chaotic
 
 
+def _ensemble_median(rep, table, ctrl, fn, ic):
+    """The median recomputed from the ensemble's raw values (not from the reported cell)."""
+    return float(np.median(rep.ensembles[(table, ctrl, ic)].metrics[fn]))
+
+
 def _change(base, tight, table, ctrl, fn, ic):
     assert tight.rtol < base.rtol and tight.atol < base.atol
-    a = base.runs[(table, ctrl, ic)].result.metrics[fn]
-    b = tight.runs[(table, ctrl, ic)].result.metrics[fn]
+    if ctrl == "supervisory":
+        a, b = _ensemble_median(base, table, ctrl, fn, ic), _ensemble_median(tight, table, ctrl, fn, ic)
+    else:
+        a = base.runs[(table, ctrl, ic)].result.metrics[fn]
+        b = tight.runs[(table, ctrl, ic)].result.metrics[fn]
     if b == 0.0:
         return abs(a - b)
     return abs(a - b) / abs(b)
@@ -150,21 +181,71 @@ def test_fixed_controller_cells_converged(base, tight, cell):
     assert ch <= 1e-3, f"relative change {ch:.3e} at rtol={tight.rtol:.3g}, atol={tight.atol:.3g}"
 
 
-#: Table 1's supervisory J_a is the one cell that does not converge to 1e-2: it averages |e|^2 over
-#: the last 3 s while the supervisor chatters near Δ_1 (~5,000 switches at the default entry ratio)
-#: and that switching pattern moves with the tolerance (measured relative change ~1.1e-2 on scipy,
-#: rtol 1e-12 -> 2.2e-14, and ~2e-2 on numba, 1e-12 -> 1e-14).  It is checked against the bound it
-#: does meet, 3e-2, and reported as sensitive; the 1e-2 requirement is not met for this cell.
-CHATTER_BOUND = 3e-2
-
-
 def _supervisory_params():
     return [pytest.param(c, id=_id(c)) for c in CELLS if c[1] == "supervisory"]
 
 
 @pytest.mark.parametrize("cell", _supervisory_params())
 def test_supervisory_cells_converged(base, tight, cell):
+    """The ensemble medians converge to 1e-2 (measured <= 7e-4)."""
     table, ctrl, fn, i = cell
     ch = _change(base, tight, table, ctrl, fn, ICS[i])
-    bound = CHATTER_BOUND if (table, fn) == ("table1_no_disturbance", "J_a") else 1e-2
-    assert ch <= bound, f"relative change {ch:.3e} at rtol={tight.rtol:.3g}, atol={tight.atol:.3g}"
+    assert ch <= 1e-2, f"relative change {ch:.3e} at rtol={tight.rtol:.3g}, atol={tight.atol:.3g}"
+
+
+@pytest.mark.parametrize("ic", ICS)
+def test_supervisory_j_a_is_ill_conditioned(base, ic):
+    """Why the supervisory cells are ensemble medians: ulp-level changes of x0 move Table 1's J_a by > 1e-2.
+
+    (Measured: ~3-5 % over 64 members.)  If this ever failed, the single run would be well
+    conditioned and the nominal value could be reported instead.
+    """
+    ens = base.ensembles[("table1_no_disturbance", "supervisory", ic)]
+    x0 = L.initial_state(ic)
+    dx = np.abs(ens.x0s - x0).max(axis=1)
+    assert dx[0] == 0.0 and np.all(dx[1:] <= 1e-14 * np.abs(x0).max())  # the perturbations are tiny
+    ja = ens.metrics["J_a"]
+    assert (ja.max() - ja.min()) / np.median(ja) > 1e-2
+
+
+def test_ensemble_member_zero_is_the_nominal_run():
+    """Row 0 of each ensemble starts at x0: on the same engine it reproduces the nominal run bit for bit."""
+    base = _reproduction("numba", False)
+    for (table, ctrl, ic), ens in base.ensembles.items():
+        assert ens.engine == "numba"
+        for fn in FUNCTIONALS:
+            assert ens.metrics[fn][0] == base.runs[(table, ctrl, ic)].result.metrics[fn]
+
+
+@functools.lru_cache(maxsize=None)
+def _fixed_ensemble(table: str, ctrl: str, ic: str):
+    """16 numba runs of a fixed controller from x0 and ulp-level perturbations of it."""
+    sys_ = L.lorenz_system(table == "table2_disturbance_eq9")
+    return perturbation_ensemble(sys_, L.lorenz_supervisors()[ctrl], L.initial_state(ic), (0.0, L.T_FINAL),
+                                 n=16, rtol=L.RTOL, atol=L.ATOL)
+
+
+@pytest.mark.parametrize("cell", CELLS, ids=[_id(c) for c in CELLS])
+def test_engines_agree(cell):
+    """scipy and numba at the case study's tolerances (rtol 1e-12, atol 1e-14).
+
+    A cell is well conditioned at the 1e-6 level when ulp-level perturbations of x0 move it by
+    less than 1e-7 relative (its ensemble spread); the engines must then agree to 1e-6 (measured
+    <= 2e-14 on Table 1's fixed rows).  Otherwise (the disturbed runs, whose chaotic master
+    amplifies the first step's rounding by ~e^24, and the chattering supervisor) the scipy value
+    must lie within the numba ensemble's range widened by its width: the engines differ in the
+    last bits of their steps, which is what the perturbation does.
+    """
+    table, ctrl, fn, i = cell
+    ic = ICS[i]
+    reps = {e: _reproduction(e, False) for e in ("scipy", "numba")}
+    a, b = (reps[e].runs[(table, ctrl, ic)].result.metrics[fn] for e in ("scipy", "numba"))
+    ens = (reps["numba"].ensembles[(table, ctrl, ic)] if ctrl == "supervisory"
+           else _fixed_ensemble(table, ctrl, ic)).metrics[fn]
+    lo, hi = float(ens.min()), float(ens.max())
+    assert ens[0] == b  # member 0 is the nominal run
+    if (hi - lo) <= 1e-7 * abs(float(np.median(ens))):
+        assert abs(a - b) <= 1e-6 * abs(b) or abs(a - b) <= 1e-12, (a, b)
+    else:
+        w = hi - lo
+        assert lo - w <= a <= hi + w, (a, b, lo, hi)

@@ -49,6 +49,7 @@ _LAZY = {
         "corollary1_time", "corollary3_time", "certify", "certify_sampled")},
     **{n: "observers" for n in ("lyapunov_certificate", "solve_lmi9", "lure_family", "pendulum_family")},
     "fit_exponential_envelope": "empirical",
+    **{n: "sensitivity" for n in ("perturbation_ensemble", "perturbed_states", "Ensemble", "MetricSpread")},
     **{n: "design" for n in ("optimal_switching_level", "certified_levels", "design_partition")},
     **{n: "analyze" for n in ("analyze_case", "render")},
 }

@@ -189,15 +189,29 @@ def _lorenz_notes(rep) -> list[str]:
         "`supervisory reproduce lorenz --entry-sweep` shows how the supervisory rows change with r "
         "(docs/lorenz.md).",
         "No-control rows are chaotic: only their magnitude can be compared (shown as ours/paper).",
-        f"† sensitive cells: the supervisory rows — its switches sit on thresholds and it chatters near "
-        f"Δ_1 = {LEVELS[0]:g} (up to {most} switches per run here), so these cells move with the tolerances "
-        "by more than the fixed-controller cells (measure it with --convergence).",
     ]
+    sens = (f"† sensitive cells: the supervisory rows — its switches sit on thresholds and it chatters near "
+            f"Δ_1 = {LEVELS[0]:g} (up to {most} switches per run here). ")
+    ens = [c for c in rep.cells if c.nominal is not None]
+    if ens:
+        e = next(iter(rep.ensembles.values()))
+        worst = max(ens, key=lambda c: c.spread)
+        notes.append(
+            sens + f"They are ill-conditioned: moving the initial state by a few ulps moves them (up to "
+            f"{100 * worst.spread:.1f}% for {_TABLE_TITLE[worst.table].split(' —')[0]} {worst.functional} "
+            f"i.c. ({worst.ic[2:]})), so no tolerance converges a single run. Each shows the median over "
+            f"{e.n} runs from x0 and x0 + {e.eps:g}·max|x0|·ξ ({e.engine} batch), which does converge "
+            "(--convergence); the nominal run and the 10–90 % band are in --format json/csv (docs/lorenz.md).")
+    else:
+        notes.append(sens + "They move with the tolerances by more than the fixed-controller cells "
+                            "(measure it with --convergence).")
     if rep.convergence is not None:
         c = rep.convergence
         notes.append(
             f"Convergence rerun at rtol={c['rtol']:.3g}, atol={c['atol']:.3g}: largest relative change "
-            f"{c['max_change']['fixed']:.2e} (cancellation/linear), {c['max_change']['switching']:.2e} (supervisory)."
+            f"{c['max_change']['fixed']:.2e} (cancellation/linear), {c['max_change']['switching']:.2e} (supervisory"
+            + (f", ensemble medians, ensembles at rtol={c['ensemble_rtol']:.3g}" if 'ensemble_rtol' in c else "")
+            + ")."
         )
     worst = rep.worst(3)
     notes.append("Largest deviations: " + "; ".join(
@@ -279,9 +293,9 @@ def _csv_text(header: list[str], rows: list[list[Any]]) -> str:
 
 def _lorenz_csv(rep) -> str:
     rows = [[c.table, c.controller, c.functional, c.ic, c.paper, c.ours, c.deviation, c.chaotic, c.sensitive,
-             c.change] for c in rep.cells]
+             c.change, c.nominal, *(c.band or (None, None)), c.spread] for c in rep.cells]
     return _csv_text(["table", "controller", "functional", "ic", "paper", "ours", "deviation", "chaotic",
-                      "sensitive", "change"], rows)
+                      "sensitive", "change", "nominal", "q10", "q90", "spread"], rows)
 
 
 def _sweep_rich(sweep, console) -> None:
@@ -410,6 +424,9 @@ def reproduce(
     atol: Optional[float] = typer.Option(None, "--atol", help="Absolute tolerance [default: the case's]."),
     convergence: bool = typer.Option(False, "--convergence", help="Lorenz: rerun at 100× tighter tolerances and "
                                                                  "report each cell's change."),
+    ensemble: Optional[int] = typer.Option(
+        None, "--ensemble", help="Lorenz: runs per supervisory cell (median over ulp-perturbed initial states; "
+                                 "0 = the single run) [default: 64]."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Write PNG figures under --out."),
     disturbance: bool = typer.Option(True, "--disturbance/--no-disturbance",
                                      help="Pendulum: apply d = 0.05 sin(0.3 t) as in the paper."),
@@ -419,8 +436,8 @@ def reproduce(
     fmt = _choice(fmt, FORMATS, "--format")
     engine = _engine(engine)
     sweep_ratios = _ratios(ratios)
-    if case == "pendulum" and (entry_sweep or convergence or sweep_ratios is not None):
-        raise _UserError("--entry-sweep, --ratios and --convergence apply to the lorenz case only")
+    if case == "pendulum" and (entry_sweep or convergence or sweep_ratios is not None or ensemble is not None):
+        raise _UserError("--entry-sweep, --ratios, --convergence and --ensemble apply to the lorenz case only")
     out_dir = Path("out") / case if out is None else out
     from . import reproduce as R
 
@@ -429,7 +446,8 @@ def reproduce(
     if case == "lorenz" and entry_sweep:
         with _Progress("entry sweep") as progress:
             sweep = R.lorenz_entry_sweep(sweep_ratios or R.DEFAULT_SWEEP_RATIOS, engine=engine, rtol=rtol,
-                                         atol=atol, progress=progress)
+                                         atol=atol, progress=progress,
+                                         ensemble=R.ENSEMBLE_SIZE if ensemble is None else ensemble)
         if figures:
             from .plotting import write_sweep_figure
 
@@ -445,7 +463,8 @@ def reproduce(
     elif case == "lorenz":
         with _Progress("Lorenz runs") as progress:
             rep = R.reproduce_lorenz(entry_ratio, engine=engine, rtol=rtol, atol=atol, convergence=convergence,
-                                     progress=progress)
+                                     progress=progress,
+                                     ensemble=R.ENSEMBLE_SIZE if ensemble is None else ensemble)
         if figures:
             from .plotting import write_lorenz_figures
 

@@ -32,6 +32,8 @@ __all__ = [
     "ICS",
     "CHAOTIC",
     "DEFAULT_SWEEP_RATIOS",
+    "ENSEMBLE_SIZE",
+    "ENSEMBLE_ENGINE",
     "PENDULUM_RTOL",
     "PENDULUM_ATOL",
     "Cell",
@@ -64,6 +66,13 @@ CHAOTIC = frozenset({"no_control"})
 #: Rows whose event times sit on thresholds: small perturbations move switches (sensitive cells).
 SWITCHING = frozenset({"supervisory"})
 DEFAULT_SWEEP_RATIOS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995, 0.999)
+#: The switching rows are ill-conditioned: moving x0 by a few ulps moves Table 1's supervisory J_a
+#: by several per cent (the supervisor chatters on Δ_1).  Their cells report the median over an
+#: ensemble of this many runs from x0 and ulp-level perturbations of it (:mod:`supervisory.sensitivity`),
+#: which is well defined and converges with the tolerance; the nominal run's value is kept as well.
+ENSEMBLE_SIZE = 64
+#: The ensembles run on the compiled batch engine (64 runs cost about as much as one scipy run).
+ENSEMBLE_ENGINE = "numba"
 PENDULUM_RTOL = 1e-10
 PENDULUM_ATOL = 1e-12
 _EPS = float(np.finfo(float).eps)
@@ -183,6 +192,14 @@ class Cell:
         measured change above the convergence threshold).
     change
         Relative change at tighter tolerances (``None`` unless measured).
+    nominal
+        For a cell computed from an ensemble: the value of the run from the
+        paper's initial state itself (``ours`` is then the ensemble median).
+    band
+        For an ensemble cell: the 10 % and 90 % quantiles over the ensemble.
+    spread
+        For an ensemble cell: ``(max - min)/|median|`` over the ensemble — how
+        much ulp-level perturbations of the initial state move the value.
     """
 
     table: str
@@ -195,6 +212,9 @@ class Cell:
     chaotic: bool
     sensitive: bool
     change: float | None = None
+    nominal: float | None = None
+    band: tuple[float, float] | None = None
+    spread: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -229,6 +249,9 @@ class LorenzReproduction:
         The 16 simulations, keyed ``(table, controller, ic)``.
     convergence
         When measured: the tolerances of the rerun and, per cell, the relative change.
+    ensembles
+        ``(table, controller, ic)`` → :class:`supervisory.sensitivity.Ensemble` for
+        the cells reported as ensemble medians (the switching rows).
     """
 
     entry_ratio: float
@@ -240,6 +263,7 @@ class LorenzReproduction:
     cells: tuple[Cell, ...]
     runs: Mapping[tuple[str, str, str], LorenzRun]
     convergence: Mapping[str, Any] | None = None
+    ensembles: Mapping[tuple[str, str, str], Any] = field(default_factory=dict)
 
     def cell(self, table: str, controller: str, functional: str, ic: str) -> Cell:
         """The cell at that position."""
@@ -302,6 +326,20 @@ class LorenzReproduction:
                            "atol": self.atol, "T": self.t_final}
         if self.convergence is not None:
             out["convergence"] = dict(self.convergence)
+        if self.ensembles:
+            any_ens = next(iter(self.ensembles.values()))
+            ens: dict[str, Any] = {"n": any_ens.n, "eps": any_ens.eps, "seed": any_ens.seed,
+                                   "engine": any_ens.engine,
+                                   "note": "sensitive cells report the median over runs from x0 and "
+                                           "x0 + eps*max|x0|*N(0,1); nominal = the run from x0 itself"}
+            for c in self.cells:
+                if c.nominal is None:
+                    continue
+                row = ens.setdefault(c.table, {}).setdefault(c.controller, {})
+                row.setdefault(c.functional, [None] * len(ICS))[ICS.index(c.ic)] = {
+                    "median": c.ours, "nominal": c.nominal, "q10": c.band[0], "q90": c.band[1],
+                    "relative_spread": c.spread}
+            out["ensemble"] = ens
         return out
 
 
@@ -325,6 +363,29 @@ def _lorenz_runs(entry_ratio, engine, method, rtol, atol, n_samples, tables, con
     return runs
 
 
+def _lorenz_ensembles(entry_ratio, engine, method, rtol, atol, n, tables, controllers, max_switches,
+                      progress=None):
+    from .cases import lorenz as L
+    from .sensitivity import perturbation_ensemble
+
+    sups = L.lorenz_supervisors(entry_ratio)
+    out = {}
+    for table in tables:
+        system = L.lorenz_system(TABLES[table])
+        for ctrl in controllers:
+            for ic in ICS:
+                if progress is not None:
+                    progress(f"{table} / {ctrl} / {ic}: ensemble of {n} (rtol={rtol:g})")
+                out[(table, ctrl, ic)] = perturbation_ensemble(
+                    system, sups[ctrl], L.initial_state(ic), (0.0, L.T_FINAL), n=n, engine=engine,
+                    method=method, rtol=rtol, atol=atol, max_switches=max_switches)
+    return out
+
+
+def _relative_change(a: float, b: float) -> float:
+    return abs(a - b) / abs(b) if b != 0.0 else abs(a - b)
+
+
 def reproduce_lorenz(
     entry_ratio: float | None = None,
     *,
@@ -338,6 +399,8 @@ def reproduce_lorenz(
     convergence: bool = False,
     convergence_factor: float = 100.0,
     max_switches: int = 10**6,
+    ensemble: int = ENSEMBLE_SIZE,
+    ensemble_engine: str = ENSEMBLE_ENGINE,
     progress: Callable[[str], None] | None = None,
 ) -> LorenzReproduction:
     """Recompute Tables 1–2 of the paper (Lorenz master–slave synchronization, Section 5.2).
@@ -361,8 +424,16 @@ def reproduce_lorenz(
         scipy does) and record
         each cell's relative change; a switching cell changing by more than
         1e-2, or a fixed-controller cell by more than 1e-3, is marked sensitive.
+        Ensemble cells compare their medians.
     max_switches
         Switch limit of each run.
+    ensemble
+        Size of the perturbation ensemble behind each cell of the switching
+        (supervisory) rows; those cells report its median (``0`` or ``1``: report
+        the nominal run instead).  See :mod:`supervisory.sensitivity`.
+    ensemble_engine
+        Engine of the ensembles (default the compiled batch engine, whatever
+        ``engine`` is).
     progress
         Called with a short description before each run (for progress displays).
 
@@ -384,6 +455,10 @@ def reproduce_lorenz(
     rtol = _check_tol(L.RTOL if rtol is None else rtol, "rtol")
     atol = _check_tol(L.ATOL if atol is None else atol, "atol")
     n_samples = _check_samples(n_samples)
+    if isinstance(ensemble, bool) or not isinstance(ensemble, (int, np.integer)) or ensemble < 0:
+        raise ConfigError("ensemble", f"must be an integer >= 0, got {ensemble!r}")
+    ensemble = int(ensemble)
+    ensemble_engine = _check_engine(ensemble_engine)
     for i, c in enumerate(controllers):
         if c not in CONTROLLERS:
             raise ConfigError(f"controllers[{i}]", f"unknown controller {c!r}; choose from {list(CONTROLLERS)}")
@@ -392,6 +467,13 @@ def reproduce_lorenz(
             raise ConfigError(f"tables[{i}]", f"unknown table {t!r}; choose from {list(TABLES)}")
     paper = load_paper_tables()
     runs = _lorenz_runs(r, engine, method, rtol, atol, n_samples, tables, controllers, max_switches, progress)
+    switching = [c for c in controllers if c in SWITCHING] if ensemble >= 2 else []
+    ens = _lorenz_ensembles(r, ensemble_engine, method, rtol, atol, ensemble, tables, switching, max_switches,
+                            progress)
+
+    def value(runs_, ens_, table, ctrl, fn, ic):
+        e = ens_.get((table, ctrl, ic))
+        return e.spread[fn].median if e is not None else runs_[(table, ctrl, ic)].result.metrics[fn]
 
     changes: dict[tuple[str, str, str, str], float] = {}
     conv: dict[str, Any] | None = None
@@ -399,12 +481,17 @@ def reproduce_lorenz(
         rt, at = _tighter(rtol, atol, convergence_factor, engine)
         fixed = [c for c in controllers if c not in CHAOTIC]
         tight = _lorenz_runs(r, engine, method, rt, at, 2, tables, fixed, max_switches, progress)
+        ert, eat = _tighter(rtol, atol, convergence_factor, ensemble_engine)
+        tight_ens = _lorenz_ensembles(r, ensemble_engine, method, ert, eat, ensemble, tables, switching,
+                                      max_switches, progress)
         conv = {"rtol": rt, "atol": at, "factor": convergence_factor, "change": {}}
-        for (table, ctrl, ic), run in tight.items():
+        if switching:
+            conv["ensemble_rtol"], conv["ensemble_atol"] = ert, eat
+        for (table, ctrl, ic) in tight:
             for fn in FUNCTIONALS:
-                a = runs[(table, ctrl, ic)].result.metrics[fn]
-                b = run.result.metrics[fn]
-                ch = abs(a - b) / max(abs(b), 1e-300) if b != 0.0 else abs(a - b)
+                a = value(runs, ens, table, ctrl, fn, ic)
+                b = value(tight, tight_ens, table, ctrl, fn, ic)
+                ch = _relative_change(a, b)
                 changes[(table, ctrl, fn, ic)] = ch
                 conv["change"].setdefault(table, {}).setdefault(ctrl, {}).setdefault(fn, [None] * 2)[
                     ICS.index(ic)] = ch
@@ -418,15 +505,21 @@ def reproduce_lorenz(
         for ctrl in controllers:
             for fn in FUNCTIONALS:
                 for ic in ICS:
-                    ours = float(runs[(table, ctrl, ic)].result.metrics[fn])
+                    ours = float(value(runs, ens, table, ctrl, fn, ic))
                     p = float(paper[table][ctrl][fn][ICS.index(ic)])
                     ch = changes.get((table, ctrl, fn, ic))
                     sens = ctrl in SWITCHING
                     if ch is not None:
                         sens = sens or ch > (1e-2 if ctrl in SWITCHING else 1e-3)
+                    extra: dict[str, Any] = {}
+                    e = ens.get((table, ctrl, ic))
+                    if e is not None:
+                        sp = e.spread[fn]
+                        extra = {"nominal": float(runs[(table, ctrl, ic)].result.metrics[fn]),
+                                 "band": (sp.q10, sp.q90), "spread": sp.relative_spread}
                     cells.append(Cell(table, ctrl, fn, ic, ours, p, relative_deviation(ours, p),
-                                      ctrl in CHAOTIC, bool(sens), ch))
-    return LorenzReproduction(r, engine, method, rtol, atol, float(L.T_FINAL), tuple(cells), runs, conv)
+                                      ctrl in CHAOTIC, bool(sens), ch, **extra))
+    return LorenzReproduction(r, engine, method, rtol, atol, float(L.T_FINAL), tuple(cells), runs, conv, ens)
 
 
 @dataclass(frozen=True)
@@ -499,6 +592,7 @@ def lorenz_entry_sweep(
     rtol: float | None = None,
     atol: float | None = None,
     n_samples: int = 2001,
+    ensemble: int = ENSEMBLE_SIZE,
     progress: Callable[[str], None] | None = None,
 ) -> EntrySweep:
     """Run the supervisory rows of Tables 1–2 for several entry ratios.
@@ -507,8 +601,8 @@ def lorenz_entry_sweep(
     ----------
     ratios
         Entry ratios ``r`` in ``(0, 1)``.
-    engine, method, rtol, atol, n_samples, progress
-        As in :func:`reproduce_lorenz`.
+    engine, method, rtol, atol, n_samples, ensemble, progress
+        As in :func:`reproduce_lorenz` (the values are ensemble medians unless ``ensemble < 2``).
 
     Returns
     -------
@@ -529,7 +623,7 @@ def lorenz_entry_sweep(
     rows, results = [], {}
     for r in ratios:
         rep = reproduce_lorenz(r, engine=engine, method=method, rtol=rtol, atol=atol, n_samples=n_samples,
-                               controllers=("supervisory",),
+                               controllers=("supervisory",), ensemble=ensemble,
                                progress=None if progress is None else (lambda m, r=r: progress(f"r={r:g}: {m}")))
         values: dict[str, dict[str, list]] = {}
         dev: dict[str, dict[str, list]] = {}
