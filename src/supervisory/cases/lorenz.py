@@ -49,10 +49,10 @@ IC7 = (-1.0, 1.0, -1.0)  # slave (x2, y2, z2) of eq. (7)
 IC8 = (-10.0, 10.0, -10.0)  # slave of eq. (8)
 #: Default entry ratio χ_q = r Δ_{q+1}.  The paper does not give χ.  Ratios of 0.9
 #: and below contradict its Table 2 (ic8: J_e = 279 instead of 34.4); 0.95–0.999 all
-#: reproduce the tables within 10 %; 0.995 is the one whose chattering cell (Table 1,
-#: J_a) is converged to 1 % in the tolerance (the J_a average then runs over ~5,000
-#: switches); see ``supervisory reproduce lorenz --entry-sweep`` and docs/lorenz.md.
-DEFAULT_ENTRY_RATIO = 0.995
+#: reproduce the tables within 10 %; 0.99 is the closest to the paper (mean |deviation|
+#: of the supervisory rows, ensemble medians) and the ratio of issue 3's benchmark; see
+#: ``supervisory reproduce lorenz --entry-sweep`` and docs/lorenz.md.
+DEFAULT_ENTRY_RATIO = 0.99
 T_FINAL = 30.0
 #: Default tolerances of the case study: the disturbed runs amplify errors by
 #: about e^24 over T = 30 and the supervisor chatters near Δ_1, so they are tight.
