@@ -188,35 +188,34 @@ def simulate_batch(
 
         a = ne.prepare_arrays(P, method)
         sysfn = ne.compile_system(P)
-        # every run goes through the very same compiled entry point as a single run, so a batch
-        # gives bit-for-bit the numbers of the runs one by one (a separately compiled batch
-        # kernel may be optimised differently by LLVM); the kernel releases the GIL
-        core = ne._entry("core")
+        c_addr, jit_addr = ne._addresses(sysfn)
+        # one compiled call per thread: batch_core takes the next run from a shared atomic counter
+        # until none is left (dynamic balance, no Python between runs); every run is the very
+        # simulate_core call of a single run, so a batch gives bit-for-bit the numbers of the runs
+        # one by one.  The kernel releases the GIL.
+        kern = ne._entry("batch")
+        A, C, B, E0, E1, Dn = a["tab"]
+        Xc = np.ascontiguousarray(X)
         out_f = np.zeros((R, ne.NFO))
         out_i = np.zeros((R, ne.NIO), np.int64)
-        te0 = np.zeros(0)
-        lock = threading.Lock()
-        nxt = [0]
+        counter = np.zeros(1, np.int64)
+        nwork = ne.work_size(a, X.shape[1])
+        nthreads = max(1, min(nw, R))
         errors: list[BaseException] = []
 
         def worker():
             try:
-                while True:
-                    with lock:
-                        r = nxt[0]
-                        nxt[0] += 1
-                    if r >= R:
-                        return
-                    fo, io = core(*ne._core_args(sysfn, a, np.ascontiguousarray(X[r]), False, te0))[:2]
-                    out_f[r, :] = fo
-                    out_i[r, :] = io
+                fo, io, x_last = ne.new_outputs(X.shape[1])
+                kern(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], Xc, a["atol"], a["levels"],
+                     a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], counter, out_f, out_i,
+                     np.empty(nwork), fo, io, x_last)
             except BaseException as exc:  # pragma: no cover - re-raised below
                 errors.append(exc)
 
-        if nw == 1:
+        if nthreads == 1:
             worker()
         else:
-            threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(nw, R))]
+            threads = [threading.Thread(target=worker, daemon=True) for _ in range(nthreads)]
             for th in threads:
                 th.start()
             for th in threads:

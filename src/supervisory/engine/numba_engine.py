@@ -38,7 +38,8 @@ from ..errors import ConfigError
 from ..result import Status
 from . import logic
 from . import rk
-from .assemble import build_result, switch_log
+from ..result import SimulationResult
+from .assemble import metrics_from, switch_log
 from .problem import Problem
 from .tableaux import get_tableau
 
@@ -75,8 +76,8 @@ KIND_FIXED = logic.KIND_FIXED
 KIND_HYSTERESIS = logic.KIND_HYSTERESIS
 KIND_DWELL = logic.KIND_DWELL
 
-# statuses (indices into _STATUS)
-ST_COMPLETED, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE, ST_BLOW_UP, ST_BAD_DWELL = 0, 1, 2, 3, 4, 5
+# statuses (indices into _STATUS); ST_LOG_FULL is internal (the log is grown and the run resumed)
+ST_COMPLETED, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE, ST_BLOW_UP, ST_BAD_DWELL, ST_LOG_FULL = range(7)
 _STATUS = (Status.COMPLETED, Status.MAX_SWITCHES, Status.NON_FINITE, Status.STEP_SIZE, Status.BLOW_UP)
 STATUS_NAMES = tuple(s.value for s in _STATUS)
 
@@ -86,6 +87,21 @@ NFO = 12
 # int outputs
 I_STATUS, I_STEPS, I_RHS, I_Q0, I_NSW, I_NSAMP, I_FAILMODE, I_MSG, I_QFINAL, I_BADQ, I_NLOG = range(11)
 NIO = 11
+# the saved state of a run stopped by a full log (after the outputs in ``fo`` / ``io``)
+(FS_T, FS_S, FS_LO, FS_HI, FS_DWELL_END, FS_LAST_SW, FS_MIN_GAP, FS_PEAK_Y, FS_PEAK_U, FS_SETTLE_T, FS_T_RUN,
+ FS_H_PREV) = range(NFO, NFO + 12)
+NFO_ALL = NFO + 12
+I_RESUME, IS_Q, IS_TAIL, IS_LO_T, IS_HI_T, IS_NSW, IS_STEPS, IS_RHS, IS_IE = range(NIO, NIO + 9)
+NIO_ALL = NIO + 9
+# scalar options (``opt_f`` / ``opt_i`` of simulate_core)
+OF_T0, OF_T1, OF_RTOL, OF_MAX_STEP, OF_FIRST_STEP, OF_SETTLE, OF_TAIL, OF_BLOW, OF_ERR_EXP = range(9)
+NOF = 9
+(OI_KIND, OI_NS, OI_ORDER_E, OI_MAX_SWITCHES, OI_MAX_STEPS, OI_NEV, OI_SUP_KIND, OI_KEEP_LOG,
+ OI_RESTART) = range(9)
+NOI = 9
+RESTART_SELECT = 0  # restart_step="select": scipy's select_initial_step after each switch
+RESTART_PREVIOUS = 1  # restart_step="previous": the last accepted step's step-size proposal
+RESTART_CODES = {"select": RESTART_SELECT, "previous": RESTART_PREVIOUS}
 
 EPS = float(np.finfo(float).eps)
 
@@ -253,20 +269,14 @@ def _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, x1, x2, sign, xatol, 
     return xf, _s_at(sysfn, m, kind, ta, h, y_old, F, nF, xf, buf, n)
 
 
-@_jit
-def _grow(a, cap):
-    b = np.empty(cap, a.dtype)
-    b[:a.shape[0]] = a
-    return b
-
-
 @_jit_inline
 def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
-               keep_log, log_t, log_f, log_to, log_s, fo, io):
+               keep_log, log_t, log_f, log_to, log_s, fo, io, buf):
     """Process a supervisor event at ``(tnow, s)``: ``ev = 0`` arm in ``q``, ``1`` switch to ``k``, ``2`` end of dwell.
 
     Mirrors ``arm_after_switch`` / ``do_switch`` / ``end_of_dwell`` of the scipy
-    engine.  Returns the new supervisor state and status.
+    engine.  Returns the new supervisor state and status.  The log has room for the
+    (at most two) switches of one call: :func:`simulate_core` checks before each segment.
     """
     lo = -math.inf
     lo_t = -1
@@ -289,12 +299,6 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
                 status = ST_MAX_SWITCHES
                 break
             if keep_log:
-                if nsw >= log_t.shape[0]:
-                    cap = max(64, 2 * log_t.shape[0])
-                    log_t = _grow(log_t, cap)
-                    log_f = _grow(log_f, cap)
-                    log_to = _grow(log_to, cap)
-                    log_s = _grow(log_s, cap)
                 log_t[nsw] = tnow
                 log_f[nsw] = q
                 log_to[nsw] = k
@@ -316,7 +320,7 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
             hi_t = -1
             T = dwell[q]
             if math.isnan(T):
-                T = sysfn(3, q, s, rk.ptr(log_s), rk.ptr(log_s))
+                T = sysfn(3, q, s, rk.ptr(buf), rk.ptr(buf))
                 if not (math.isfinite(T) and T >= 0.0 and (T > 0.0 or q == 0)):
                     status = ST_BAD_DWELL
                     io[I_BADQ] = q
@@ -328,7 +332,7 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
                 ev = 2
                 continue
         break
-    return (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status, log_t, log_f, log_to, log_s)
+    return (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status)
 
 
 @_jit_inline
@@ -363,118 +367,182 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
     return peak_y, peak_u, settle_t
 
 
-@_jit
-def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
-                  x0, t0, t1, rtol, atol, max_step, first_step, max_switches, max_steps, settle, tail_start,
-                  n_ev, blow, sup_kind, levels, entry, mode_index, has_ctrl, dwell, keep_log, te):
-    """One run of the hybrid loop; returns ``(fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last)``.
+@_jit_inline
+def _copy(dst, src, cnt):
+    """``dst[:cnt] = src[:cnt]`` as a plain loop (a slice assignment would need numba's runtime)."""
+    for i in range(cnt):
+        dst[i] = src[i]
 
-    ``first_step`` and ``settle`` are NaN when not given; ``dwell[q]`` is NaN
-    where the dwell time comes from ``sysfn(3, q, s)``.
+
+@_jit
+def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, entry, mode_index, has_ctrl,
+                  dwell, te, work, fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last, ys, ss):
+    """One run of the hybrid loop, written into the caller's arrays (nothing is allocated here).
+
+    ``sysc``, ``sysj``: the addresses of the compiled ``sysfn`` (:func:`supervisory.engine.rk.fnval`).
+    ``opt_f``, ``opt_i``: the scalar options (``OF_*``, ``OI_*``); ``first_step`` and
+    ``settle`` are NaN when not given; ``dwell[q]`` is NaN where the dwell time comes
+    from ``sysfn(3, q, s)``.  ``work`` holds :func:`work_size` floats.  Results go to
+    ``fo`` / ``io`` (``F_*``, ``I_*``), the log (room for ``log_t.shape[0]`` switches),
+    the samples at ``te`` and their outputs ``ys`` / norms ``ss`` (``ys`` may have
+    fewer rows than ``te``: then only those).
+
+    When the log is full the run stops between two segments with ``io[I_STATUS] =
+    ST_LOG_FULL`` and its state saved in ``fo`` / ``io``; the caller passes larger log
+    arrays (holding the entries so far) with ``io[I_RESUME] = 1`` and the run continues
+    exactly where it stopped (the same numbers as with a large enough log at once).
     """
+    sysfn = rk.fnval(sysc, sysj)
+    t0 = opt_f[OF_T0]
+    t1 = opt_f[OF_T1]
+    rtol = opt_f[OF_RTOL]
+    max_step = opt_f[OF_MAX_STEP]
+    first_step = opt_f[OF_FIRST_STEP]
+    settle = opt_f[OF_SETTLE]
+    tail_start = opt_f[OF_TAIL]
+    blow = opt_f[OF_BLOW]
+    error_exponent = opt_f[OF_ERR_EXP]
+    kind = opt_i[OI_KIND]
+    ns = opt_i[OI_NS]
+    order_e = opt_i[OI_ORDER_E]
+    max_switches = opt_i[OI_MAX_SWITCHES]
+    max_steps = opt_i[OI_MAX_STEPS]
+    n_ev = opt_i[OI_NEV]
+    sup_kind = opt_i[OI_SUP_KIND]
+    keep_log = opt_i[OI_KEEP_LOG] != 0
+    restart_prev = opt_i[OI_RESTART] == RESTART_PREVIOUS
     n = x0.shape[0]
     N = n + 3
     S = A.shape[0]
     nF = 7 if kind == rk.KIND_DOP853 else Dn.shape[1]
-    # reference-count-free views of the inputs (the caller keeps them alive) and of the work
-    # arrays (their owners are kept alive to the end by rk.keep): no atomic incref/decref in the loop
-    A = rk.borrow(A)
-    C = rk.borrow(C)
-    B = rk.borrow(B)
-    E0 = rk.borrow(E0)
-    E1 = rk.borrow(E1)
-    Dn = rk.borrow(Dn)
-    x0 = rk.borrow(x0)
-    atol = rk.borrow(atol)
-    levels = rk.borrow(levels)
-    entry = rk.borrow(entry)
-    mode_index = rk.borrow(mode_index)
-    has_ctrl = rk.borrow(has_ctrl)
-    dwell = rk.borrow(dwell)
-    te = rk.borrow(te)
     # DOP853's tableau: the generated kernels with literal coefficients
     gen = kind == rk.KIND_DOP853 and rk.dop853_matches(A, C, B, E0, E1, Dn, ns)
-    fo = np.zeros(NFO)
-    io = np.zeros(NIO, np.int64)
-    # work arrays (allocated once per run, in one block)
-    nwork = S * N + nF * N + 9 * N + 2 * (n_ev + 1) + (n_ev + 1) * N
-    work_owner = np.zeros(nwork)
-    wk = rk.borrow(work_owner)
+    # work arrays: views of the caller's block
     o = 0
-    K = wk[o:o + S * N].reshape((S, N))
+    K = work[o:o + S * N].reshape((S, N))
     o += S * N
-    Fd = wk[o:o + nF * N].reshape((nF, N))
+    Fd = work[o:o + nF * N].reshape((nF, N))
     o += nF * N
-    f = wk[o:o + N]
+    f = work[o:o + N]
     o += N
-    y = wk[o:o + N]
+    y = work[o:o + N]
     o += N
-    y_new = wk[o:o + N]
+    y_new = work[o:o + N]
     o += N
-    work = wk[o:o + N]
+    wrk = work[o:o + N]
     o += N
-    work2 = wk[o:o + N]
+    work2 = work[o:o + N]
     o += N
-    buf = wk[o:o + N]
+    buf = work[o:o + N]
     o += N
-    z = wk[o:o + N]
+    z = work[o:o + N]
     o += N
-    z_run = wk[o:o + N]
+    z_run = work[o:o + N]
     o += N
-    tl = wk[o:o + n_ev + 1]
+    tl = work[o:o + n_ev + 1]
     o += n_ev + 1
-    sv = wk[o:o + n_ev + 1]
+    sv = work[o:o + n_ev + 1]
     o += n_ev + 1
-    Xbf = wk[o:o + (n_ev + 1) * N]  # the rows of Xb, flat (for sysfn's ops 5 and 6)
+    Xbf = work[o:o + (n_ev + 1) * N]  # the rows of Xb, flat (for sysfn's ops 5 and 6)
     Xb = Xbf.reshape((n_ev + 1, N))
     Xbf1 = Xbf[N:]
     sv1 = sv[1:]
-    cap = 64 if keep_log else 0
-    log_t = np.zeros(cap)
-    log_f = np.zeros(cap, np.int64)
-    log_to = np.zeros(cap, np.int64)
-    log_s = np.zeros(cap)
+    cap = log_t.shape[0]
     nte = te.shape[0]
-    samp_t = np.zeros(nte)
-    samp_x = np.zeros((nte, n))
-    samp_q = np.zeros(nte, np.int64)
-    x_last = np.zeros(n)
-    ie = 0
-
-    z[:n] = x0
-    t = t0
-    s_cur = sysfn(1, 0, t0, rk.ptr(z), rk.ptr(buf))
-    q = 0 if sup_kind == KIND_FIXED else interval_of(levels, s_cur)
-    io[I_Q0] = q
-    tail_on = t >= tail_start
-    lo = -math.inf
-    lo_t = -1
-    hi = math.inf
-    hi_t = -1
-    dwell_end = math.inf
-    nsw = 0
-    last_sw = math.nan
-    min_gap = math.inf
-    n_steps = 0
-    n_rhs = 0
-    peak_y = s_cur
-    peak_u = sysfn(2, mode_index[q], t0, rk.ptr(z), rk.ptr(buf)) if has_ctrl[mode_index[q]] else 0.0
     settle_on = not math.isnan(settle)
-    settle_t = math.nan
-    if settle_on and s_cur < settle:
-        settle_t = t0
-    status = ST_COMPLETED
-    t_run = t
-    z_run[:] = z
 
-    if sup_kind == KIND_HYSTERESIS:
-        lo, lo_t, hi, hi_t = hysteresis_guards(levels, entry, q)
-    elif sup_kind == KIND_DWELL:
-        (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status, log_t, log_f, log_to,
-         log_s) = _supervise(0, -1, t0, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw,
-                             last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io)
+    if io[I_RESUME] != 0:
+        io[I_RESUME] = 0
+        t = fo[FS_T]
+        s_cur = fo[FS_S]
+        lo = fo[FS_LO]
+        hi = fo[FS_HI]
+        dwell_end = fo[FS_DWELL_END]
+        last_sw = fo[FS_LAST_SW]
+        min_gap = fo[FS_MIN_GAP]
+        peak_y = fo[FS_PEAK_Y]
+        peak_u = fo[FS_PEAK_U]
+        settle_t = fo[FS_SETTLE_T]
+        t_run = fo[FS_T_RUN]
+        h_prev = fo[FS_H_PREV]
+        q = io[IS_Q]
+        tail_on = io[IS_TAIL] != 0
+        lo_t = io[IS_LO_T]
+        hi_t = io[IS_HI_T]
+        nsw = io[IS_NSW]
+        n_steps = io[IS_STEPS]
+        n_rhs = io[IS_RHS]
+        ie = io[IS_IE]
+        status = ST_COMPLETED
+    else:
+        for i in range(work.shape[0]):
+            work[i] = 0.0
+        for i in range(fo.shape[0]):
+            fo[i] = 0.0
+        for i in range(io.shape[0]):
+            io[i] = 0
+        for i in range(n):
+            x_last[i] = 0.0
+        _copy(z, x0, n)
+        t = t0
+        s_cur = sysfn(1, 0, t0, rk.ptr(z), rk.ptr(buf))
+        q = 0 if sup_kind == KIND_FIXED else interval_of(levels, s_cur)
+        io[I_Q0] = q
+        tail_on = t >= tail_start
+        lo = -math.inf
+        lo_t = -1
+        hi = math.inf
+        hi_t = -1
+        dwell_end = math.inf
+        nsw = 0
+        last_sw = math.nan
+        min_gap = math.inf
+        n_steps = 0
+        n_rhs = 0
+        ie = 0
+        h_prev = math.nan
+        peak_y = s_cur
+        peak_u = sysfn(2, mode_index[q], t0, rk.ptr(z), rk.ptr(buf)) if has_ctrl[mode_index[q]] else 0.0
+        settle_t = math.nan
+        if settle_on and s_cur < settle:
+            settle_t = t0
+        status = ST_COMPLETED
+        t_run = t
+        _copy(z_run, z, N)
+
+        if sup_kind == KIND_HYSTERESIS:
+            lo, lo_t, hi, hi_t = hysteresis_guards(levels, entry, q)
+        elif sup_kind == KIND_DWELL:
+            (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
+                0, -1, t0, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
+                keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
 
     while t < t1 and status == ST_COMPLETED:
+        if keep_log and nsw + 4 > cap:
+            # the log is full: save the state between two segments, the caller grows the log and resumes
+            fo[FS_T] = t
+            fo[FS_S] = s_cur
+            fo[FS_LO] = lo
+            fo[FS_HI] = hi
+            fo[FS_DWELL_END] = dwell_end
+            fo[FS_LAST_SW] = last_sw
+            fo[FS_MIN_GAP] = min_gap
+            fo[FS_PEAK_Y] = peak_y
+            fo[FS_PEAK_U] = peak_u
+            fo[FS_SETTLE_T] = settle_t
+            fo[FS_T_RUN] = t_run
+            fo[FS_H_PREV] = h_prev
+            io[IS_Q] = q
+            io[IS_TAIL] = 1 if tail_on else 0
+            io[IS_LO_T] = lo_t
+            io[IS_HI_T] = hi_t
+            io[IS_NSW] = nsw
+            io[IS_STEPS] = n_steps
+            io[IS_RHS] = n_rhs
+            io[IS_IE] = ie
+            io[I_NSW] = nsw
+            io[I_STATUS] = ST_LOG_FULL
+            return
         # a switch exactly at the start of the J_a window opens the window too
         if not tail_on and t >= tail_start:
             tail_on = True
@@ -482,7 +550,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
         hc = has_ctrl[m]
         while ie < nte and te[ie] <= t:
             samp_t[ie] = te[ie]
-            samp_x[ie] = z[:n]
+            _copy(samp_x[ie], z, n)
             samp_q[ie] = q
             ie += 1
         nb_ = t1
@@ -498,7 +566,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
         ms = max_step
         need = True
         ts = t
-        y[:] = z
+        _copy(y, z, N)
         s_prev = s_cur
         switched = False
         nf_stop = False
@@ -512,9 +580,12 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                         h_abs = min(first_step, nb_ - ts, ms)
                     elif ms < max_step:
                         h_abs = min(ms, nb_ - ts)
+                    elif restart_prev and h_prev > 0.0:
+                        # restart_step="previous": the step-size proposal of the last accepted step
+                        h_abs = min(h_prev, nb_ - ts, ms)
                     else:
                         h_abs, ok = rk.select_initial_step(sysfn, m, tail_on, ts, y, nb_, ms, f, order_e, rtol,
-                                                           atol, work, work2)
+                                                           atol, wrk, work2)
                         n_rhs += 1
                         if not ok:
                             t_bad = min(t_bad, ts + h_abs)
@@ -530,7 +601,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                     need = True
                     continue
             code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, tail_on, kind, ts, y, f, h_abs, nb_, ms, rtol,
-                                                     atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, work, gen)
+                                                     atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, wrk, gen)
             n_rhs += nev
             if code == rk.STEP_NON_FINITE:
                 t_bad = min(t_bad, t_new)
@@ -560,7 +631,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                 break
             ta = ts
             tb = t_new
-            ok, t_stage = rk.dense_prepare(sysfn, m, tail_on, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, work, gen)
+            ok, t_stage = rk.dense_prepare(sysfn, m, tail_on, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk, gen)
             if kind == rk.KIND_DOP853:
                 n_rhs += S - ns - 1
             if not ok:  # DOP853's extra dense-output stages
@@ -573,6 +644,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                 ms = min(max_step, 0.5 * gap)
                 need = True
                 continue
+            h_prev = h_abs
             # interior points of the dense output
             tl[0] = ta
             sv[0] = s_prev
@@ -662,7 +734,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                 while ie < nte and te[ie] < r:
                     samp_t[ie] = te[ie]
                     rk.dense_eval(kind, ta, h, y, Fd, nF, te[ie], buf, n)
-                    samp_x[ie] = buf[:n]
+                    _copy(samp_x[ie], buf, n)
                     samp_q[ie] = q
                     ie += 1
                 pk = 0
@@ -670,33 +742,33 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
                     pk += 1
                 tl[pk] = r
                 sv[pk] = sr
-                Xb[pk] = work2
+                _copy(Xb[pk], work2, N)
                 peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, pk + 1,
                                                   peak_y, peak_u, settle_on, settle, settle_t)
                 t = r
-                z[:] = work2
+                _copy(z, work2, N)
                 s_cur = sr
                 t_run = r
-                z_run[:] = work2
-                (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status, log_t, log_f, log_to,
-                 log_s) = _supervise(1, target, r, sr, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw,
-                                     last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io)
+                _copy(z_run, work2, N)
+                (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
+                    1, target, r, sr, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
+                    keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
                 switched = True
                 break
             finished = t_new - nb_ >= 0
             while ie < nte and (te[ie] < tb or ((not finished) and te[ie] == tb)):
                 samp_t[ie] = te[ie]
                 rk.dense_eval(kind, ta, h, y, Fd, nF, te[ie], buf, n)
-                samp_x[ie] = buf[:n]
+                _copy(samp_x[ie], buf, n)
                 samp_q[ie] = q
                 ie += 1
             peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, n_ev + 1,
                                               peak_y, peak_u, settle_on, settle, settle_t)
             t_run = tb
-            z_run[:] = y_new
+            _copy(z_run, y_new, N)
             s_prev = sv[n_ev]
-            y[:] = y_new
-            f[:] = K[ns]
+            _copy(y, y_new, N)
+            _copy(f, K[ns], N)
             ts = t_new
             if finished:
                 break
@@ -710,7 +782,7 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
             status = ST_NON_FINITE
             fo[F_TFAIL] = t_bad
             fo[F_TLAST] = ts
-            x_last[:] = y[:n]
+            _copy(x_last, y, n)
             io[I_FAILMODE] = m
             io[I_MSG] = 1
         if status != ST_COMPLETED:
@@ -718,20 +790,20 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
         if switched:
             continue
         t = nb_
-        z[:] = y
+        _copy(z, y, N)
         s_cur = s_prev
         if tail_start <= t and not tail_on:
             tail_on = True
         if dwell_end <= t:
-            (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status, log_t, log_f, log_to,
-             log_s) = _supervise(2, -1, t, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw,
-                                 last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io)
+            (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
+                2, -1, t, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
+                keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
     if status != ST_COMPLETED:
         t = t_run
-        z[:] = z_run
+        _copy(z, z_run, N)
     while ie < nte and te[ie] <= t:
         samp_t[ie] = te[ie]
-        samp_x[ie] = z[:n]
+        _copy(samp_x[ie], z, n)
         samp_q[ie] = q
         ie += 1
     fo[F_J0] = z[n]
@@ -749,31 +821,38 @@ def simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
     io[I_NSAMP] = ie
     io[I_QFINAL] = q
     io[I_NLOG] = nsw if keep_log else 0
-    rk.keep(work_owner)
-    return fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last
+    # the sampled outputs and their norms (sysfn op 4), in the same call
+    for j in range(min(ie, ys.shape[0])):
+        ss[j] = sysfn(4, 0, 0.0, rk.ptr(samp_x[j]), rk.ptr(ys[j]))
 
 
 @_jit
-def sample_outputs(sysfn, xs, ys, ss):
-    """``ys[j] = y(xs[j])`` and ``ss[j] = |y(xs[j])|`` (sysfn op 4) for the samples of a run."""
-    for j in range(xs.shape[0]):
-        ss[j] = sysfn(4, 0, 0.0, rk.ptr(xs[j]), rk.ptr(ys[j]))
+def batch_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, entry, mode_index, has_ctrl,
+               dwell, counter, out_f, out_i, work, fo, io, x_last):
+    """Runs of a batch (rows of ``X0``) without logs or samples, on one thread; fills rows of ``out_f`` / ``out_i``.
 
-
-@_jit
-def batch_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e,
-               X0, idx, t0, t1, rtol, atol, max_step, first_step, max_switches, max_steps, settle, tail_start,
-               n_ev, blow, sup_kind, levels, entry, mode_index, has_ctrl, dwell, out_f, out_i):
-    """Runs ``idx`` of a batch (rows of ``X0``) without logs or samples; fills rows of ``out_f`` / ``out_i``."""
-    te = np.zeros(0)
-    for k in range(idx.shape[0]):
-        r = idx[k]
-        fo, io, _a, _b, _c, _d, _e, _f, _g, _h = simulate_core(
-            sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, X0[r], t0, t1, rtol, atol, max_step,
-            first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind, levels, entry,
-            mode_index, has_ctrl, dwell, False, te)
-        out_f[r, :] = fo
-        out_i[r, :] = io
+    Each thread takes the next run from the shared ``counter`` (an atomic increment), so
+    the threads stay busy until the last run (no static chunks, no return to Python).
+    Every run is the very :func:`simulate_core` call of a single run (``keep_log=False``).
+    """
+    R = X0.shape[0]
+    n = X0.shape[1]
+    te = fo[:0]
+    logf = fo[:0]
+    logi = io[:0]
+    sx = work[:0].reshape((0, n))
+    sq = io[:0]
+    while True:
+        r = rk.atomic_next(counter)
+        if r >= R:
+            break
+        io[I_RESUME] = 0
+        simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0[r], atol, levels, entry, mode_index,
+                      has_ctrl, dwell, te, work, fo, io, logf, logi, logi, logf, te, sx, sq, x_last, sx, te)
+        for k in range(NFO):
+            out_f[r, k] = fo[k]
+        for k in range(NIO):
+            out_i[r, k] = io[k]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1039,26 +1118,6 @@ def _sysfn_file(src, fns, kinds, stamp):
     return path
 
 
-def _cache_function_value(sysfn):
-    """Make the per-call conversion of ``sysfn`` to a first-class function value cheap.
-
-    Every kernel call unboxes ``sysfn`` by asking numba for the addresses of its
-    compiled code (``get_compile_result`` and an LLVM symbol lookup, ~20 µs per
-    call).  numba reads the cfunc-wrapper address from ``__wrapper_address__`` when
-    the object has one, and the compile result is fixed (one signature): both are
-    looked up once here.  The addresses are the same, so the compiled code is too.
-    """
-    cres = sysfn.get_compile_result(rk.SYSFN_SIG)
-    addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
-    orig = sysfn.get_compile_result
-
-    def get_compile_result(sig, _cres=cres, _sig=rk.SYSFN_SIG):
-        return _cres if sig is _sig or sig == _sig else orig(sig)
-
-    sysfn.__wrapper_address__ = lambda: addr
-    sysfn.get_compile_result = get_compile_result
-
-
 def compile_system(P: Problem):
     """The compiled ``sysfn`` of ``P``'s system (cached per set of user functions)."""
     system = P.system
@@ -1116,7 +1175,7 @@ def compile_system(P: Problem):
         except Exception as exc:
             raise ConfigError("system", f"numba cannot combine the system's functions ({type(exc).__name__}: "
                                         f"{str(exc).strip().splitlines()[0][:200]}); use engine='scipy'") from None
-        _cache_function_value(sysfn)
+        _addresses(sysfn)
         COMPILE_STATS["system"] = time.perf_counter() - t_start
         _SYS_CACHE[key] = (sysfn, fns)
         return sysfn
@@ -1132,106 +1191,130 @@ def _tableau(method):
                                     f"(alias 'RK45'), or engine='scipy' for implicit methods") from None
 
 
-def prepare_arrays(P: Problem, method: str) -> dict:
-    """The numeric arguments of :func:`simulate_core` for ``P`` (everything but ``sysfn``, ``x0`` and ``te``)."""
-    tb = _tableau(method)
-    A, C, B, E0, E1, Dn = tb.kernel_arrays()
-    n = P.system.n_state
+_TAB_CACHE: dict = {}
+_SPEC_CACHE: dict = {}
+
+
+def _tableau_arrays(method):
+    """``(name, kind, ns, error_order, (A, C, B, E0, E1, Dn))`` of a method (built once per method)."""
+    hit = _TAB_CACHE.get(method) if isinstance(method, str) else None
+    if hit is None:
+        tb = _tableau(method)
+        arrs = tuple(np.ascontiguousarray(a, dtype=float) for a in tb.kernel_arrays())
+        hit = (tb.name, int(tb.dense_kind), int(tb.n_stages), int(tb.error_order), arrs)
+        _TAB_CACHE[method] = hit
+    return hit
+
+
+def _spec_arrays(P: Problem):
+    """``(levels, entry, mode_index, has_ctrl, dwell)`` of ``P``'s supervisor and system (cached per spec)."""
     spec = P.spec
-    atol = np.concatenate([np.broadcast_to(np.asarray(P.atol, float), (n,)), np.full(3, np.min(P.atol))])
+    hit = _SPEC_CACHE.get(id(spec))
+    if hit is not None and hit[0] is spec and hit[1] is P.system:
+        return hit[2]
     names = spec.mode_names
-    has_ctrl = np.array([P.system.modes[nm].control is not None for nm in names], dtype=np.bool_)
-    return dict(
-        kind=int(tb.dense_kind), A=A, C=C, B=B, E0=E0, E1=E1, Dn=Dn, ns=int(tb.n_stages),
-        error_exponent=-1.0 / (tb.error_order + 1), order_e=int(tb.error_order),
-        t0=float(P.t0), t1=float(P.t1), rtol=float(np.min(P.rtol)), atol=np.ascontiguousarray(atol),
-        max_step=float(P.max_step), first_step=math.nan if P.first_step is None else float(P.first_step),
-        max_switches=int(P.max_switches), max_steps=int(P.max_steps),
-        settle=math.nan if P.settle_level is None else float(P.settle_level), tail_start=float(P.tail_start),
-        n_ev=int(P.event_points), blow=float(P.blow_up), sup_kind=int(spec.kind),
-        levels=np.array(spec.levels, float), entry=np.array(spec.entry, float),
-        mode_index=np.array(spec.mode_index, np.int64), has_ctrl=has_ctrl,
-        dwell=np.array(spec.dwell, float), method_name=tb.name,
-    )
+    arrs = (np.array(spec.levels, float), np.array(spec.entry, float), np.array(spec.mode_index, np.int64),
+            np.array([P.system.modes[nm].control is not None for nm in names], dtype=np.bool_),
+            np.array(spec.dwell, float))
+    if len(_SPEC_CACHE) > 256:
+        _SPEC_CACHE.clear()
+    _SPEC_CACHE[id(spec)] = (spec, P.system, arrs)
+    return arrs
 
 
-def _core_args(sysfn, a, x0, keep_log, te, ys=None, ss=None):
-    """The arguments of the core entry; ``ys``, ``ss`` receive the sampled outputs and their norms."""
-    if ys is None:
-        ys, ss = _NO_YS, _NO_SS
-    return (sysfn, a["kind"], a["A"], a["C"], a["B"], a["E0"], a["E1"], a["Dn"], a["ns"], a["error_exponent"],
-            a["order_e"], x0, a["t0"], a["t1"], a["rtol"], a["atol"], a["max_step"], a["first_step"],
-            a["max_switches"], a["max_steps"], a["settle"], a["tail_start"], a["n_ev"], a["blow"], a["sup_kind"],
-            a["levels"], a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], keep_log, te, ys, ss)
+def prepare_arrays(P: Problem, method: str) -> dict:
+    """The numeric arguments of :func:`simulate_core` for ``P`` (everything but ``sysfn``, ``x0``, the outputs)."""
+    name, kind, ns, order_e, tab = _tableau_arrays(method)
+    n = P.system.n_state
+    at = P.atol
+    if isinstance(at, float):
+        atol = np.full(n + 3, at)
+    else:
+        atol = np.concatenate([np.asarray(at, float), np.full(3, np.min(at))])
+    rt = P.rtol if isinstance(P.rtol, float) else float(np.min(P.rtol))
+    opt_f = np.empty(NOF)
+    opt_f[OF_T0] = P.t0
+    opt_f[OF_T1] = P.t1
+    opt_f[OF_RTOL] = rt
+    opt_f[OF_MAX_STEP] = P.max_step
+    opt_f[OF_FIRST_STEP] = math.nan if P.first_step is None else P.first_step
+    opt_f[OF_SETTLE] = math.nan if P.settle_level is None else P.settle_level
+    opt_f[OF_TAIL] = P.tail_start
+    opt_f[OF_BLOW] = P.blow_up
+    opt_f[OF_ERR_EXP] = -1.0 / (order_e + 1)
+    opt_i = np.empty(NOI, np.int64)
+    opt_i[OI_KIND] = kind
+    opt_i[OI_NS] = ns
+    opt_i[OI_ORDER_E] = order_e
+    opt_i[OI_MAX_SWITCHES] = P.max_switches
+    opt_i[OI_MAX_STEPS] = P.max_steps
+    opt_i[OI_NEV] = P.event_points
+    opt_i[OI_SUP_KIND] = P.spec.kind
+    opt_i[OI_KEEP_LOG] = 1 if P.keep_log else 0
+    opt_i[OI_RESTART] = RESTART_CODES[P.restart_step]
+    levels, entry, mode_index, has_ctrl, dwell = _spec_arrays(P)
+    return dict(tab=tab, opt_f=opt_f, opt_i=opt_i, atol=atol, levels=levels, entry=entry, mode_index=mode_index,
+                has_ctrl=has_ctrl, dwell=dwell, method_name=name, kind=kind, ns=ns, n_ev=int(P.event_points))
 
 
-_NO_YS = np.zeros((0, 1))
-_NO_SS = np.zeros(0)
-
-
-def _batch_args(sysfn, a, X0, idx, out_f, out_i):
-    return (sysfn, a["kind"], a["A"], a["C"], a["B"], a["E0"], a["E1"], a["Dn"], a["ns"], a["error_exponent"],
-            a["order_e"], X0, idx, a["t0"], a["t1"], a["rtol"], a["atol"], a["max_step"], a["first_step"],
-            a["max_switches"], a["max_steps"], a["settle"], a["tail_start"], a["n_ev"], a["blow"], a["sup_kind"],
-            a["levels"], a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], out_f, out_i)
+def work_size(a: dict, n: int) -> int:
+    """Length of the ``work`` array of :func:`simulate_core` (its layout is in simulate_core)."""
+    N = n + 3
+    A = a["tab"][0]
+    S = A.shape[0]
+    nF = 7 if a["kind"] == rk.KIND_DOP853 else a["tab"][5].shape[1]
+    n_ev = a["n_ev"]
+    return S * N + nF * N + 8 * N + 2 * (n_ev + 1) + (n_ev + 1) * N
 
 
 _I8 = types.int64
 _A2 = types.float64[:, ::1]
-_TAB = (_I8, _A2, _A1, _A1, _A1, _A1, _A2, _I8, _F8, _I8)
-_OPTS = (_F8, _F8, _F8, _A1, _F8, _F8, _I8, _I8, _F8, _F8, _I8, _F8, _I8, _A1, _A1, types.int64[::1],
-         types.boolean[::1], _A1)
-CORE_SIG = (rk.SYSFN_TYPE,) + _TAB + (_A1,) + _OPTS + (types.boolean, _A1, _A2, _A1)
-BATCH_SIG = (rk.SYSFN_TYPE,) + _TAB + (_A2, types.int64[::1]) + _OPTS + (_A2, types.int64[:, ::1])
+_AI = types.int64[::1]
+_TAB = (_A2, _A1, _A1, _A1, _A1, _A2)
+_PROB = (_A1, _AI, _A1, _A1, _A1, _A1, _AI, types.boolean[::1], _A1)  # opt_f, opt_i, x0, atol, ..., dwell
+CORE_SIG = (_I8, _I8) + _TAB + _PROB + (_A1, _A1, _A1, _AI, _A1, _AI, _AI, _A1, _A1, _A2, _AI, _A1, _A2, _A1)
+BATCH_SIG = ((_I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, types.int64[:, ::1], _A1, _A1, _AI, _A1))
 
 _entry_lock = threading.Lock()
 _entries: dict[str, Any] = {}
 
 
 def _entry(name):
-    """The cached, explicitly typed entry points (typed on the function *type*, so the disk cache hits)."""
+    """The cached, explicitly typed entry points (``"core"``: :func:`simulate_core`, ``"batch"``: :func:`batch_core`)."""
     e = _entries.get(name)
     if e is None:
         with _entry_lock:
             e = _entries.get(name)
             if e is None:
+                if name == "batch":
+                    _entry("core")  # batch_core calls the very overload of simulate_core compiled for single runs
                 t_start = time.perf_counter()
-                # stamped before the signature is compiled (njit(sig) would load the cache at once)
-                fn, sig = {"core": (_core_entry_py, CORE_SIG), "batch": (_batch_entry_py, BATCH_SIG),
-                           "samples": (_samples_entry_py, SAMPLES_SIG)}[name]
-                e = rk.stamped(nb.njit(cache=True, nogil=True)(fn))
-                e.compile(sig)
-                e.disable_compile()
+                fn, sig = {"core": (simulate_core, CORE_SIG), "batch": (batch_core, BATCH_SIG)}[name]
+                fn.compile(sig)
+                fn.disable_compile()
+                e = fn
                 COMPILE_STATS[f"kernel_{name}"] = time.perf_counter() - t_start
                 _entries[name] = e
     return e
 
 
-def _core_entry_py(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, x0, t0, t1, rtol, atol,
-                   max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind, levels,
-                   entry, mode_index, has_ctrl, dwell, keep_log, te, ys, ss):
-    res = simulate_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, x0, t0, t1, rtol, atol,
-                        max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind,
-                        levels, entry, mode_index, has_ctrl, dwell, keep_log, te)
-    # the sampled outputs in the same call (no second entry call with its argument conversion)
-    nsamp = min(res[1][I_NSAMP], ys.shape[0])
-    sample_outputs(sysfn, res[7][:nsamp], ys[:nsamp], ss[:nsamp])
-    return res
+def _addresses(sysfn):
+    """``(c_addr, jit_addr)`` of the compiled ``sysfn`` (looked up once; see :func:`supervisory.engine.rk.fnval`)."""
+    addrs = getattr(sysfn, "_supervisory_addrs", None)
+    if addrs is None:
+        cres = sysfn.get_compile_result(rk.SYSFN_SIG)
+        c_addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
+        jit_addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+        if not (c_addr and jit_addr):  # pragma: no cover - numba always provides both
+            raise RuntimeError("no address for the compiled system function")
+        addrs = (int(c_addr), int(jit_addr))
+        sysfn._supervisory_addrs = addrs
+    return addrs
 
 
-SAMPLES_SIG = (rk.SYSFN_TYPE, _A2, _A2, _A1)
-
-
-def _samples_entry_py(sysfn, xs, ys, ss):
-    sample_outputs(sysfn, xs, ys, ss)
-
-
-def _batch_entry_py(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, X0, idx, t0, t1, rtol, atol,
-                    max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind, levels,
-                    entry, mode_index, has_ctrl, dwell, out_f, out_i):
-    batch_core(sysfn, kind, A, C, B, E0, E1, Dn, ns, error_exponent, order_e, X0, idx, t0, t1, rtol, atol,
-               max_step, first_step, max_switches, max_steps, settle, tail_start, n_ev, blow, sup_kind, levels,
-               entry, mode_index, has_ctrl, dwell, out_f, out_i)
+def new_outputs(n: int):
+    """Fresh ``fo``, ``io`` and ``x_last`` arrays for :func:`simulate_core`."""
+    return np.zeros(NFO_ALL), np.zeros(NIO_ALL, np.int64), np.zeros(n)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1280,6 +1363,39 @@ def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, d
             {"t_fail": tf, "mode": mname})
 
 
+def run_core(P: Problem, a: dict, sysfn, x0, keep_log: bool, te, ys, ss, log_cap: int = 4096):
+    """Call :func:`simulate_core` once for ``P`` (growing the log and resuming when it fills up).
+
+    Returns ``(fo, io, log, samp_t, samp_x, samp_q, x_last)`` with ``log = (t, from, to, s)``.
+    """
+    n = x0.shape[0]
+    core = _entry("core")
+    c_addr, jit_addr = _addresses(sysfn)
+    A, C, B, E0, E1, Dn = a["tab"]
+    fo, io, x_last = new_outputs(n)
+    work = np.empty(work_size(a, n))
+    nte = te.shape[0]
+    samp_t = np.empty(nte)
+    samp_x = np.empty((nte, n))
+    samp_q = np.empty(nte, np.int64)
+    cap = max(4, min(int(P.max_switches) + 4, log_cap)) if keep_log else 0
+    log = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap))
+    while True:
+        core(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], x0, a["atol"], a["levels"], a["entry"],
+             a["mode_index"], a["has_ctrl"], a["dwell"], te, work, fo, io, log[0], log[1], log[2], log[3], samp_t,
+             samp_x, samp_q, x_last, ys, ss)
+        if io[I_STATUS] != ST_LOG_FULL:
+            return fo, io, log, samp_t, samp_x, samp_q, x_last
+        # the log is full: twice the room, the entries so far copied, and the run resumes where it stopped
+        nl = int(io[I_NSW])
+        cap *= 2
+        grown = tuple(np.empty(cap, arr.dtype) for arr in log)
+        for g, old in zip(grown, log):
+            g[:nl] = old[:nl]
+        log = grown
+        io[I_RESUME] = 1
+
+
 def run(P: Problem, method: str = "DOP853"):
     """Simulate the validated problem ``P`` with the compiled engine; returns a :class:`SimulationResult`.
 
@@ -1299,38 +1415,44 @@ def run(P: Problem, method: str = "DOP853"):
     """
     a = prepare_arrays(P, method)
     sysfn = compile_system(P)
-    core = _entry("core")
-    te = np.array(P.t_eval, float) if P.keep_log else np.zeros(0)
+    keep_log = bool(P.keep_log)
+    te = np.array(P.t_eval, float) if keep_log else _EMPTY
     nte = te.shape[0]
-    ys_all = np.zeros((nte, P.n_output))
-    ss_all = np.zeros(nte)
-    fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last = core(
-        *_core_args(sysfn, a, np.array(P.x0, float), bool(P.keep_log), te, ys_all, ss_all))
+    ys_all = np.empty((nte, P.n_output))
+    ss_all = np.empty(nte)
+    x0 = np.array(P.x0, float)
+    fo, io, (log_t, log_f, log_to, log_s), samp_t, samp_x, samp_q, x_last = run_core(
+        P, a, sysfn, x0, keep_log, te, ys_all, ss_all)
     status, message, info = status_message(P, fo, io, a["method_name"])
     if status == Status.NON_FINITE and int(io[I_MSG]) == 1:
         info["x_last"] = np.array(x_last)
     nl = int(io[I_NLOG])
-    log = switch_log(P.spec, log_t[:nl], log_f[:nl], log_to[:nl], log_s[:nl])
+    spec = P.spec
+    log = switch_log(spec, log_t[:nl].copy(), log_f[:nl].copy(), log_to[:nl].copy(), log_s[:nl].copy())
     ns_ = int(io[I_NSAMP])
     info = {"engine": "numba", "method": a["method_name"], "rtol": P.rtol, "atol": P.atol, **info}
     settle = float(fo[F_SETTLE])
-    # the sampled outputs and their norms are computed by the compiled output function (sysfn op 4):
-    # build_result would call the Python output function once per sample (~4 ms for 1001 samples)
-    ts = np.array(samp_t[:ns_], float)
-    xs = np.ascontiguousarray(samp_x[:ns_], float)
-    qs = np.array(samp_q[:ns_], np.int64)
-    ys = ys_all if ns_ == nte else ys_all[:ns_].copy()
-    ss = ss_all if ns_ == nte else ss_all[:ns_].copy()
-    res = build_result(
-        P, samples_t=ts[:0], samples_x=xs[:0], samples_q=qs[:0], log=log, quad=fo[F_J0:F_J2 + 1],
-        peak_y=float(fo[F_PEAK_Y]), peak_u=float(fo[F_PEAK_U]), settle_t=None if math.isnan(settle) else settle,
-        t_final=float(fo[F_TFINAL]), status=status, message=message, n_steps=int(io[I_STEPS]),
-        n_rhs=int(io[I_RHS]), q0=int(io[I_Q0]), info=info, n_switches=int(io[I_NSW]),
+    # the sampled outputs and their norms come from the compiled output function (sysfn op 4)
+    if ns_ == nte:
+        ts, xs, qs, ys, ss = samp_t, samp_x, samp_q, ys_all, ss_all
+    else:
+        ts, xs, qs = samp_t[:ns_].copy(), samp_x[:ns_].copy(), samp_q[:ns_].copy()
+        ys, ss = ys_all[:ns_].copy(), ss_all[:ns_].copy()
+    metrics = metrics_from(P, fo[F_J0:F_J2 + 1], float(fo[F_PEAK_Y]), float(fo[F_PEAK_U]), log.t,
+                           None if math.isnan(settle) else settle, float(fo[F_TFINAL]), int(io[I_NSW]))
+    if not keep_log:
+        metrics["min_gap"] = float(fo[F_MINGAP])
+    by_q = _mode_names_by_interval(spec)
+    return SimulationResult(
+        t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(map(by_q.__getitem__, qs.tolist())), switches=log,
+        metrics=metrics, status=status, message=message, t_span=(P.t0, P.t1), n_steps=int(io[I_STEPS]),
+        n_rhs=int(io[I_RHS]), initial_interval=int(io[I_Q0]), info=info,
     )
-    names = P.spec.mode_names
-    mi = P.spec.mode_index
-    by_q = np.array([names[mi[k]] for k in range(len(mi))], dtype=object)
-    upd = dict(t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(by_q[qs].tolist()))
-    if not P.keep_log:
-        upd["metrics"] = {**res.metrics, "min_gap": float(fo[F_MINGAP])}
-    return dataclasses.replace(res, **upd)
+
+
+_EMPTY = np.zeros(0)  # (never written: no samples)
+
+
+def _mode_names_by_interval(spec):
+    names = spec.mode_names
+    return [names[k] for k in spec.mode_index]

@@ -31,7 +31,11 @@ DEFAULTS = dict(
     event_points=8,
     blow_up=1e12,
     keep_log=True,
+    restart_step="select",
 )
+
+RESTART_STEPS = ("select", "previous")
+"""Values of the ``restart_step`` option: the first step size after a switch (see :class:`Problem`)."""
 
 
 @dataclass(frozen=True)
@@ -59,6 +63,11 @@ class Problem:
     n_control: int
     n_disturbance: int
     keep_log: bool = True
+    restart_step: str = "select"
+    """First step size of the solver restarted after a switch (or a breakpoint): ``"select"``
+    runs scipy's ``select_initial_step`` (one extra right-hand-side evaluation); ``"previous"``
+    takes the step-size proposal of the last accepted step (capped by the segment and
+    ``max_step``).  Both engines implement both; a user's ``first_step`` overrides either."""
 
 
 def _as_float(v, field):
@@ -241,4 +250,11 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
         n_control=n_control,
         n_disturbance=d0.shape[0],
         keep_log=_flag(o["keep_log"], "keep_log"),
+        restart_step=_restart_step(o["restart_step"]),
     )
+
+
+def _restart_step(v):
+    if not isinstance(v, str) or v not in RESTART_STEPS:
+        raise ConfigError("restart_step", f"must be one of {list(RESTART_STEPS)}, got {v!r}")
+    return v

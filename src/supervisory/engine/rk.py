@@ -87,9 +87,17 @@ def stamped(disp):
 
 
 def cached_jit(**opts):
-    """``numba.njit(cache=True, nogil=True, error_model="numpy", **opts)`` stamped with :data:`ENGINE_STAMP`."""
+    """``numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False, **opts)`` stamped with :data:`ENGINE_STAMP`.
+
+    The engine's compiled code never allocates (every array comes from the caller), so
+    it is compiled without numba's runtime (``_nrt=False``): no reference counting of
+    arrays and views at all.  Profiling showed ``NRT_incref`` / ``NRT_decref`` calls at
+    first above half, later still ~10 % of a run, even on reference-count-free views.
+    """
     def deco(fn):
-        return stamped(nb.njit(cache=True, nogil=True, error_model="numpy", **opts)(fn))
+        kw = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
+        kw.update(opts)
+        return stamped(nb.njit(**kw)(fn))
     return deco
 
 
@@ -98,30 +106,43 @@ _jit_inline = cached_jit(inline="always")
 
 
 @intrinsic
-def borrow(typingctx, arr):
-    """A view of ``arr`` without a reference count (its ``meminfo`` is NULL).
+def fnval(typingctx, c_addr, jit_addr):
+    """The function value of :data:`SYSFN_TYPE` at the compiled addresses ``c_addr``, ``jit_addr``.
 
-    Profiling showed that more than half of a run's time went into ``NRT_incref`` /
-    ``NRT_decref`` (atomic ``lock inc/dec``) on the work arrays, their row views and
-    the arrays passed to the non-inlined kernels; on two threads sharing the
-    tableau arrays these atomics also bounce cache lines between the cores.  A
-    view with a NULL meminfo makes every incref/decref a no-op, as do all views
-    taken from it.  The caller must keep ``arr`` itself alive (see :func:`keep`)
-    for as long as the view is used.
+    The kernels receive the user-side ``sysfn`` as two integers (its cfunc-wrapper
+    and its jit entry address, looked up once per compiled system) instead of a
+    function object: no per-call unboxing of a first-class function (which asks
+    numba and LLVM for the addresses on every call, ~20 µs), and the kernels'
+    signatures hold only plain types.  Calls go through ``jit_addr`` (numba's own
+    calling convention), exactly as for an unboxed dispatcher.  The caller keeps
+    the compiled ``sysfn`` alive.
     """
-    if not isinstance(arr, types.Array):
+    if not (isinstance(c_addr, types.Integer) and isinstance(jit_addr, types.Integer)):
         return None
-    sig = arr(arr)
+    sig = SYSFN_TYPE(c_addr, jit_addr)
 
     def codegen(context, builder, sig, args):
-        aty = sig.args[0]
-        src = context.make_array(aty)(context, builder, args[0])
-        dst = context.make_array(aty)(context, builder)
-        for name in ("nitems", "itemsize", "data", "shape", "strides"):
-            setattr(dst, name, getattr(src, name))
-        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
-        dst.parent = cgutils.get_null_value(dst.parent.type)
-        return dst._getvalue()
+        sfunc = cgutils.create_struct_proxy(SYSFN_TYPE)(context, builder)
+        vp = context.get_value_type(types.voidptr)
+        sfunc.c_addr = builder.inttoptr(args[0], vp)
+        sfunc.py_addr = cgutils.get_null_value(vp)
+        sfunc.jit_addr = builder.inttoptr(args[1], vp)
+        return sfunc._getvalue()
+
+    return sig, codegen
+
+
+@intrinsic
+def atomic_next(typingctx, counter):
+    """Atomically ``counter[0] += 1``; returns the old value (the batch's shared run counter)."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+    sig = types.int64(counter)
+
+    def codegen(context, builder, sig, args):
+        arr = context.make_array(sig.args[0])(context, builder, args[0])
+        one = context.get_constant(types.int64, 1)
+        return builder.atomic_rmw("add", arr.data, one, "seq_cst")
 
     return sig, codegen
 
@@ -135,17 +156,6 @@ def ptr(typingctx, arr):
 
     def codegen(context, builder, sig, args):
         return context.make_array(sig.args[0])(context, builder, args[0]).data
-
-    return sig, codegen
-
-
-@intrinsic
-def keep(typingctx, arr):
-    """No-op use of its argument: keeps the owner of :func:`borrow` views alive up to this point."""
-    sig = types.none(arr)
-
-    def codegen(context, builder, sig, args):
-        return context.get_dummy_value()
 
     return sig, codegen
 
