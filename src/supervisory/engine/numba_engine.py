@@ -20,7 +20,6 @@ process only compiles the user's small functions and this dispatcher.
 
 from __future__ import annotations
 
-import dataclasses
 import linecache
 import math
 import os
@@ -38,8 +37,8 @@ from ..errors import ConfigError
 from ..result import Status
 from . import logic
 from . import rk
-from ..result import SimulationResult
-from .assemble import metrics_from, switch_log
+from ..result import SimulationResult, SwitchLog
+from .assemble import metrics_from
 from .problem import Problem
 from .tableaux import get_tableau
 
@@ -1428,7 +1427,11 @@ def run(P: Problem, method: str = "DOP853"):
         info["x_last"] = np.array(x_last)
     nl = int(io[I_NLOG])
     spec = P.spec
-    log = switch_log(spec, log_t[:nl].copy(), log_f[:nl].copy(), log_to[:nl].copy(), log_s[:nl].copy())
+    by_q = _mode_names_by_interval(spec)
+    frm, to = log_f[:nl].copy(), log_to[:nl].copy()
+    # switch_log's own name lookup costs ~0.1 µs a switch (0.6 ms for the 2,500 switches of case (7))
+    log = SwitchLog(t=log_t[:nl].copy(), from_interval=frm, to_interval=to, s=log_s[:nl].copy(),
+                    from_mode=tuple(by_q[frm].tolist()), to_mode=tuple(by_q[to].tolist()))
     ns_ = int(io[I_NSAMP])
     info = {"engine": "numba", "method": a["method_name"], "rtol": P.rtol, "atol": P.atol, **info}
     settle = float(fo[F_SETTLE])
@@ -1442,9 +1445,8 @@ def run(P: Problem, method: str = "DOP853"):
                            None if math.isnan(settle) else settle, float(fo[F_TFINAL]), int(io[I_NSW]))
     if not keep_log:
         metrics["min_gap"] = float(fo[F_MINGAP])
-    by_q = _mode_names_by_interval(spec)
     return SimulationResult(
-        t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(map(by_q.__getitem__, qs.tolist())), switches=log,
+        t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(by_q[qs].tolist()), switches=log,
         metrics=metrics, status=status, message=message, t_span=(P.t0, P.t1), n_steps=int(io[I_STEPS]),
         n_rhs=int(io[I_RHS]), initial_interval=int(io[I_Q0]), info=info,
     )
@@ -1453,6 +1455,17 @@ def run(P: Problem, method: str = "DOP853"):
 _EMPTY = np.zeros(0)  # (never written: no samples)
 
 
+_NAMES_CACHE: dict = {}
+
+
 def _mode_names_by_interval(spec):
+    """The mode name of each interval as an object array (``by_q[q]``; cached per spec)."""
+    hit = _NAMES_CACHE.get(id(spec))
+    if hit is not None and hit[0] is spec:
+        return hit[1]
     names = spec.mode_names
-    return [names[k] for k in spec.mode_index]
+    by_q = np.array([names[k] for k in spec.mode_index] + [None], dtype=object)[:-1]  # (never a 2-D str array)
+    if len(_NAMES_CACHE) > 256:
+        _NAMES_CACHE.clear()
+    _NAMES_CACHE[id(spec)] = (spec, by_q)
+    return by_q

@@ -121,8 +121,62 @@ def check_vector_result(value, field, n=None, allow_empty=False) -> np.ndarray:
     return a
 
 
+def _probe(value, field, n=None, allow_empty=False, finite=False) -> int:
+    """Validate a user function's result (:func:`check_vector_result`, and finiteness); returns its length.
+
+    A tuple of Python floats (what fast user functions return) is checked without numpy.
+    """
+    if type(value) is tuple and all(type(v) is float for v in value):
+        k = len(value)
+        if n is not None and k != n:
+            raise ConfigError(field, f"must have shape ({n},), got ({k},)")
+        if k == 0 and not allow_empty:
+            raise ConfigError(field, "returned an empty array")
+        if finite and not all(math.isfinite(v) for v in value):
+            raise ConfigError(field, "returned a non-finite value")
+        return k
+    a = check_vector_result(value, field, n, allow_empty)
+    if finite and not np.all(np.isfinite(a)):
+        raise ConfigError(field, "returned a non-finite value")
+    return int(a.shape[0])
+
+
+_SPEC_CACHE: dict = {}
+_TEVAL_CACHE: dict = {}
+
+
+def _spec(supervisor: Supervisor, mode_names) -> SupervisorSpec:
+    """``supervisor.spec(mode_names)``, built once per supervisor object (supervisors are frozen)."""
+    key = (id(supervisor), tuple(mode_names))
+    hit = _SPEC_CACHE.get(key)
+    if hit is not None and hit[0] is supervisor:
+        return hit[1]
+    spec = supervisor.spec(mode_names)
+    if len(_SPEC_CACHE) > 256:
+        _SPEC_CACHE.clear()
+    _SPEC_CACHE[key] = (supervisor, spec)
+    return spec
+
+
+def _linspace(t0: float, t1: float, ns: int) -> np.ndarray:
+    """``np.linspace(t0, t1, ns)`` (read-only, cached: every call of a study asks for the same grid)."""
+    key = (t0, t1, ns)
+    te = _TEVAL_CACHE.get(key)
+    if te is None:
+        te = np.linspace(t0, t1, ns)
+        te.setflags(write=False)
+        if len(_TEVAL_CACHE) > 64:
+            _TEVAL_CACHE.clear()
+        _TEVAL_CACHE[key] = te
+    return te
+
+
 def validate_tolerance(value, field, n):
     """A scalar or length-``n`` array of positive finite tolerances."""
+    if type(value) is float:
+        if not (math.isfinite(value) and value > 0.0):
+            raise ConfigError(field, f"must be finite and > 0, got {value!r}")
+        return value
     a = np.asarray(value, dtype=float) if not isinstance(value, str) else None
     if a is None or a.ndim > 1 or (a.ndim == 1 and a.shape[0] != n):
         raise ConfigError(field, f"must be a positive number (or {n} of them), got {value!r}")
@@ -141,7 +195,7 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
         raise ConfigError("system", f"must be a SwitchedSystem, got {type(system).__name__}")
     if not isinstance(supervisor, Supervisor):
         raise ConfigError("supervisor", f"must be a supervisor, got {type(supervisor).__name__}")
-    spec = supervisor.spec(system.mode_names)
+    spec = _spec(supervisor, system.mode_names)
 
     # horizon
     if isinstance(t_span, (str, bytes)) or not hasattr(t_span, "__len__") or len(t_span) != 2:
@@ -190,7 +244,7 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
             raise ConfigError("t_eval", f"must lie within t_span = ({t0}, {t1})")
     else:
         ns = _int_at_least(o["n_samples"], "n_samples", 0)
-        te = np.linspace(t0, t1, ns) if ns >= 2 else (np.array([t1]) if ns == 1 else np.zeros(0))
+        te = _linspace(t0, t1, ns) if ns >= 2 else (np.array([t1]) if ns == 1 else np.zeros(0))
 
     # probe the user's functions once at (t0, x0)
     dist = system.disturbance_fn()
@@ -198,16 +252,13 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
         d0 = dist(t0)
     except Exception as exc:
         raise ConfigError("system.disturbance", f"raised {type(exc).__name__} at t0: {exc}") from exc
-    d0 = check_vector_result(d0, "system.disturbance(t0)", allow_empty=system.disturbance is None)
-    if not np.all(np.isfinite(d0)):
-        raise ConfigError("system.disturbance(t0)", "returned a non-finite value")
+    _probe(d0, "system.disturbance(t0)", allow_empty=system.disturbance is None, finite=True)
+    d0 = np.asarray(d0, dtype=float).reshape(-1)
     try:
         y0 = system.output(x0a)
     except Exception as exc:
         raise ConfigError("system.output", f"raised {type(exc).__name__} at x0: {exc}") from exc
-    y0 = check_vector_result(y0, "system.output(x0)")
-    if not np.all(np.isfinite(y0)):
-        raise ConfigError("system.output(x0)", "returned a non-finite value")
+    n_output = _probe(y0, "system.output(x0)", finite=True)
     n_control = 0
     used = sorted(set(int(i) for i in spec.mode_index))
     for i in used:
@@ -217,14 +268,13 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
             dx = mode.rhs(t0, x0a.copy(), d0)
         except Exception as exc:
             raise ConfigError(f"system.modes[{name!r}].rhs", f"raised {type(exc).__name__} at (t0, x0): {exc}") from exc
-        check_vector_result(dx, f"system.modes[{name!r}].rhs(t0, x0, d)", n)
+        _probe(dx, f"system.modes[{name!r}].rhs(t0, x0, d)", n)
         if mode.control is not None:
             try:
                 u = mode.control(t0, x0a.copy())
             except Exception as exc:
                 raise ConfigError(f"system.modes[{name!r}].control", f"raised {type(exc).__name__}: {exc}") from exc
-            u = check_vector_result(u, f"system.modes[{name!r}].control(t0, x0)")
-            n_control = max(n_control, u.shape[0])
+            n_control = max(n_control, _probe(u, f"system.modes[{name!r}].control(t0, x0)"))
     if spec.kind != 0 and spec.dwell_fn is not None:
         pass  # probed when the supervisor was built
 
@@ -246,7 +296,7 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
         tail_start=tail_start,
         event_points=event_points,
         blow_up=blow_up,
-        n_output=y0.shape[0],
+        n_output=n_output,
         n_control=n_control,
         n_disturbance=d0.shape[0],
         keep_log=_flag(o["keep_log"], "keep_log"),

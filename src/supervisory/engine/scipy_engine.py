@@ -242,6 +242,10 @@ def run(P: Problem, method: str = "DOP853"):
         tm = float(res.x)
         return tm, fs(tm)
 
+    # the step-size proposal of the last accepted step (restart_step="previous"; NaN before the first)
+    restart_prev = getattr(P, "restart_step", "select") == "previous"
+    h_prev = math.nan
+
     explicit = cls in (integrate.RK23, integrate.RK45, integrate.DOP853)
     hint = "; the mode may be stiff: try an implicit method such as method='BDF' or 'Radau'" if explicit else ""
 
@@ -272,6 +276,9 @@ def run(P: Problem, method: str = "DOP853"):
                     kw["first_step"] = min(P.first_step, nb - ts_, max_step)
                 elif max_step < P.max_step:  # a retry: no initial-step probe beyond the failure
                     kw["first_step"] = min(max_step, nb - ts_)
+                elif restart_prev and h_prev > 0.0:
+                    # restart_step="previous": the step-size proposal of the last accepted step
+                    kw["first_step"] = min(h_prev, nb - ts_, max_step)
                 return cls(fun, ts_, zs_, nb, **kw)
 
             # A mode that fails (NaN/Inf) inside a step: restart from the last finite state with a
@@ -342,6 +349,7 @@ def run(P: Problem, method: str = "DOP853"):
                     note_bad(nf.t)
                     solver = retry(float(ta), np.array(getattr(solver, "y_old", z)))
                     continue
+                h_prev = float(getattr(solver, "h_abs", math.nan))
                 ts = ta + (tb - ta) * frac
                 ts[-1] = tb
                 Z = dense(ts)
