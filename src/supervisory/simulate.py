@@ -65,11 +65,11 @@ def simulate(
         with the number of switches.
     max_steps : int
         Limit on accepted steps; reaching it ends the run with status ``step_size``.
-    restart_step : {"select", "previous"}
+    restart_step : {"previous", "select"}
         First step size of the solver restarted after a switch (or a breakpoint):
-        ``"select"`` (default) estimates it afresh (scipy's ``select_initial_step``, one
-        extra right-hand-side evaluation); ``"previous"`` takes the step-size proposal of
-        the last accepted step.  Both engines implement both; ``first_step`` overrides it.
+        ``"previous"`` (default) takes the step-size proposal of the last accepted step;
+        ``"select"`` estimates it afresh (scipy's ``select_initial_step``, one extra
+        right-hand-side evaluation).  Both engines implement both; ``first_step`` overrides it.
 
     Returns
     -------

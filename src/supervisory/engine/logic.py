@@ -135,7 +135,16 @@ def next_sample_level(s_values, level):
 
 
 def norm2(y):
-    """Euclidean norm of ``y`` without underflow or overflow (``|y|`` of order 1e-300 stays exact)."""
+    """Euclidean norm of ``y`` without underflow or overflow (``|y|`` of order 1e-300 stays exact).
+
+    The plain ``sqrt(sum y_i^2)`` when the sum lies well inside the normal range (then no
+    square that matters can underflow and none can overflow); otherwise scaled by ``max|y_i|``.
+    """
+    acc = 0.0
+    for i in range(len(y)):
+        acc += y[i] * y[i]
+    if acc > 1e-290 and acc < 1e290:
+        return math.sqrt(acc)
     scale = 0.0
     for i in range(len(y)):
         a = abs(y[i])

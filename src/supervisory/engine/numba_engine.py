@@ -124,7 +124,7 @@ def _s_at(sysfn, m, kind, ta, h, y_old, F, nF, tt, buf, n):
 
 @_jit
 def _brent(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, level, xa, xb, fa, fb, xtol, rtol, maxiter):
-    """scipy's ``brentq`` (same iteration) on ``s(dense(t)) - level``; returns ``(root, finite)``."""
+    """scipy's ``brentq`` (same iteration) on ``s(dense(t)) - level``; returns ``(root, f(root), finite)``."""
     xpre = xa
     xcur = xb
     xblk = 0.0
@@ -134,9 +134,9 @@ def _brent(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, level, xa, xb, fa, fb, x
     fpre = fa
     fcur = fb
     if fpre == 0.0:
-        return xpre, True
+        return xpre, fpre, True
     if fcur == 0.0:
-        return xcur, True
+        return xcur, fcur, True
     for _ in range(maxiter):
         if fpre != 0.0 and fcur != 0.0 and ((fpre < 0.0) != (fcur < 0.0)):
             xblk = xpre
@@ -153,7 +153,7 @@ def _brent(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, level, xa, xb, fa, fb, x
         delta = (xtol + rtol * abs(xcur)) / 2.0
         sbis = (xblk - xcur) / 2.0
         if fcur == 0.0 or abs(sbis) < delta:
-            return xcur, True
+            return xcur, fcur, True
         if abs(spre) > delta and abs(fcur) < abs(fpre):
             if xpre == xblk:
                 stry = -fcur * (xcur - xpre) / (fcur - fpre)
@@ -178,11 +178,11 @@ def _brent(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, level, xa, xb, fa, fb, x
             xcur += delta if sbis > 0 else -delta
         if not (xcur >= min(xa, xb) and xcur <= max(xa, xb)):
             # a non-finite interpolant may throw the iterate out of the bracket
-            return xcur, False
+            return xcur, fcur, False
         fcur = _s_at(sysfn, m, kind, ta, h, y_old, F, nF, xcur, buf, n) - level
         if not math.isfinite(fcur):
-            return xcur, False
-    return xcur, True
+            return xcur, fcur, False
+    return xcur, fcur, True
 
 
 @_jit
@@ -360,7 +360,7 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
             elif fa < 0.0:
                 settle_t = a
             else:
-                r, _ok = _brent(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, L, a, b, fa, fb,
+                r, _f, _ok = _brent(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, L, a, b, fa, fb,
                                 4.0 * 2.220446049250313e-16 * max(1.0, abs(b)), 4.0 * 2.220446049250313e-16, 100)
                 settle_t = r
     return peak_y, peak_u, settle_t
@@ -702,10 +702,13 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             if i > 0:
                 level = lo if which < 0 else hi
                 target = lo_t if which < 0 else hi_t
-                fa = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, a, buf, n) - level
-                fb = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, b, buf, n) - level
+                # s at the bracket: an interior sample already holds it (the same dense output, the same
+                # output function: the same value), only the step start and an extremum are evaluated
+                fa = (sv[i - 1] if (i >= 2 and a == tl[i - 1]) else _s_at(sysfn, m, kind, ta, h, y, Fd, nF, a, buf, n)) - level
+                fb = (sv[i] if b == tl[i] else _s_at(sysfn, m, kind, ta, h, y, Fd, nF, b, buf, n)) - level
                 if fa == 0.0:
                     r = a
+                    fr = fa
                 elif not (math.isfinite(fa) and math.isfinite(fb)):
                     status = ST_NON_FINITE
                     fo[F_TFAIL] = b
@@ -714,22 +717,33 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     break
                 elif (fa < 0.0) == (fb < 0.0):
                     r = a  # the guard had already fired at a (1-ulp disagreement of two interpolants)
+                    fr = fa
                 else:
-                    r, ok = _brent(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, level, a, b, fa, fb,
-                                   4.0 * EPS * max(1.0, abs(b)), 4.0 * EPS, 200)
+                    r, fr, ok = _brent(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, level, a, b, fa, fb,
+                                       4.0 * EPS * max(1.0, abs(b)), 4.0 * EPS, 200)
                     if not ok:
                         status = ST_NON_FINITE
                         fo[F_TFAIL] = b
                         io[I_FAILMODE] = m
                         io[I_MSG] = 3
                         break
-                for _ in range(64):
-                    sr = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, r, buf, n)
-                    if (sr < lo if which < 0 else sr > hi) or r >= b:
-                        break
+                # the ulp nudge (at most 64 evaluations) until the guard has fired: at r itself the value
+                # f(r) = s(r) - level is known (s - level < 0 exactly when s < level)
+                fired = (fr < 0.0) if which < 0 else (fr > 0.0)
+                sr = math.nan
+                t_sr = math.nan
+                k_n = 0
+                while not (fired or r >= b):
                     r = min(np.nextafter(r, math.inf), b)
+                    k_n += 1
+                    if k_n == 64:
+                        break
+                    sr = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, r, buf, n)
+                    t_sr = r
+                    fired = (sr < lo) if which < 0 else (sr > hi)
                 rk.dense_eval(kind, ta, h, y, Fd, nF, r, work2, N)
-                sr = sysfn(1, m, r, rk.ptr(work2), rk.ptr(buf))
+                if t_sr != r:
+                    sr = sysfn(1, m, r, rk.ptr(work2), rk.ptr(buf))
                 while ie < nte and te[ie] < r:
                     samp_t[ie] = te[ie]
                     rk.dense_eval(kind, ta, h, y, Fd, nF, te[ie], buf, n)
@@ -1282,11 +1296,11 @@ def _entry(name):
     """The cached, explicitly typed entry points (``"core"``: :func:`simulate_core`, ``"batch"``: :func:`batch_core`)."""
     e = _entries.get(name)
     if e is None:
+        if name == "batch":
+            _entry("core")  # batch_core calls the very overload of simulate_core compiled for single runs
         with _entry_lock:
             e = _entries.get(name)
             if e is None:
-                if name == "batch":
-                    _entry("core")  # batch_core calls the very overload of simulate_core compiled for single runs
                 t_start = time.perf_counter()
                 fn, sig = {"core": (simulate_core, CORE_SIG), "batch": (batch_core, BATCH_SIG)}[name]
                 fn.compile(sig)
@@ -1362,11 +1376,13 @@ def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, d
             {"t_fail": tf, "mode": mname})
 
 
-def run_core(P: Problem, a: dict, sysfn, x0, keep_log: bool, te, ys, ss, log_cap: int = 4096):
+def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     """Call :func:`simulate_core` once for ``P`` (growing the log and resuming when it fills up).
 
+    ``a`` from :func:`prepare_arrays` (whether the log is kept is one of its options).
     Returns ``(fo, io, log, samp_t, samp_x, samp_q, x_last)`` with ``log = (t, from, to, s)``.
     """
+    keep_log = bool(a["opt_i"][OI_KEEP_LOG])
     n = x0.shape[0]
     core = _entry("core")
     c_addr, jit_addr = _addresses(sysfn)
@@ -1387,7 +1403,7 @@ def run_core(P: Problem, a: dict, sysfn, x0, keep_log: bool, te, ys, ss, log_cap
             return fo, io, log, samp_t, samp_x, samp_q, x_last
         # the log is full: twice the room, the entries so far copied, and the run resumes where it stopped
         nl = int(io[I_NSW])
-        cap *= 2
+        cap = max(64, 2 * cap)
         grown = tuple(np.empty(cap, arr.dtype) for arr in log)
         for g, old in zip(grown, log):
             g[:nl] = old[:nl]
@@ -1421,7 +1437,7 @@ def run(P: Problem, method: str = "DOP853"):
     ss_all = np.empty(nte)
     x0 = np.array(P.x0, float)
     fo, io, (log_t, log_f, log_to, log_s), samp_t, samp_x, samp_q, x_last = run_core(
-        P, a, sysfn, x0, keep_log, te, ys_all, ss_all)
+        P, a, sysfn, x0, te, ys_all, ss_all)
     status, message, info = status_message(P, fo, io, a["method_name"])
     if status == Status.NON_FINITE and int(io[I_MSG]) == 1:
         info["x_last"] = np.array(x_last)

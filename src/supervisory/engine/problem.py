@@ -31,7 +31,7 @@ DEFAULTS = dict(
     event_points=8,
     blow_up=1e12,
     keep_log=True,
-    restart_step="select",
+    restart_step="previous",
 )
 
 RESTART_STEPS = ("select", "previous")
@@ -63,11 +63,12 @@ class Problem:
     n_control: int
     n_disturbance: int
     keep_log: bool = True
-    restart_step: str = "select"
-    """First step size of the solver restarted after a switch (or a breakpoint): ``"select"``
-    runs scipy's ``select_initial_step`` (one extra right-hand-side evaluation); ``"previous"``
-    takes the step-size proposal of the last accepted step (capped by the segment and
-    ``max_step``).  Both engines implement both; a user's ``first_step`` overrides either."""
+    restart_step: str = "previous"
+    """First step size of the solver restarted after a switch (or a breakpoint): ``"previous"``
+    (the default) takes the step-size proposal of the last accepted step (capped by the
+    segment and ``max_step``); ``"select"`` runs scipy's ``select_initial_step`` afresh (one
+    extra right-hand-side evaluation, and often a smaller first step).  Both engines implement
+    both; a user's ``first_step`` overrides either.  The very first segment always selects."""
 
 
 def _as_float(v, field):
@@ -126,7 +127,7 @@ def _probe(value, field, n=None, allow_empty=False, finite=False) -> int:
 
     A tuple of Python floats (what fast user functions return) is checked without numpy.
     """
-    if type(value) is tuple and all(type(v) is float for v in value):
+    if type(value) is tuple and all(isinstance(v, float) for v in value):  # (numpy float64 is a float)
         k = len(value)
         if n is not None and k != n:
             raise ConfigError(field, f"must have shape ({n},), got ({k},)")

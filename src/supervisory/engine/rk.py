@@ -86,6 +86,11 @@ def stamped(disp):
     return disp
 
 
+FASTMATH = {"contract"}
+"""LLVM fast-math flags of the engine's kernels: only ``contract`` (``a * b + c`` may become one
+fused multiply-add, as C compilers do by default), never reassociation or finite-math assumptions."""
+
+
 def cached_jit(**opts):
     """``numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False, **opts)`` stamped with :data:`ENGINE_STAMP`.
 
@@ -95,7 +100,7 @@ def cached_jit(**opts):
     first above half, later still ~10 % of a run, even on reference-count-free views.
     """
     def deco(fn):
-        kw = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
+        kw = dict(cache=True, nogil=True, error_model="numpy", _nrt=False, fastmath=FASTMATH)
         kw.update(opts)
         return stamped(nb.njit(**kw)(fn))
     return deco
@@ -284,6 +289,18 @@ def error_norm(kind, K, h, y, y_new, rtol, atol, E0, E1, ns):
 
 
 @_jit_inline
+def _err_pow(en, e):
+    """``en ** e`` of the step-size control; DOP853's ``e = -1/8`` as three square roots.
+
+    ``pow`` was ~4 % of a run; the roots agree with it to a few ulps (NaN, 0 and inf
+    as ``pow``), which only moves the next step size by as much.
+    """
+    if e == -0.125:
+        return 1.0 / math.sqrt(math.sqrt(math.sqrt(en)))
+    return en ** e
+
+
+@_jit_inline
 def step_impl(sysfn, m, tail, kind, t, y, f, h_abs, t_bound, max_step, rtol, atol, error_exponent,
               A, C, B, E0, E1, ns, K, y_new, work, gen=False):
     """scipy's ``RungeKutta._step_impl``: retry until the error norm is below one.
@@ -324,13 +341,13 @@ def step_impl(sysfn, m, tail, kind, t, y, f, h_abs, t_bound, max_step, rtol, ato
             if en == 0.0:
                 factor = MAX_FACTOR
             else:
-                factor = min(MAX_FACTOR, SAFETY * en ** error_exponent)
+                factor = min(MAX_FACTOR, SAFETY * _err_pow(en, error_exponent))
             if step_rejected:
                 factor = min(1.0, factor)
             h_abs *= factor
             return STEP_OK, t_new, h_abs, h, nev
         # like Python's max(MIN_FACTOR, x): a NaN norm shrinks the step until it collapses
-        fac = SAFETY * en ** error_exponent
+        fac = SAFETY * _err_pow(en, error_exponent)
         if not fac > MIN_FACTOR:
             fac = MIN_FACTOR
         h_abs *= fac
