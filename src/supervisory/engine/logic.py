@@ -197,3 +197,39 @@ def peak_candidate(t0, t1, t2, s0, s1, s2, level, sign):
     if sign > 0:
         return v >= level - margin
     return v <= level + margin
+
+
+def peak_candidates(t0, t1, t2, s0, s1, s2, lo, hi):
+    """``(peak_candidate(..., hi, +1), peak_candidate(..., lo, -1))`` with their shared work done once.
+
+    The very formulas of :func:`peak_candidate`; only one of the two can hold (the
+    parabola is either concave or convex), so the vertex is computed at most once.
+    """
+    hi_on = math.isfinite(hi)
+    lo_on = math.isfinite(lo)
+    if not (hi_on or lo_on):
+        return False, False
+    h0 = t1 - t0
+    h1 = t2 - t1
+    if h0 <= 0.0 or h1 <= 0.0:
+        return False, False
+    d0 = (s1 - s0) / h0
+    d1 = (s2 - s1) / h1
+    c = (d1 - d0) / (t2 - t0)
+    if c < 0.0:
+        if not hi_on:
+            return False, False
+    elif c > 0.0:
+        if not lo_on:
+            return False, False
+    else:
+        return False, False
+    b = d0 + c * h0
+    tv = t1 - b / (2.0 * c)
+    if tv < t0 or tv > t2:
+        return False, False
+    v = s1 - b * b / (4.0 * c)
+    margin = abs(s1 - s0) + abs(s2 - s1)
+    if c < 0.0:
+        return v >= hi - margin, False
+    return False, v <= lo + margin

@@ -70,6 +70,7 @@ first_crossing = _logic_jit("first_crossing")
 next_sample_level = _logic_jit("next_sample_level")
 norm2 = _logic_jit("norm2")
 peak_candidate = _logic_jit("peak_candidate")
+peak_candidates = _logic_jit("peak_candidates")
 
 KIND_FIXED = logic.KIND_FIXED
 KIND_HYSTERESIS = logic.KIND_HYSTERESIS
@@ -444,6 +445,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     o += n_ev + 1
     Xbf = work[o:o + (n_ev + 1) * N]  # the rows of Xb, flat (for sysfn's ops 5 and 6)
     Xb = Xbf.reshape((n_ev + 1, N))
+    o += (n_ev + 1) * N
+    frac = work[o:o + n_ev]  # (j + 1) / n_ev, computed once (the same values as in the loop)
     Xbf1 = Xbf[N:]
     sv1 = sv[1:]
     cap = log_t.shape[0]
@@ -452,6 +455,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
 
     if io[I_RESUME] != 0:
         io[I_RESUME] = 0
+        for j in range(n_ev):
+            frac[j] = (j + 1) / n_ev
         t = fo[FS_T]
         s_cur = fo[FS_S]
         lo = fo[FS_LO]
@@ -483,6 +488,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         for i in range(n):
             x_last[i] = 0.0
         _copy(z, x0, n)
+        for j in range(n_ev):
+            frac[j] = (j + 1) / n_ev
         t = t0
         s_cur = sysfn(1, 0, t0, rk.ptr(z), rk.ptr(buf))
         q = 0 if sup_kind == KIND_FIXED else interval_of(levels, s_cur)
@@ -649,7 +656,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             sv[0] = s_prev
             jb = -1
             for j in range(n_ev):
-                tj = ta + (tb - ta) * ((j + 1) / n_ev)
+                tj = ta + (tb - ta) * frac[j]
                 if j == n_ev - 1:
                     tj = tb
                 tl[j + 1] = tj
@@ -685,9 +692,9 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             cmax = i if i > 0 else n_ev
             for c in range(1, cmax):
                 hit = 0
+                cand_hi, cand_lo = peak_candidates(tl[c - 1], tl[c], tl[c + 1], sv[c - 1], sv[c], sv[c + 1], lo, hi)
                 for sg in (1, -1):
-                    lev = hi if sg > 0 else lo
-                    if peak_candidate(tl[c - 1], tl[c], tl[c + 1], sv[c - 1], sv[c], sv[c + 1], lev, sg):
+                    if cand_hi if sg > 0 else cand_lo:
                         tm, sm = _extremum(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl[c - 1], tl[c + 1], sg,
                                            4.0 * EPS * max(1.0, abs(tl[c + 1])), 200)
                         if (sm > hi) if sg > 0 else (sm < lo):
@@ -1277,7 +1284,7 @@ def work_size(a: dict, n: int) -> int:
     S = A.shape[0]
     nF = 7 if a["kind"] == rk.KIND_DOP853 else a["tab"][5].shape[1]
     n_ev = a["n_ev"]
-    return S * N + nF * N + 8 * N + 2 * (n_ev + 1) + (n_ev + 1) * N
+    return S * N + nF * N + 8 * N + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev
 
 
 _I8 = types.int64
