@@ -433,8 +433,8 @@ def dense_eval(kind, t_old, h, y_old, F, nF, t, out, nout):
 
 
 # ---- generated from tableaux.get_tableau('DOP853'): the step, error norm and dense output with the
-# tableau as literals (zero coefficients dropped, the operations in the order of the generic kernels, so the
-# results are bit-identical).  simulate_core uses them only when dop853_matches() confirms that the kernel
+# tableau as literals (zero coefficients dropped, the operations in the order of the generic kernels; the
+# same values up to where the compiler fuses a multiply-add, see FASTMATH).  simulate_core uses them only when dop853_matches() confirms that the kernel
 # arrays are exactly this tableau (checked once per run); any other tableau takes the generic kernels. ----
 
 
