@@ -51,13 +51,14 @@ _jit = rk.cached_jit()
 _LOGIC_GLOBALS = dict(vars(logic))
 
 
-def _logic_jit(name):
+def _logic_jit(name, inline=False):
+    """The compiled copy of ``logic.<name>``; ``inline``: inlined into its callers (the small per-step rules)."""
     fn = getattr(logic, name)
     copy = pytypes.FunctionType(fn.__code__, _LOGIC_GLOBALS, fn.__name__, fn.__defaults__, fn.__closure__)
     copy.__qualname__ = fn.__qualname__
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
-    disp = _jit(copy)
+    disp = (rk.cached_jit(inline="always") if inline else _jit)(copy)
     _LOGIC_GLOBALS[name] = disp
     return disp
 
@@ -66,11 +67,11 @@ interval_of = _logic_jit("interval_of")
 band_of = _logic_jit("band_of")
 hysteresis_guards = _logic_jit("hysteresis_guards")
 dwell_guards = _logic_jit("dwell_guards")
-first_crossing = _logic_jit("first_crossing")
+first_crossing = _logic_jit("first_crossing", inline=True)
 next_sample_level = _logic_jit("next_sample_level")
-norm2 = _logic_jit("norm2")
+norm2 = _logic_jit("norm2", inline=True)
 peak_candidate = _logic_jit("peak_candidate")
-peak_candidates = _logic_jit("peak_candidates")
+peak_candidates = _logic_jit("peak_candidates", inline=True)
 
 KIND_FIXED = logic.KIND_FIXED
 KIND_HYSTERESIS = logic.KIND_HYSTERESIS
