@@ -145,8 +145,11 @@ def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int =
 
     kw = dict(rtol=RTOL, atol=ATOL)
     sup = L.lorenz_supervisors(ENTRY)["supervisory"]
+    from supervisory.engine.problem import DEFAULTS
+
     out: dict[str, Any] = {"settings": dict(rtol=RTOL, atol=ATOL, T=T_FINAL, entry_ratio=ENTRY, repeats=repeats,
-                                            batch_size=batch_size, cores=os.cpu_count(), seed=seed)}
+                                            batch_size=batch_size, cores=os.cpu_count(), seed=seed,
+                                            restart_step=DEFAULTS["restart_step"])}
     if new_process:
         progress("new process, cold JIT cache ...")
         with tempfile.TemporaryDirectory() as d:

@@ -88,7 +88,9 @@ def stamped(disp):
 
 FASTMATH = {"contract"}
 """LLVM fast-math flags of the engine's kernels: only ``contract`` (``a * b + c`` may become one
-fused multiply-add, as C compilers do by default), never reassociation or finite-math assumptions."""
+fused multiply-add, as C compilers do by default), never reassociation or finite-math assumptions.
+(``arcp`` -- divisions by one divisor as one reciprocal -- was measured ~3 % faster but breaks
+tolerances of order 1e-315: the reciprocal of a subnormal scale overflows, see tests/test_traps.py.)"""
 
 
 def cached_jit(**opts):
