@@ -103,12 +103,20 @@ def handwritten_loop(disturbed: bool, x0, t1: float = T_FINAL, rtol: float = RTO
     return z[6] / t1, z[7] / t1, n_sw
 
 
-def _median_time(fn, repeats: int) -> tuple[float, Any]:
+def _all_times(fn, repeats: int) -> tuple[list, Any]:
+    import gc
+
+    gc.collect()  # the same start for every series: no collection of an earlier series' garbage inside it
     ts, out = [], None
     for _ in range(repeats):
         t = time.perf_counter()
         out = fn()
         ts.append(time.perf_counter() - t)
+    return ts, out
+
+
+def _median_time(fn, repeats: int) -> tuple[float, Any]:
+    ts, out = _all_times(fn, repeats)
     return statistics.median(ts), out
 
 
@@ -165,14 +173,27 @@ def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int =
             name = f"{ic}{'+d' if dist else ''}"
             progress(f"case {name}: warm-up ...")
             sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="numba", **kw)
+            # numba takes a few ms a run: 3 blocks of 7 runs, before, between and after the loop and scipy
+            # (~1 s a run each), and the median of all 21, so that a burst of load on the shared machine
+            # disturbs one block and not the result
+            nb_times: list[float] = []
+
+            def numba_block():
+                t, r = _all_times(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="numba", **kw),
+                                  max(7, repeats))
+                nb_times.extend(t)
+                return r
+
+            progress(f"case {name}: engine='numba' ...")
+            numba_block()
             progress(f"case {name}: hand-written solve_ivp loop ...")
             t_loop, (je_loop, _, nsw_loop) = _median_time(lambda: handwritten_loop(dist, x0), loop_repeats)
+            numba_block()
             progress(f"case {name}: engine='scipy' ...")
             t_sp, r_sp = _median_time(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="scipy", **kw),
                                       max(1, min(repeats, 2)))
-            progress(f"case {name}: engine='numba' ...")
-            t_nb, r_nb = _median_time(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="numba", **kw),
-                                      max(5, repeats))
+            r_nb = numba_block()
+            t_nb = statistics.median(nb_times)
             cases.append(dict(case=name, handwritten_s=t_loop, scipy_s=t_sp, numba_s=t_nb,
                               n_switches=dict(handwritten=nsw_loop, scipy=int(r_sp.metrics["n_switches"]),
                                               numba=int(r_nb.metrics["n_switches"])),
