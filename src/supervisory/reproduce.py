@@ -20,6 +20,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from ._validate import int_at_least
 from .errors import ConfigError
 from .result import SimulationResult
 from .system import SwitchedSystem
@@ -165,9 +166,7 @@ def _check_tol(value: float, name: str) -> float:
 
 
 def _check_samples(n: int) -> int:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise ConfigError("n_samples", f"must be an integer >= 2, got {n!r}")
-    return int(n)
+    return int_at_least(n, "n_samples", 2)
 
 
 # ----------------------------------------------------------------------------- Lorenz
@@ -343,23 +342,30 @@ class LorenzReproduction:
         return out
 
 
+def _lorenz_cases(entry_ratio, tables, controllers):
+    """``(table, controller, ic, system, supervisor, x0)`` for every requested run."""
+    from .cases import lorenz as L
+
+    sups = L.lorenz_supervisors(entry_ratio)
+    for table in tables:
+        system = L.lorenz_system(TABLES[table])
+        for ctrl in controllers:
+            for ic in ICS:
+                yield table, ctrl, ic, system, sups[ctrl], L.initial_state(ic)
+
+
 def _lorenz_runs(entry_ratio, engine, method, rtol, atol, n_samples, tables, controllers, max_switches,
                  progress=None):
     from .cases import lorenz as L
     from .simulate import simulate
 
-    sups = L.lorenz_supervisors(entry_ratio)
     runs: dict[tuple[str, str, str], LorenzRun] = {}
-    for table in tables:
-        system = L.lorenz_system(TABLES[table])
-        for ctrl in controllers:
-            for ic in ICS:
-                if progress is not None:
-                    progress(f"{table} / {ctrl} / {ic} (rtol={rtol:g})")
-                res = simulate(system, sups[ctrl], L.initial_state(ic), (0.0, L.T_FINAL), engine=engine,
-                               method=method, rtol=rtol, atol=atol, n_samples=n_samples,
-                               max_switches=max_switches)
-                runs[(table, ctrl, ic)] = LorenzRun(table, ctrl, ic, res, control_norm(system, res))
+    for table, ctrl, ic, system, sup, x0 in _lorenz_cases(entry_ratio, tables, controllers):
+        if progress is not None:
+            progress(f"{table} / {ctrl} / {ic} (rtol={rtol:g})")
+        res = simulate(system, sup, x0, (0.0, L.T_FINAL), engine=engine, method=method, rtol=rtol, atol=atol,
+                       n_samples=n_samples, max_switches=max_switches)
+        runs[(table, ctrl, ic)] = LorenzRun(table, ctrl, ic, res, control_norm(system, res))
     return runs
 
 
@@ -368,17 +374,13 @@ def _lorenz_ensembles(entry_ratio, engine, method, rtol, atol, n, tables, contro
     from .cases import lorenz as L
     from .sensitivity import perturbation_ensemble
 
-    sups = L.lorenz_supervisors(entry_ratio)
     out = {}
-    for table in tables:
-        system = L.lorenz_system(TABLES[table])
-        for ctrl in controllers:
-            for ic in ICS:
-                if progress is not None:
-                    progress(f"{table} / {ctrl} / {ic}: ensemble of {n} (rtol={rtol:g})")
-                out[(table, ctrl, ic)] = perturbation_ensemble(
-                    system, sups[ctrl], L.initial_state(ic), (0.0, L.T_FINAL), n=n, engine=engine,
-                    method=method, rtol=rtol, atol=atol, max_switches=max_switches)
+    for table, ctrl, ic, system, sup, x0 in _lorenz_cases(entry_ratio, tables, controllers):
+        if progress is not None:
+            progress(f"{table} / {ctrl} / {ic}: ensemble of {n} (rtol={rtol:g})")
+        out[(table, ctrl, ic)] = perturbation_ensemble(system, sup, x0, (0.0, L.T_FINAL), n=n, engine=engine,
+                                                       method=method, rtol=rtol, atol=atol,
+                                                       max_switches=max_switches)
     return out
 
 
@@ -455,9 +457,7 @@ def reproduce_lorenz(
     rtol = _check_tol(L.RTOL if rtol is None else rtol, "rtol")
     atol = _check_tol(L.ATOL if atol is None else atol, "atol")
     n_samples = _check_samples(n_samples)
-    if isinstance(ensemble, bool) or not isinstance(ensemble, (int, np.integer)) or ensemble < 0:
-        raise ConfigError("ensemble", f"must be an integer >= 0, got {ensemble!r}")
-    ensemble = int(ensemble)
+    ensemble = int_at_least(ensemble, "ensemble", 0)
     ensemble_engine = _check_engine(ensemble_engine)
     for i, c in enumerate(controllers):
         if c not in CONTROLLERS:
@@ -479,7 +479,8 @@ def reproduce_lorenz(
     conv: dict[str, Any] | None = None
     if convergence:
         rt, at = _tighter(rtol, atol, convergence_factor, engine)
-        fixed = [c for c in controllers if c not in CHAOTIC]
+        # single runs only where the cell is not an ensemble median
+        fixed = [c for c in controllers if c not in CHAOTIC and c not in switching]
         tight = _lorenz_runs(r, engine, method, rt, at, 2, tables, fixed, max_switches, progress)
         ert, eat = _tighter(rtol, atol, convergence_factor, ensemble_engine)
         tight_ens = _lorenz_ensembles(r, ensemble_engine, method, ert, eat, ensemble, tables, switching,
@@ -487,7 +488,7 @@ def reproduce_lorenz(
         conv = {"rtol": rt, "atol": at, "factor": convergence_factor, "change": {}}
         if switching:
             conv["ensemble_rtol"], conv["ensemble_atol"] = ert, eat
-        for (table, ctrl, ic) in tight:
+        for (table, ctrl, ic) in [*tight, *tight_ens]:
             for fn in FUNCTIONALS:
                 a = value(runs, ens, table, ctrl, fn, ic)
                 b = value(tight, tight_ens, table, ctrl, fn, ic)

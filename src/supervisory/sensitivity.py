@@ -23,6 +23,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ._validate import int_at_least
 from .errors import ConfigError
 from .system import SwitchedSystem
 
@@ -55,12 +56,11 @@ def perturbed_states(x0, n: int, eps: float = DEFAULT_EPS, seed: int = DEFAULT_S
     x = np.asarray(x0, dtype=float)
     if x.ndim != 1 or x.size == 0 or not np.all(np.isfinite(x)):
         raise ConfigError("x0", f"must be a finite 1-D array, got {x0!r}")
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ConfigError("n", f"must be an integer >= 1, got {n!r}")
+    n = int_at_least(n, "n", 1)
     if not (isinstance(eps, (int, float)) and math.isfinite(eps) and eps >= 0.0):
         raise ConfigError("eps", f"must be a finite number >= 0, got {eps!r}")
     scale = float(np.max(np.abs(x))) or 1.0
-    xi = np.random.default_rng(seed).standard_normal((int(n), x.size))
+    xi = np.random.default_rng(seed).standard_normal((n, x.size))
     xi[0] = 0.0
     return x + (eps * scale) * xi
 
@@ -181,7 +181,7 @@ def perturbation_ensemble(
 
     X = perturbed_states(x0, n, eps, seed)
     batch = simulate_batch(system, supervisor, X, t_span, engine=engine, workers=workers, **options)
-    mets = {k: np.asarray(v, dtype=float).copy() for k, v in batch.metrics.items()}
+    mets = {k: np.asarray(v, dtype=float) for k, v in batch.metrics.items()}
     spread = {k: _spread(v) for k, v in mets.items()}
-    return Ensemble(X, float(eps), int(seed), engine, mets, np.asarray(batch.n_switches).copy(),
+    return Ensemble(X, float(eps), int(seed), engine, mets, np.asarray(batch.n_switches),
                     tuple(str(s) for s in batch.status), spread)

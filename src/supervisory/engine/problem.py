@@ -13,6 +13,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .._validate import int_at_least as _int_at_least
 from ..errors import ConfigError
 from ..supervisors import Supervisor, SupervisorSpec
 from ..system import SwitchedSystem
@@ -86,12 +87,6 @@ def _positive(v, field, allow_inf=False):
     if f <= 0.0 or (not allow_inf and not math.isfinite(f)):
         raise ConfigError(field, f"must be {'> 0' if allow_inf else 'finite and > 0'}, got {v!r}")
     return f
-
-
-def _int_at_least(v, field, low):
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
-        raise ConfigError(field, f"must be an integer >= {low}, got {v!r}")
-    return int(v)
 
 
 def _flag(v, field):
