@@ -749,6 +749,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     sr = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, r, buf, n)
                     t_sr = r
                     fired = (sr < lo) if which < 0 else (sr > hi)
+                # the full state at the switch: the dense rows of the quadrature states first
+                rk.dense_rows(kind, h, y, y_new, K, Dn, ns, Fd, n, N, gen)
                 rk.dense_eval(kind, ta, h, y, Fd, nF, r, work2, N)
                 if t_sr != r:
                     sr = sysfn(1, m, r, rk.ptr(work2), rk.ptr(buf))

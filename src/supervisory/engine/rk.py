@@ -36,7 +36,7 @@ from numba.extending import intrinsic
 __all__ = [
     "SYSFN_SIG", "SYSFN_TYPE", "KIND_DOP853", "KIND_POLY", "SAFETY", "MIN_FACTOR", "MAX_FACTOR",
     "rms_norm", "eval_aug", "select_initial_step", "rk_step", "error_norm", "step_impl", "dense_prepare",
-    "dense_eval",
+    "dense_rows", "dense_eval",
 ]
 
 SYSFN_SIG = types.float64(types.int64, types.int64, types.float64, types.CPointer(types.float64),
@@ -233,15 +233,16 @@ def rk_step(sysfn, m, tail, t, y, f, h, A, C, B, ns, K, y_new, work):
     updates rather than one long dependent chain per component).
     """
     N = y.shape[0]
+    nx = N - 3  # the stage inputs: the state only (the quadrature states are no input of the right-hand side)
     for i in range(N):
         K[0, i] = f[i]
     for s in range(1, ns):
-        for i in range(N):
+        for i in range(nx):
             work[i] = y[i]
         for j in range(s):
             a = A[s, j] * h
             if a != 0.0:
-                for i in range(N):
+                for i in range(nx):
                     work[i] += K[j, i] * a
         if not eval_aug(sysfn, m, tail, t + C[s] * h, work, K[s]):
             return False, t + C[s] * h
@@ -358,25 +359,41 @@ def step_impl(sysfn, m, tail, kind, t, y, f, h_abs, t_bound, max_step, rtol, ato
 
 @_jit_inline
 def dense_prepare(sysfn, m, tail, kind, t_old, h, y_old, y_new, K, A, C, Dn, ns, F, work, gen=False):
-    """Coefficients ``F`` of the step's dense output (DOP853: 3 extra stages are evaluated).
+    """Coefficients ``F`` of the step's dense output for the state (DOP853: 3 extra stages are evaluated).
 
-    Returns ``(finite, t_stage)``.  ``gen``: the arrays are DOP853's (:func:`dop853_matches`), use the
-    generated code with literal coefficients.
+    Only the rows of the state components ``0..N-4`` are written (the interior sign
+    checks and the root location read no more); the rows of the three quadrature
+    states follow with :func:`dense_rows` where a full state is interpolated (at a
+    switch).  Returns ``(finite, t_stage)``.  ``gen``: the arrays are DOP853's
+    (:func:`dop853_matches`), use the generated code with literal coefficients.
     """
     if gen:
         return dop853_dense(sysfn, m, tail, t_old, h, y_old, y_new, K, F, work)
     N = y_old.shape[0]
+    nx = N - 3
     if kind == KIND_DOP853:
         S = A.shape[0]
         for s in range(ns + 1, S):
-            for i in range(N):
+            for i in range(nx):
                 acc = 0.0
                 for j in range(s):
                     acc += K[j, i] * A[s, j]
                 work[i] = y_old[i] + acc * h
             if not eval_aug(sysfn, m, tail, t_old + C[s] * h, work, K[s]):
                 return False, t_old + C[s] * h
-        for i in range(N):
+    dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, 0, nx, False)
+    return True, t_old
+
+
+@_jit_inline
+def dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, i0, i1, gen=False):
+    """Rows ``F[:, i0:i1]`` of the dense output, once the stages (DOP853: all 16) are in ``K``."""
+    if gen:
+        dop853_rows(h, y_old, y_new, K, F, i0, i1)
+        return
+    if kind == KIND_DOP853:
+        S = K.shape[0]
+        for i in range(i0, i1):
             dy = y_new[i] - y_old[i]
             F[0, i] = dy
             F[1, i] = h * K[0, i] - dy
@@ -386,15 +403,14 @@ def dense_prepare(sysfn, m, tail, kind, t_old, h, y_old, y_new, K, A, C, Dn, ns,
                 for j in range(S):
                     acc += Dn[r, j] * K[j, i]
                 F[3 + r, i] = h * acc
-        return True, t_old
+        return
     nq = Dn.shape[1]
-    for i in range(N):
+    for i in range(i0, i1):
         for k in range(nq):
             acc = 0.0
             for j in range(ns + 1):
                 acc += K[j, i] * Dn[j, k]
             F[k, i] = acc
-    return True, t_old
 
 
 @_jit_inline
@@ -444,24 +460,25 @@ def dense_eval(kind, t_old, h, y_old, F, nF, t, out, nout):
 def dop853_step(sysfn, m, tail, t, y, f, h, K, y_new, work):
     """:func:`rk_step` for DOP853 with the tableau as literals (zero coefficients dropped, same operation order)."""
     N = y.shape[0]
+    nx = N - 3  # the stage inputs: the state only (the quadrature states are no input of the right-hand side)
     for i in range(N):
         K[0, i] = f[i]
     a0 = 0.05260015195876773 * h
-    for i in range(N):
+    for i in range(nx):
         work[i] = y[i] + K[0, i] * a0
     ts = t + 0.05260015195876773 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[1]):
         return False, ts
     a0 = 0.0197250569845379 * h
     a1 = 0.0591751709536137 * h
-    for i in range(N):
+    for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[1, i] * a1
     ts = t + 0.0789002279381516 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[2]):
         return False, ts
     a0 = 0.02958758547680685 * h
     a2 = 0.08876275643042054 * h
-    for i in range(N):
+    for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[2, i] * a2
     ts = t + 0.1183503419072274 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[3]):
@@ -469,7 +486,7 @@ def dop853_step(sysfn, m, tail, t, y, f, h, K, y_new, work):
     a0 = 0.2413651341592667 * h
     a2 = -0.8845494793282861 * h
     a3 = 0.924834003261792 * h
-    for i in range(N):
+    for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[2, i] * a2 + K[3, i] * a3
     ts = t + 0.2816496580927726 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[4]):
@@ -477,7 +494,7 @@ def dop853_step(sysfn, m, tail, t, y, f, h, K, y_new, work):
     a0 = 0.037037037037037035 * h
     a3 = 0.17082860872947386 * h
     a4 = 0.12546768756682242 * h
-    for i in range(N):
+    for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4
     ts = t + 0.3333333333333333 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[5]):
@@ -486,7 +503,7 @@ def dop853_step(sysfn, m, tail, t, y, f, h, K, y_new, work):
     a3 = 0.17025221101954405 * h
     a4 = 0.06021653898045596 * h
     a5 = -0.017578125 * h
-    for i in range(N):
+    for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5
     ts = t + 0.25 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[6]):
@@ -496,7 +513,7 @@ def dop853_step(sysfn, m, tail, t, y, f, h, K, y_new, work):
     a4 = 0.10726203044637328 * h
     a5 = -0.015319437748624402 * h
     a6 = 0.008273789163814023 * h
-    for i in range(N):
+    for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5 + K[6, i] * a6
     ts = t + 0.3076923076923077 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[7]):
@@ -507,7 +524,7 @@ def dop853_step(sysfn, m, tail, t, y, f, h, K, y_new, work):
     a5 = 27.59209969944671 * h
     a6 = 20.154067550477894 * h
     a7 = -43.48988418106996 * h
-    for i in range(N):
+    for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5 + K[6, i] * a6 + K[7, i] * a7
     ts = t + 0.6512820512820513 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[8]):
@@ -519,7 +536,7 @@ def dop853_step(sysfn, m, tail, t, y, f, h, K, y_new, work):
     a6 = 15.279233632882423 * h
     a7 = -33.28821096898486 * h
     a8 = -0.020331201708508627 * h
-    for i in range(N):
+    for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5 + K[6, i] * a6 + K[7, i] * a7 + K[8, i] * a8
     ts = t + 0.6 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[9]):
@@ -532,7 +549,7 @@ def dop853_step(sysfn, m, tail, t, y, f, h, K, y_new, work):
     a7 = 22.739487099350505 * h
     a8 = 2.4936055526796523 * h
     a9 = -3.0467644718982196 * h
-    for i in range(N):
+    for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5 + K[6, i] * a6 + K[7, i] * a7 + K[8, i] * a8 + K[9, i] * a9
     ts = t + 0.8571428571428571 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[10]):
@@ -546,7 +563,7 @@ def dop853_step(sysfn, m, tail, t, y, f, h, K, y_new, work):
     a8 = -8.87285693353063 * h
     a9 = 12.360567175794303 * h
     a10 = 0.6433927460157636 * h
-    for i in range(N):
+    for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5 + K[6, i] * a6 + K[7, i] * a7 + K[8, i] * a8 + K[9, i] * a9 + K[10, i] * a10
     ts = t + 1.0 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[11]):
@@ -576,24 +593,32 @@ def dop853_error(K, h, y, y_new, rtol, atol):
 
 @_jit_inline
 def dop853_dense(sysfn, m, tail, t_old, h, y_old, y_new, K, F, work):
-    """:func:`dense_prepare` for DOP853 with literal coefficients."""
+    """:func:`dense_prepare` for DOP853 with literal coefficients: the 3 extra stages, then the rows of the state."""
     N = y_old.shape[0]
-    for i in range(N):
+    nx = N - 3
+    for i in range(nx):
         work[i] = y_old[i] + (K[0, i] * 0.056167502283047954 + K[6, i] * 0.25350021021662483 + K[7, i] * -0.2462390374708025 + K[8, i] * -0.12419142326381637 + K[9, i] * 0.15329179827876568 + K[10, i] * 0.00820105229563469 + K[11, i] * 0.007567897660545699 + K[12, i] * -0.008298) * h
     ts = t_old + 0.1 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[13]):
         return False, ts
-    for i in range(N):
+    for i in range(nx):
         work[i] = y_old[i] + (K[0, i] * 0.03183464816350214 + K[5, i] * 0.028300909672366776 + K[6, i] * 0.053541988307438566 + K[7, i] * -0.05492374857139099 + K[10, i] * -0.00010834732869724932 + K[11, i] * 0.0003825710908356584 + K[12, i] * -0.00034046500868740456 + K[13, i] * 0.1413124436746325) * h
     ts = t_old + 0.2 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[14]):
         return False, ts
-    for i in range(N):
+    for i in range(nx):
         work[i] = y_old[i] + (K[0, i] * -0.42889630158379194 + K[5, i] * -4.697621415361164 + K[6, i] * 7.683421196062599 + K[7, i] * 4.06898981839711 + K[8, i] * 0.3567271874552811 + K[12, i] * -0.0013990241651590145 + K[13, i] * 2.9475147891527724 + K[14, i] * -9.15095847217987) * h
     ts = t_old + 0.7777777777777778 * h
     if not eval_aug(sysfn, m, tail, ts, work, K[15]):
         return False, ts
-    for i in range(N):
+    dop853_rows(h, y_old, y_new, K, F, 0, nx)
+    return True, t_old
+
+
+@_jit_inline
+def dop853_rows(h, y_old, y_new, K, F, i0, i1):
+    """Rows ``F[:, i0:i1]`` of DOP853's dense output (literal coefficients), once its 16 stages are in ``K``."""
+    for i in range(i0, i1):
         dy = y_new[i] - y_old[i]
         F[0, i] = dy
         F[1, i] = h * K[0, i] - dy
@@ -602,7 +627,6 @@ def dop853_dense(sysfn, m, tail, t_old, h, y_old, y_new, K, F, work):
         F[4, i] = h * (10.427508642579134 * K[0, i] + 242.28349177525817 * K[5, i] + 165.20045171727028 * K[6, i] + -374.5467547226902 * K[7, i] + -22.113666853125306 * K[8, i] + 7.733432668472264 * K[9, i] + -30.674084731089398 * K[10, i] + -9.332130526430229 * K[11, i] + 15.697238121770845 * K[12, i] + -31.139403219565178 * K[13, i] + -9.35292435884448 * K[14, i] + 35.81684148639408 * K[15, i])
         F[5, i] = h * (19.985053242002433 * K[0, i] + -387.0373087493518 * K[5, i] + -189.17813819516758 * K[6, i] + 527.8081592054236 * K[7, i] + -11.57390253995963 * K[8, i] + 6.8812326946963 * K[9, i] + -1.0006050966910838 * K[10, i] + 0.7777137798053443 * K[11, i] + -2.778205752353508 * K[12, i] + -60.19669523126412 * K[13, i] + 84.32040550667716 * K[14, i] + 11.99229113618279 * K[15, i])
         F[6, i] = h * (-25.69393346270375 * K[0, i] + -154.18974869023643 * K[5, i] + -231.5293791760455 * K[6, i] + 357.6391179106141 * K[7, i] + 93.40532418362432 * K[8, i] + -37.45832313645163 * K[9, i] + 104.0996495089623 * K[10, i] + 29.8402934266605 * K[11, i] + -43.53345659001114 * K[12, i] + 96.32455395918828 * K[13, i] + -39.17726167561544 * K[14, i] + -149.72683625798564 * K[15, i])
-    return True, t_old
 
 
 @_jit_inline
