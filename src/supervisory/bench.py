@@ -145,7 +145,7 @@ def _new_process(cache_dir: str | None) -> dict:
     return dict(wall_s=wall, in_process_s=inner, n_switches=nsw, compile_system_s=t_sys, load_kernel_s=t_kernel)
 
 
-def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int = 1, horizons=(30.0, 300.0, 3000.0),
+def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int = 3, horizons=(30.0, 300.0, 3000.0),
                    seed: int = 12345, new_process: bool = True, progress=print) -> dict:
     """Run every measurement and return them as a JSON-serialisable dict (medians in seconds)."""
     import supervisory as sv
@@ -187,14 +187,16 @@ def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int =
             progress(f"case {name}: engine='numba' ...")
             numba_block()
             progress(f"case {name}: hand-written solve_ivp loop ...")
-            t_loop, (je_loop, _, nsw_loop) = _median_time(lambda: handwritten_loop(dist, x0), loop_repeats)
+            loop_all, (je_loop, _, nsw_loop) = _all_times(lambda: handwritten_loop(dist, x0), loop_repeats)
+            t_loop = statistics.median(loop_all)
             numba_block()
             progress(f"case {name}: engine='scipy' ...")
             t_sp, r_sp = _median_time(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="scipy", **kw),
                                       max(1, min(repeats, 2)))
             r_nb = numba_block()
             t_nb = statistics.median(nb_times)
-            cases.append(dict(case=name, handwritten_s=t_loop, scipy_s=t_sp, numba_s=t_nb,
+            cases.append(dict(case=name, handwritten_s=t_loop, scipy_s=t_sp, numba_s=t_nb, handwritten_all_s=loop_all,
+                              numba_all_s=nb_times,
                               n_switches=dict(handwritten=nsw_loop, scipy=int(r_sp.metrics["n_switches"]),
                                               numba=int(r_nb.metrics["n_switches"])),
                               J_e=dict(handwritten=float(je_loop), scipy=r_sp.metrics["J_e"], numba=r_nb.metrics["J_e"]),
@@ -210,9 +212,10 @@ def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int =
         row = {"disturbed": dist, "runs": batch_size}
         for w in (1, os.cpu_count() or 1):
             progress(f"batch of {batch_size} ({'with' if dist else 'without'} disturbance), workers={w} ...")
-            t_b, b = _median_time(lambda: sv.simulate_batch(system, sup, X, (0.0, T_FINAL), workers=w, **kw),
-                                  1 if batch_size > 200 else repeats)
-            row[f"workers_{w}_s"] = t_b
+            b_all, b = _all_times(lambda: sv.simulate_batch(system, sup, X, (0.0, T_FINAL), workers=w, **kw),
+                                  repeats)
+            row[f"workers_{w}_s"] = statistics.median(b_all)
+            row[f"workers_{w}_all_s"] = b_all
             row["mean_switches"] = float(np.mean(b.n_switches))
             row["statuses"] = {s: int(np.sum(b.status == s)) for s in set(b.status)}
         ncore = os.cpu_count() or 1
@@ -226,10 +229,38 @@ def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int =
         progress(f"horizon T={T:g} ...")
         t_h, r = _median_time(lambda: sv.simulate(system, sup, L.initial_state("ic7"), (0.0, T), engine="numba",
                                                   keep_log=False, **kw), 3 if T <= 300 else 1)
-        hz.append(dict(T=T, seconds=t_h, n_switches=int(r.metrics["n_switches"]), n_steps=r.n_steps,
-                       seconds_per_unit_time=t_h / T, switches_per_unit_time=r.metrics["n_switches"] / T))
+        nsw = int(r.metrics["n_switches"])
+        hz.append(dict(T=T, seconds=t_h, n_switches=nsw, n_steps=r.n_steps,
+                       seconds_per_unit_time=t_h / T, switches_per_unit_time=nsw / T,
+                       steps_per_unit_time=r.n_steps / T, seconds_per_step=t_h / r.n_steps,
+                       seconds_per_switch=t_h / nsw if nsw else math.nan))
     out["horizons"] = hz
+    out["switch_rate"] = switch_rate_windows(system, sup, kw, progress=progress)
     return out
+
+
+def switch_rate_windows(system, sup, kw, T: float = 300.0, window: float = 10.0, progress=print) -> dict:
+    """Switches per ``window`` seconds of the runs behind the horizon measurement (is the switch rate stationary?).
+
+    Counted from the switch logs of ``engine="numba"`` on ``[0, T]`` and, as an independent
+    check that the rate is the system's and not the engine's, of ``engine="scipy"`` on the
+    first 30 s, for the cases (7) and (8).
+    """
+    import supervisory as sv
+    from supervisory.cases import lorenz as L
+
+    res: dict[str, Any] = {"window_s": window, "T": T}
+    for ic in ("ic7", "ic8"):
+        progress(f"switch rate per {window:g} s, {ic} ...")
+        x0 = L.initial_state(ic)
+        edges = np.arange(0.0, T + window / 2, window)
+        r = sv.simulate(system, sup, x0, (0.0, T), engine="numba", **kw)
+        h_nb = np.histogram(r.switches.t, bins=edges)[0]
+        rs = sv.simulate(system, sup, x0, (0.0, 30.0), engine="scipy", **kw)
+        h_sp = np.histogram(rs.switches.t, bins=edges[edges <= 30.0 + 1e-9])[0]
+        res[ic] = dict(numba=h_nb.tolist(), scipy_first_30s=h_sp.tolist(),
+                       rate_first_30s=float(h_nb[:3].sum() / 30.0), rate_after_30s=float(h_nb[3:].sum() / (T - 30.0)))
+    return res
 
 
 def _table(res: dict) -> None:
@@ -256,12 +287,22 @@ def _table(res: dict) -> None:
                    f"{b['workers_1_s']:.2f} s", f"{b[f'workers_{ncore}_s']:.2f} s", f"{b['speedup_all_cores']:.2f}x")
     con.print(bt)
     ht = Table(title="cost vs horizon (numba, case ic7, keep_log=False)")
-    for c in ("T", "seconds", "switches", "s / unit time", "switches / unit time"):
+    for c in ("T", "seconds", "switches", "steps", "s / unit time", "switches / unit time", "steps / unit time",
+              "µs / step", "µs / switch"):
         ht.add_column(c, justify="right")
     for h in res["horizons"]:
-        ht.add_row(f"{h['T']:g}", f"{h['seconds']:.3f}", str(h["n_switches"]), f"{h['seconds_per_unit_time'] * 1e3:.3f} ms",
-                   f"{h['switches_per_unit_time']:.1f}")
+        ht.add_row(f"{h['T']:g}", f"{h['seconds']:.3f}", str(h["n_switches"]), str(h["n_steps"]),
+                   f"{h['seconds_per_unit_time'] * 1e3:.3f} ms", f"{h['switches_per_unit_time']:.1f}",
+                   f"{h['steps_per_unit_time']:.1f}", f"{h['seconds_per_step'] * 1e6:.3f}",
+                   f"{h['seconds_per_switch'] * 1e6:.3f}")
     con.print(ht)
+    if "switch_rate" in res:
+        sr = res["switch_rate"]
+        for ic in ("ic7", "ic8"):
+            d = sr[ic]
+            con.print(f"switches per {sr['window_s']:g} s, {ic}: numba {d['numba'][:6]} ... (rate {d['rate_first_30s']:.0f}/s "
+                      f"on [0, 30], {d['rate_after_30s']:.0f}/s on [30, {sr['T']:g}]); scipy on [0, 30]: "
+                      f"{d['scipy_first_30s']}")
     if "new_process" in res:
         npc = res["new_process"]
         con.print(f"new process, import + build Lorenz + first simulation: cold JIT cache "
