@@ -173,30 +173,39 @@ def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int =
             name = f"{ic}{'+d' if dist else ''}"
             progress(f"case {name}: warm-up ...")
             sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="numba", **kw)
-            # numba takes a few ms a run: 3 blocks of 7 runs, before, between and after the loop and scipy
-            # (~1 s a run each), and the median of all 21, so that a burst of load on the shared machine
-            # disturbs one block and not the result
+            # numba takes a few ms a run, the loop and scipy ~1 s: the samples of all three are spread over
+            # the case's whole measurement window -- numba in blocks of 5 runs between every loop and scipy
+            # run (loop, scipy, loop, scipy, loop) -- so that a burst of load on the shared machine (which
+            # slows everything by 1.5-2x for seconds) falls on a minority of each engine's samples and the
+            # medians stay what the machine does without it
             nb_times: list[float] = []
+            loop_all: list[float] = []
+            sp_all: list[float] = []
+            nb_block = max(5, repeats)
 
             def numba_block():
                 t, r = _all_times(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="numba", **kw),
-                                  max(7, repeats))
+                                  nb_block)
                 nb_times.extend(t)
                 return r
 
-            progress(f"case {name}: engine='numba' ...")
-            numba_block()
-            progress(f"case {name}: hand-written solve_ivp loop ...")
-            loop_all, (je_loop, _, nsw_loop) = _all_times(lambda: handwritten_loop(dist, x0), loop_repeats)
-            t_loop = statistics.median(loop_all)
-            numba_block()
-            progress(f"case {name}: engine='scipy' ...")
-            t_sp, r_sp = _median_time(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="scipy", **kw),
-                                      max(1, min(repeats, 2)))
+            progress(f"case {name}: engine='numba', the hand-written solve_ivp loop and engine='scipy', interleaved ...")
             r_nb = numba_block()
+            n_sp = max(1, min(repeats, 2))
+            for k in range(max(loop_repeats, n_sp)):
+                if k < loop_repeats:
+                    t, (je_loop, _, nsw_loop) = _all_times(lambda: handwritten_loop(dist, x0), 1)
+                    loop_all.extend(t)
+                    r_nb = numba_block()
+                if k < n_sp:
+                    t, r_sp = _all_times(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="scipy", **kw), 1)
+                    sp_all.extend(t)
+                    r_nb = numba_block()
+            t_loop = statistics.median(loop_all)
+            t_sp = statistics.median(sp_all)
             t_nb = statistics.median(nb_times)
             cases.append(dict(case=name, handwritten_s=t_loop, scipy_s=t_sp, numba_s=t_nb, handwritten_all_s=loop_all,
-                              numba_all_s=nb_times,
+                              scipy_all_s=sp_all, numba_all_s=nb_times,
                               n_switches=dict(handwritten=nsw_loop, scipy=int(r_sp.metrics["n_switches"]),
                                               numba=int(r_nb.metrics["n_switches"])),
                               J_e=dict(handwritten=float(je_loop), scipy=r_sp.metrics["J_e"], numba=r_nb.metrics["J_e"]),
@@ -210,15 +219,19 @@ def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int =
         system = L.lorenz_system(dist)
         sv.simulate_batch(system, sup, X[:4], (0.0, T_FINAL), **kw)  # warm-up
         row = {"disturbed": dist, "runs": batch_size}
-        for w in (1, os.cpu_count() or 1):
-            progress(f"batch of {batch_size} ({'with' if dist else 'without'} disturbance), workers={w} ...")
-            b_all, b = _all_times(lambda: sv.simulate_batch(system, sup, X, (0.0, T_FINAL), workers=w, **kw),
-                                  repeats)
-            row[f"workers_{w}_s"] = statistics.median(b_all)
-            row[f"workers_{w}_all_s"] = b_all
-            row["mean_switches"] = float(np.mean(b.n_switches))
-            row["statuses"] = {s: int(np.sum(b.status == s)) for s in set(b.status)}
         ncore = os.cpu_count() or 1
+        wlist = (1, ncore) if ncore > 1 else (1,)
+        b_all: dict[int, list] = {w: [] for w in wlist}
+        progress(f"batch of {batch_size} ({'with' if dist else 'without'} disturbance), workers={wlist}, interleaved ...")
+        for _ in range(repeats):  # 1 core, all cores, 1 core, ...: a burst of load hits both alike
+            for w in wlist:
+                t, b = _all_times(lambda: sv.simulate_batch(system, sup, X, (0.0, T_FINAL), workers=w, **kw), 1)
+                b_all[w].extend(t)
+        for w in wlist:
+            row[f"workers_{w}_s"] = statistics.median(b_all[w])
+            row[f"workers_{w}_all_s"] = b_all[w]
+        row["mean_switches"] = float(np.mean(b.n_switches))
+        row["statuses"] = {s: int(np.sum(b.status == s)) for s in set(b.status)}
         row["speedup_all_cores"] = row["workers_1_s"] / row[f"workers_{ncore}_s"]
         batches.append(row)
     out["batch"] = batches
