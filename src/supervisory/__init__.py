@@ -43,6 +43,8 @@ __all__ = [
 _LAZY = {
     "simulate_batch": "batch",
     "BatchResult": "batch",
+    "sweep": "sweep",
+    "SweepResult": "sweep",
     **{n: "bounds" for n in (
         "KLBound", "ExponentialKL", "Gain", "LinearGain", "PowerGain", "SNorm", "lure_gain",
         "partition_from_bounds", "DwellTimeFunction", "check_assumption2", "theorem1_bound", "theorem2_bound",

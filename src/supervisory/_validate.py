@@ -25,3 +25,20 @@ def finite_float(value, field: str) -> float:
     if not math.isfinite(v):
         raise ConfigError(field, f"must be finite, got {v!r}")
     return v
+
+
+def initial_states(x0s, n: int | None, field: str = "x0s") -> np.ndarray:
+    """``x0s`` as a finite float array of shape ``(R, n)`` with ``R >= 1``, or :class:`ConfigError` naming the field."""
+    try:
+        X = np.asarray(x0s, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(field, f"must be an array of numbers of shape (runs, {n})") from None
+    if X.ndim != 2 or (n is not None and X.shape[1] != n):
+        raise ConfigError(field, f"must have shape (runs, {n}), got {X.shape}")
+    if X.shape[0] == 0:
+        raise ConfigError(field, "needs at least one initial state")
+    bad = np.argwhere(~np.isfinite(X))
+    if bad.size:
+        i, j = bad[0]
+        raise ConfigError(f"{field}[{i}, {j}]", f"must be finite, got {X[i, j]}")
+    return X

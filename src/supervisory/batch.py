@@ -16,6 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ._validate import initial_states
 from .errors import ConfigError
 from .supervisors import Supervisor
 from .system import SwitchedSystem
@@ -142,16 +143,7 @@ def simulate_batch(
 
     from .engine.problem import prepare
 
-    X = np.asarray(x0s, dtype=float)
-    n = system.n_state if isinstance(system, SwitchedSystem) else None
-    if X.ndim != 2 or (n is not None and X.shape[1] != n):
-        raise ConfigError("x0s", f"must have shape (runs, {n}), got {X.shape}")
-    if X.shape[0] == 0:
-        raise ConfigError("x0s", "needs at least one initial state")
-    bad = np.argwhere(~np.isfinite(X))
-    if bad.size:
-        i, j = bad[0]
-        raise ConfigError(f"x0s[{i}, {j}]", f"must be finite, got {X[i, j]}")
+    X = initial_states(x0s, system.n_state if isinstance(system, SwitchedSystem) else None)
     if engine not in ("numba", "scipy"):
         raise ConfigError("engine", f"unknown engine {engine!r}; choose 'numba' or 'scipy'")
     nw = _workers(workers)

@@ -512,6 +512,119 @@ def analyze(
     sys.stdout.write(text if text.endswith("\n") else text + "\n")
 
 
+SWEEP_CASES = ("lorenz",)
+
+
+def _mc_rows(summary: dict) -> list[list[Any]]:
+    rows = []
+    for name, r in summary.items():
+        row = [name, r["runs"], r["status"].get("completed", 0)]
+        for m in ("J_e", "J_a", "J_u", "n_switches"):
+            q = r[m]
+            row += [q[0.1], q[0.5], q[0.9]]
+        rows.append(row)
+    return rows
+
+
+_MC_HEADER = ["supervisor", "runs", "completed"] + [f"{m} {q}" for m in ("J_e", "J_a", "J_u", "switches")
+                                                     for q in ("q10", "median", "q90")]
+
+
+@app.command()
+def sweep(
+    case: str = typer.Argument(..., metavar="CASE", help="lorenz: master as in (7), slave uniform in [-15, 15]^3."),
+    runs: int = typer.Option(1000, "--runs", "-n", help="Number of initial states."),
+    ratios: str = typer.Option("0.99", "--ratios", help="Entry ratios of the supervisors to compare, e.g. 0.95,0.99."),
+    fixed: bool = typer.Option(False, "--fixed/--no-fixed", help="Also run the fixed cancellation and linear modes."),
+    horizon: float = typer.Option(30.0, "--horizon", help="T: the runs cover [0, T]."),
+    disturbance: bool = typer.Option(False, "--disturbance/--no-disturbance", help="Apply the disturbance (9)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the initial states."),
+    chunk: int = typer.Option(256, "--chunk", help="Runs per chunk (the unit of work and of the store)."),
+    store: Optional[Path] = typer.Option(None, "--store", help="Zarr store: results chunk by chunk, resumable."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="A Dask scheduler address (tcp://host:port), "
+                                            "or local:N for a local cluster of N worker processes [default: run here]."),
+    engine: str = typer.Option("numba", "--engine", help="numba or scipy."),
+    rtol: float = typer.Option(1e-9, "--rtol"),
+    atol: float = typer.Option(1e-12, "--atol"),
+    fmt: str = typer.Option("table", "--format", "-f", help="table, json, csv or markdown."),
+) -> None:
+    """Monte-Carlo sweep of a case study: many initial states, several supervisors, locally or on Dask."""
+    case = _choice(case, SWEEP_CASES, "CASE")
+    fmt = _choice(fmt, FORMATS, "--format")
+    engine = _engine(engine)
+    rs = _ratios(ratios)
+    if not rs:
+        raise _UserError("--ratios: give at least one entry ratio")
+    if runs < 1:
+        raise _UserError(f"--runs: must be at least 1, got {runs}")
+    import numpy as np
+
+    from .cases import lorenz as L
+    from .sweep import sweep as run_sweep
+
+    sups = {f"r={r:g}": L.lorenz_supervisors(r)["supervisory"] for r in rs}
+    if fixed:
+        base = L.lorenz_supervisors(rs[0])
+        sups.update(cancellation=base["cancellation"], linear=base["linear"])
+    rng = np.random.default_rng(seed)
+    X = np.column_stack([np.tile(L.MASTER0, (runs, 1)), rng.uniform(-15.0, 15.0, (runs, 3))])
+    system = L.lorenz_system(disturbance)
+    client = cluster = None
+    if scheduler:
+        dd = _optional_module("distributed", "sweep --scheduler")
+        if scheduler.startswith("local:"):
+            try:
+                nw = int(scheduler[6:])
+            except ValueError:
+                raise _UserError(f"--scheduler: local:N needs a number of workers, got {scheduler!r}") from None
+            if nw < 1:
+                raise _UserError(f"--scheduler: local:N needs N >= 1, got {nw}")
+            cluster = dd.LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=None)
+            client = dd.Client(cluster)
+        else:
+            try:
+                client = dd.Client(scheduler, timeout="10s")
+            except OSError as exc:
+                raise _UserError(f"--scheduler: cannot reach {scheduler!r} ({_one_line(exc)})") from None
+    try:
+        with _Progress(f"sweep {case}: {runs} runs x {len(sups)} supervisors") as update:
+            res = run_sweep(system, sups, X, (0.0, horizon), chunk=chunk,
+                            store=None if store is None else str(store), client=client, engine=engine,
+                            progress=None if update is None else (lambda d, t: update(f"chunk {d}/{t}")),
+                            rtol=rtol, atol=atol)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    summ = res.summary()
+    rows = _mc_rows(summ)
+    if fmt == "json":
+        _print_json(dict(case=case, runs=runs, horizon=horizon, disturbance=disturbance, seed=seed,
+                         store=res.store, chunks_run=res.chunks_run, chunks_skipped=res.chunks_skipped,
+                         info=dict(res.info), summary=summ))
+    elif fmt == "csv":
+        sys.stdout.write(_csv_text(_MC_HEADER, rows))
+    elif fmt == "markdown":
+        lines = ["| " + " | ".join(_MC_HEADER) + " |", "|" + "---|" * len(_MC_HEADER)]
+        lines += ["| " + " | ".join(str(v) if isinstance(v, (int, str)) else _num(v) for v in r) + " |" for r in rows]
+        sys.stdout.write("\n".join(lines) + "\n")
+    else:
+        from rich.table import Table
+
+        t = Table(title=f"sweep {case}: {runs} runs on [0, {horizon:g}], "
+                        f"{'with' if disturbance else 'without'} disturbance (q10 / median / q90 of completed runs)")
+        for c in ("supervisor", "runs", "completed", "J_e", "J_a", "J_u", "switches"):
+            t.add_column(c, justify="right")
+        for r in rows:
+            t.add_row(r[0], str(r[1]), str(r[2]),
+                      *[" / ".join(_num(v) for v in r[3 + 3 * k:6 + 3 * k]) for k in range(4)])
+        con = _console()
+        con.print(t)
+        con.print(f"{res.chunks_run} chunks run, {res.chunks_skipped} found done in the store; "
+                  f"{res.info['scheduler']}, {res.info['wall_s']:.2f} s")
+
+
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True,
                                "help_option_names": []})
 def bench(

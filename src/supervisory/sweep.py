@@ -1,0 +1,332 @@
+"""``sweep``: many runs in chunks, locally or on a Dask cluster, into a resumable Zarr store.
+
+A sweep runs one system from many initial states under one or several supervisors
+(for example the same partition with different entry ratios).  The runs are cut into
+chunks; each chunk is one :func:`supervisory.simulate_batch` call, so every run gives
+exactly the numbers of :func:`supervisory.simulate` from that initial state.
+
+* ``client=None``: the chunks run one after the other in this process, each on all
+  cores (``workers``).
+* ``client=`` a ``dask.distributed.Client``: the chunks are submitted to the cluster
+  (an existing scheduler, a ``LocalCluster``, or many machines) and the results are
+  written as they arrive.  The system and supervisor travel to the workers by
+  pickling (cloudpickle); each worker compiles (or loads from its disk cache) the
+  numba kernels once.
+* ``store=`` a path: the results go to a Zarr store, chunk by chunk, with a
+  ``done`` flag per chunk.  A sweep that is interrupted and called again with the
+  same store runs only the chunks not yet done.  A store written by a different
+  sweep (other initial states, supervisors, horizon or options) is refused.
+
+The result is a :class:`SweepResult` holding an ``xarray.Dataset`` with dimensions
+``supervisor`` and ``run``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from ._validate import initial_states, int_at_least
+from .batch import METRIC_NAMES, _workers
+from .errors import ConfigError
+from .supervisors import Supervisor
+from .system import SwitchedSystem
+
+__all__ = ["SweepResult", "sweep", "INT_FIELDS"]
+
+INT_FIELDS = ("n_switches", "status_code", "n_steps", "n_rhs", "initial_interval", "final_interval")
+"""Integer per-run fields kept by a sweep (besides the float metrics of :data:`supervisory.batch.METRIC_NAMES`)."""
+
+STATUS_NAMES = ("completed", "max_switches", "non_finite", "step_size", "blow_up")
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The results of :func:`sweep`.
+
+    Attributes
+    ----------
+    dataset : xarray.Dataset
+        Dimensions ``supervisor`` and ``run`` (``state`` for ``x0``): the metrics
+        (``J_e``, ``J_a``, ``J_u``, ``peak_y``, ``peak_u``, ``min_gap``,
+        ``t_final``), ``n_switches``, ``status`` (str), ``status_code``,
+        ``n_steps``, ``n_rhs``, ``initial_interval``, ``final_interval``, ``x0``.
+    chunks_run, chunks_skipped : int
+        Chunks computed by this call, and chunks found done in the store.
+    store : str or None
+        The Zarr store, if any.
+    info : dict
+        Engine, chunk size, scheduler, wall time.
+    """
+
+    dataset: Any
+    chunks_run: int
+    chunks_skipped: int
+    store: str | None = None
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def supervisors(self) -> tuple[str, ...]:
+        """The supervisor names (the ``supervisor`` coordinate)."""
+        return tuple(str(v) for v in self.dataset["supervisor"].values)
+
+    def summary(self, metrics=("J_e", "J_a", "J_u", "n_switches"), quantiles=(0.1, 0.5, 0.9)) -> dict:
+        """Per supervisor: quantiles of the given metrics over the completed runs, and the status counts.
+
+        Returns ``{supervisor: {"runs": R, "status": {name: count}, metric: {q: value}}}``.
+        """
+        ds = self.dataset
+        out: dict[str, Any] = {}
+        for k, name in enumerate(self.supervisors):
+            code = np.asarray(ds["status_code"].values[k])
+            ok = code == 0
+            row: dict[str, Any] = {"runs": int(code.shape[0]),
+                                   "status": {STATUS_NAMES[c]: int(np.sum(code == c)) for c in np.unique(code)}}
+            for m in metrics:
+                v = np.asarray(ds[m].values[k], dtype=float)[ok]
+                row[m] = {float(q): (float(np.quantile(v, q)) if v.size else math.nan) for q in quantiles}
+            out[name] = row
+        return out
+
+
+def _supervisor_map(supervisor) -> dict[str, Supervisor]:
+    if isinstance(supervisor, Supervisor):
+        return {"supervisor": supervisor}
+    if isinstance(supervisor, Mapping):
+        if not supervisor:
+            raise ConfigError("supervisor", "the mapping of supervisors is empty")
+        out = {}
+        for k, v in supervisor.items():
+            if not isinstance(k, str) or not k:
+                raise ConfigError("supervisor", f"keys must be non-empty strings, got {k!r}")
+            if not isinstance(v, Supervisor):
+                raise ConfigError(f"supervisor[{k!r}]", f"must be a supervisor, got {type(v).__name__}")
+            out[k] = v
+        return out
+    raise ConfigError("supervisor", f"must be a supervisor or a mapping name -> supervisor, got "
+                                    f"{type(supervisor).__name__}")
+
+
+_ADDR = re.compile(r" at 0x[0-9a-fA-F]+")
+
+
+def _stable_repr(v) -> str:
+    """``repr`` without object addresses (a function's repr names it, its address changes per process)."""
+    return _ADDR.sub("", repr(v))
+
+
+def _code_id(fn) -> str:
+    code = getattr(fn, "__code__", None) or getattr(getattr(fn, "py_func", None), "__code__", None)
+    if code is None:
+        return _stable_repr(fn)
+    return hashlib.sha256(code.co_code + repr((code.co_consts, code.co_names)).encode()).hexdigest()[:16]
+
+
+def _sweep_key(system, sups, X, t_span, engine, method, options) -> str:
+    """A fingerprint of what the sweep computes (a store written by another sweep is refused)."""
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(X).tobytes())
+    h.update(repr(X.shape).encode())
+    modes = {name: [_code_id(m.rhs), _code_id(m.control) if m.control is not None else None]
+             for name, m in system.modes.items()}
+    desc = dict(t_span=[float(t_span[0]), float(t_span[1])], engine=engine, method=str(method),
+                options={k: _stable_repr(v) for k, v in sorted(options.items())}, modes=modes,
+                output=_code_id(system.output),
+                disturbance=None if system.disturbance is None else _code_id(system.disturbance),
+                n_state=int(system.n_state), params=_stable_repr(sorted((system.params or {}).items())),
+                supervisors={k: _stable_repr(v) for k, v in sups.items()})
+    h.update(json.dumps(desc, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def _run_chunk(system, supervisor, X, t_span, engine, method, workers, options) -> dict:
+    """One chunk: a :func:`simulate_batch` call, returned as plain arrays (what travels back from a worker)."""
+    from .batch import simulate_batch
+
+    b = simulate_batch(system, supervisor, X, t_span, engine=engine, method=method, workers=workers, **options)
+    out = {k: np.asarray(b.metrics[k], dtype=float) for k in METRIC_NAMES}
+    out.update(n_switches=b.n_switches, status_code=b.status_code, n_steps=b.n_steps, n_rhs=b.n_rhs,
+               initial_interval=b.initial_interval, final_interval=b.final_interval)
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def _empty_dataset(names, X, t_span, key, chunk, n_chunks):
+    import xarray as xr
+
+    S, R = len(names), X.shape[0]
+    data = {k: (("supervisor", "run"), np.full((S, R), np.nan)) for k in METRIC_NAMES}
+    data.update({k: (("supervisor", "run"), np.full((S, R), -1, np.int64)) for k in INT_FIELDS})
+    data["x0"] = (("run", "state"), X)
+    data["done"] = (("supervisor", "chunk"), np.zeros((S, n_chunks), bool))
+    attrs = dict(sweep_key=key, t0=float(t_span[0]), t1=float(t_span[1]), chunk=int(chunk))
+    return xr.Dataset(data, coords={"supervisor": np.array(list(names), dtype=object), "run": np.arange(R)},
+                      attrs=attrs)
+
+
+def _open_or_create(store, names, X, t_span, key, chunk, n_chunks):
+    """The store's dataset (created if missing); ``ConfigError`` if it holds a different sweep."""
+    import os
+
+    import xarray as xr
+
+    if os.path.exists(store):
+        try:
+            ds = xr.open_zarr(store, consolidated=False)
+        except Exception as exc:
+            raise ConfigError("store", f"{store!r} exists but is not a sweep store ({type(exc).__name__}: {exc})") \
+                from None
+        if ds.attrs.get("sweep_key") != key:
+            raise ConfigError("store", f"{store!r} holds the results of a different sweep (other initial states, "
+                                       f"supervisors, horizon or options); use a new store")
+        return ds.load()
+    ds = _empty_dataset(names, X, t_span, key, chunk, n_chunks)
+    ds.to_zarr(store, mode="w", consolidated=False,
+               encoding={v: {"chunks": ds[v].shape if v in ("x0", "done") else (1, chunk)} for v in ds.data_vars})
+    return ds
+
+
+def _write_chunk(store, ds, k, c, sl, res):
+    """Put chunk ``c`` of supervisor ``k`` into ``ds`` and (if any) the store, then flag it done."""
+    for name, v in res.items():
+        ds[name].values[k, sl] = v
+    ds["done"].values[k, c] = True
+    if store is None:
+        return
+    sub = ds[list(res)].isel(supervisor=slice(k, k + 1), run=sl)
+    sub.drop_vars(["supervisor", "run"]).to_zarr(store, region={"supervisor": slice(k, k + 1), "run": sl},
+                                                 consolidated=False)
+    # the flag last: a chunk is done only once its numbers are in the store
+    ds[["done"]].drop_vars(["supervisor"]).to_zarr(store, region={"supervisor": slice(None), "chunk": slice(None)},
+                                                   consolidated=False)
+
+
+def sweep(
+    system: SwitchedSystem,
+    supervisor,
+    x0s,
+    t_span,
+    *,
+    chunk: int = 256,
+    store: str | None = None,
+    client=None,
+    engine: str = "numba",
+    method: str = "DOP853",
+    workers: int | None = None,
+    progress=None,
+    **options: Any,
+) -> SweepResult:
+    """Run ``system`` from every row of ``x0s`` under each supervisor, in chunks, optionally on Dask.
+
+    Parameters
+    ----------
+    system : SwitchedSystem
+    supervisor : Supervisor or mapping of str to Supervisor
+        One supervisor, or several by name (a partition design compared across entry
+        ratios, a fixed mode against the supervisor, ...): the dimension ``supervisor``.
+    x0s : array_like, shape (R, n)
+        Initial states.
+    t_span : (float, float)
+    chunk : int
+        Runs per chunk (default 256): the unit of work sent to a worker and of the store.
+    store : str, optional
+        Path of a Zarr store (a directory).  Results are written chunk by chunk; a call
+        with an existing store of the same sweep runs only the chunks not yet done.
+    client : dask.distributed.Client, optional
+        Run the chunks on this cluster.  Default: in this process, one chunk at a time.
+    engine, method, workers, **options
+        As for :func:`supervisory.simulate_batch` (``workers``: threads per chunk;
+        default all cores locally, 1 on a Dask worker).
+    progress : callable, optional
+        Called as ``progress(done, total)`` after every chunk.
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ConfigError
+        For any invalid input (named field), before any run starts; also when
+        ``store`` holds a different sweep.
+    """
+    from .engine.problem import prepare
+
+    if not isinstance(system, SwitchedSystem):
+        raise ConfigError("system", f"must be a SwitchedSystem, got {type(system).__name__}")
+    sups = _supervisor_map(supervisor)
+    X = initial_states(x0s, system.n_state)
+    chunk = int_at_least(chunk, "chunk", 1)
+    if store is not None and not isinstance(store, str):
+        raise ConfigError("store", f"must be a path (str) or None, got {type(store).__name__}")
+    if client is not None and not (hasattr(client, "submit") and hasattr(client, "gather")):
+        raise ConfigError("client", f"must be a dask.distributed.Client (or None), got {type(client).__name__}")
+    if progress is not None and not callable(progress):
+        raise ConfigError("progress", "must be callable or None")
+    if engine not in ("numba", "scipy"):
+        raise ConfigError("engine", f"unknown engine {engine!r}; choose 'numba' or 'scipy'")
+    for k in ("keep_log", "n_samples", "t_eval"):
+        if k in options:
+            raise ConfigError(k, "a sweep keeps per-run metrics only (no samples, no switch log)")
+    # validate everything once, per supervisor, before any work (the same checks as a run)
+    for name, sup in sups.items():
+        prepare(system, sup, X[0], t_span, {**options, "keep_log": False, "n_samples": 0})
+    if workers is not None:
+        _workers(workers)
+    t_span = (float(t_span[0]), float(t_span[1]))
+    names = list(sups)
+    R = X.shape[0]
+    n_chunks = -(-R // chunk)
+    key = _sweep_key(system, sups, X, t_span, engine, method, options)
+    ds = _open_or_create(store, names, X, t_span, key, chunk, n_chunks) if store is not None else \
+        _empty_dataset(names, X, t_span, key, chunk, n_chunks)
+    done = np.asarray(ds["done"].values)
+    todo = [(k, c) for k in range(len(names)) for c in range(n_chunks) if not done[k, c]]
+    skipped = len(names) * n_chunks - len(todo)
+    total = len(names) * n_chunks
+    finished = skipped
+    t_start = time.perf_counter()
+
+    def span(c):
+        return slice(c * chunk, min(R, (c + 1) * chunk))
+
+    if client is None:
+        for k, c in todo:
+            sl = span(c)
+            res = _run_chunk(system, sups[names[k]], X[sl], t_span, engine, method, workers, options)
+            _write_chunk(store, ds, k, c, sl, res)
+            finished += 1
+            if progress is not None:
+                progress(finished, total)
+        scheduler = "local"
+    else:
+        from dask.distributed import as_completed
+
+        w = 1 if workers is None else workers
+        sys_f = client.scatter(system, broadcast=True)
+        futs = {}
+        for k, c in todo:
+            sl = span(c)
+            f = client.submit(_run_chunk, sys_f, sups[names[k]], X[sl], t_span, engine, method, w, options,
+                              pure=False)
+            futs[f] = (k, c, sl)
+        for f in as_completed(list(futs)):
+            k, c, sl = futs[f]
+            _write_chunk(store, ds, k, c, sl, f.result())
+            finished += 1
+            if progress is not None:
+                progress(finished, total)
+        scheduler = str(getattr(client, "scheduler_info", lambda: {})().get("address", "dask"))
+    ds = ds.assign(status=(("supervisor", "run"),
+                           np.array(STATUS_NAMES + ("?",), dtype=object)[np.asarray(ds["status_code"].values)]
+                           .astype(str)))
+    ds.attrs.update(engine=engine, method=str(method))
+    return SweepResult(dataset=ds, chunks_run=len(todo), chunks_skipped=skipped, store=store,
+                       info=dict(engine=engine, method=str(method), chunk=chunk, chunks=total, scheduler=scheduler,
+                                 wall_s=time.perf_counter() - t_start, runs=R, supervisors=len(names)))
