@@ -45,6 +45,7 @@ _LAZY = {
     "BatchResult": "batch",
     "sweep": "sweep",
     "SweepResult": "sweep",
+    **{n: "scenario" for n in ("Scenario", "load_scenario", "build_scenario", "run_scenario")},
     **{n: "bounds" for n in (
         "KLBound", "ExponentialKL", "Gain", "LinearGain", "PowerGain", "SNorm", "lure_gain",
         "partition_from_bounds", "DwellTimeFunction", "check_assumption2", "theorem1_bound", "theorem2_bound",

@@ -530,6 +530,54 @@ _MC_HEADER = ["supervisor", "runs", "completed"] + [f"{m} {q}" for m in ("J_e", 
                                                      for q in ("q10", "median", "q90")]
 
 
+def _sweep_output(res, fmt: str, title: str, head: dict) -> None:
+    """Print a sweep's summary (q10 / median / q90 per supervisor) in the chosen format."""
+    summ = res.summary()
+    rows = _mc_rows(summ)
+    if fmt == "json":
+        _print_json(dict(head, store=res.store, chunks_run=res.chunks_run, chunks_skipped=res.chunks_skipped,
+                         info=dict(res.info), summary=summ))
+    elif fmt == "csv":
+        sys.stdout.write(_csv_text(_MC_HEADER, rows))
+    elif fmt == "markdown":
+        lines = ["| " + " | ".join(_MC_HEADER) + " |", "|" + "---|" * len(_MC_HEADER)]
+        lines += ["| " + " | ".join(str(v) if isinstance(v, (int, str)) else _num(v) for v in r) + " |" for r in rows]
+        sys.stdout.write("\n".join(lines) + "\n")
+    else:
+        from rich.table import Table
+
+        t = Table(title=f"{title} (q10 / median / q90 of completed runs)")
+        for c in ("supervisor", "runs", "completed", "J_e", "J_a", "J_u", "switches"):
+            t.add_column(c, justify="right")
+        for r in rows:
+            t.add_row(r[0], str(r[1]), str(r[2]),
+                      *[" / ".join(_num(v) for v in r[3 + 3 * k:6 + 3 * k]) for k in range(4)])
+        con = _console()
+        con.print(t)
+        con.print(f"{res.chunks_run} chunks run, {res.chunks_skipped} found done in the store; "
+                  f"{res.info['scheduler']}, {res.info['wall_s']:.2f} s")
+
+
+def _dask_client(scheduler: str | None):
+    """``(client, cluster)`` for ``--scheduler`` (``tcp://host:port`` or ``local:N``), or ``(None, None)``."""
+    if not scheduler:
+        return None, None
+    dd = _optional_module("distributed", "--scheduler")
+    if scheduler.startswith("local:"):
+        try:
+            nw = int(scheduler[6:])
+        except ValueError:
+            raise _UserError(f"--scheduler: local:N needs a number of workers, got {scheduler!r}") from None
+        if nw < 1:
+            raise _UserError(f"--scheduler: local:N needs N >= 1, got {nw}")
+        cluster = dd.LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=None)
+        return dd.Client(cluster), cluster
+    try:
+        return dd.Client(scheduler, timeout="10s"), None
+    except OSError as exc:
+        raise _UserError(f"--scheduler: cannot reach {scheduler!r} ({_one_line(exc)})") from None
+
+
 @app.command()
 def sweep(
     case: str = typer.Argument(..., metavar="CASE", help="lorenz: master as in (7), slave uniform in [-15, 15]^3."),
@@ -569,23 +617,7 @@ def sweep(
     rng = np.random.default_rng(seed)
     X = np.column_stack([np.tile(L.MASTER0, (runs, 1)), rng.uniform(-15.0, 15.0, (runs, 3))])
     system = L.lorenz_system(disturbance)
-    client = cluster = None
-    if scheduler:
-        dd = _optional_module("distributed", "sweep --scheduler")
-        if scheduler.startswith("local:"):
-            try:
-                nw = int(scheduler[6:])
-            except ValueError:
-                raise _UserError(f"--scheduler: local:N needs a number of workers, got {scheduler!r}") from None
-            if nw < 1:
-                raise _UserError(f"--scheduler: local:N needs N >= 1, got {nw}")
-            cluster = dd.LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=None)
-            client = dd.Client(cluster)
-        else:
-            try:
-                client = dd.Client(scheduler, timeout="10s")
-            except OSError as exc:
-                raise _UserError(f"--scheduler: cannot reach {scheduler!r} ({_one_line(exc)})") from None
+    client, cluster = _dask_client(scheduler)
     try:
         with _Progress(f"sweep {case}: {runs} runs x {len(sups)} supervisors") as update:
             res = run_sweep(system, sups, X, (0.0, horizon), chunk=chunk,
@@ -597,32 +629,65 @@ def sweep(
             client.close()
         if cluster is not None:
             cluster.close()
-    summ = res.summary()
-    rows = _mc_rows(summ)
+    _sweep_output(res, fmt, f"sweep {case}: {runs} runs on [0, {horizon:g}], "
+                             f"{'with' if disturbance else 'without'} disturbance",
+                  dict(case=case, runs=runs, horizon=horizon, disturbance=disturbance, seed=seed))
+
+
+@app.command()
+def run(
+    file: Path = typer.Argument(..., metavar="FILE", help="A TOML scenario (see docs/scenarios.md)."),
+    fmt: str = typer.Option("table", "--format", "-f", help="table, json, csv or markdown."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="For a [sweep] scenario: a Dask scheduler "
+                                            "address, or local:N [default: run here]."),
+) -> None:
+    """Run a TOML scenario: one simulation, or a sweep when the file has a [sweep] section."""
+    fmt = _choice(fmt, FORMATS, "--format")
+    from .scenario import build_scenario, load_scenario, run_scenario
+
+    built = build_scenario(load_scenario(file))
+    scn = built.scenario
+    title = scn.name or file.name
+    if scn.sweep is not None:
+        client, cluster = _dask_client(scheduler)
+        try:
+            with _Progress(f"{title}: sweep") as update:
+                res = run_scenario(built, client=client,
+                                   progress=None if update is None else (lambda d, t: update(f"chunk {d}/{t}")))
+        finally:
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
+        _sweep_output(res, fmt, title, dict(scenario=str(file), name=scn.name, runs=scn.sweep.runs))
+        return
+    if scheduler:
+        raise _UserError("--scheduler: only for a scenario with a [sweep] section")
+    with _Progress(f"{title}: simulating"):
+        r = run_scenario(built)
+    (sup_name,) = built.supervisors
+    m = {k: (int(v) if k == "n_switches" else float(v)) for k, v in r.metrics.items()}
+    head = dict(scenario=str(file), name=scn.name, supervisor=sup_name, status=r.status.value, message=r.message,
+                n_switches=int(r.metrics["n_switches"]), t_span=list(built.t_span), engine=scn.run.engine)
     if fmt == "json":
-        _print_json(dict(case=case, runs=runs, horizon=horizon, disturbance=disturbance, seed=seed,
-                         store=res.store, chunks_run=res.chunks_run, chunks_skipped=res.chunks_skipped,
-                         info=dict(res.info), summary=summ))
-    elif fmt == "csv":
-        sys.stdout.write(_csv_text(_MC_HEADER, rows))
+        _print_json(dict(head, metrics=m))
+        return
+    keys = [k for k in ("J_e", "J_a", "J_u", "peak_y", "peak_u", "n_switches", "min_gap", "settle_time", "t_final")
+            if k in m]
+    if fmt == "csv":
+        sys.stdout.write(_csv_text(["metric", "value"], [[k, m[k]] for k in keys]))
     elif fmt == "markdown":
-        lines = ["| " + " | ".join(_MC_HEADER) + " |", "|" + "---|" * len(_MC_HEADER)]
-        lines += ["| " + " | ".join(str(v) if isinstance(v, (int, str)) else _num(v) for v in r) + " |" for r in rows]
-        sys.stdout.write("\n".join(lines) + "\n")
+        sys.stdout.write("| metric | value |\n|---|---|\n"
+                         + "".join(f"| {k} | {m[k] if isinstance(m[k], int) else _num(m[k])} |\n" for k in keys))
     else:
         from rich.table import Table
 
-        t = Table(title=f"sweep {case}: {runs} runs on [0, {horizon:g}], "
-                        f"{'with' if disturbance else 'without'} disturbance (q10 / median / q90 of completed runs)")
-        for c in ("supervisor", "runs", "completed", "J_e", "J_a", "J_u", "switches"):
-            t.add_column(c, justify="right")
-        for r in rows:
-            t.add_row(r[0], str(r[1]), str(r[2]),
-                      *[" / ".join(_num(v) for v in r[3 + 3 * k:6 + 3 * k]) for k in range(4)])
-        con = _console()
-        con.print(t)
-        con.print(f"{res.chunks_run} chunks run, {res.chunks_skipped} found done in the store; "
-                  f"{res.info['scheduler']}, {res.info['wall_s']:.2f} s")
+        t = Table(title=f"{title}: {r.status.value} ({r.message}), engine={scn.run.engine}")
+        t.add_column("metric")
+        t.add_column("value", justify="right")
+        for k in keys:
+            t.add_row(k, str(m[k]) if isinstance(m[k], int) else _num(m[k]))
+        _console().print(t)
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True,
