@@ -638,10 +638,10 @@ def sweep(
 def run(
     file: Path = typer.Argument(..., metavar="FILE", help="A TOML scenario (see docs/scenarios.md)."),
     fmt: str = typer.Option("table", "--format", "-f", help="table, json, csv or markdown."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="For a [sweep] scenario: a Dask scheduler "
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="For a scenario with a sweep table: a Dask scheduler "
                                             "address, or local:N [default: run here]."),
 ) -> None:
-    """Run a TOML scenario: one simulation, or a sweep when the file has a [sweep] section."""
+    """Run a TOML scenario: one simulation, or a sweep when the file has a sweep table."""
     fmt = _choice(fmt, FORMATS, "--format")
     from .scenario import build_scenario, load_scenario, run_scenario
 
@@ -662,7 +662,7 @@ def run(
         _sweep_output(res, fmt, title, dict(scenario=str(file), name=scn.name, runs=scn.sweep.runs))
         return
     if scheduler:
-        raise _UserError("--scheduler: only for a scenario with a [sweep] section")
+        raise _UserError("--scheduler: only for a scenario with a [sweep] table")
     with _Progress(f"{title}: simulating"):
         r = run_scenario(built)
     (sup_name,) = built.supervisors
