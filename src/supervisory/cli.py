@@ -590,7 +590,7 @@ def sweep(
     chunk: int = typer.Option(256, "--chunk", help="Runs per chunk (the unit of work and of the store)."),
     store: Optional[Path] = typer.Option(None, "--store", help="Zarr store: results chunk by chunk, resumable."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="A Dask scheduler address (tcp://host:port), "
-                                            "or local:N for a local cluster of N worker processes [default: run here]."),
+                                            "or local:N for a local cluster of N worker processes (default: run here)."),
     engine: str = typer.Option("numba", "--engine", help="numba or scipy."),
     rtol: float = typer.Option(1e-9, "--rtol"),
     atol: float = typer.Option(1e-12, "--atol"),
@@ -639,7 +639,7 @@ def run(
     file: Path = typer.Argument(..., metavar="FILE", help="A TOML scenario (see docs/scenarios.md)."),
     fmt: str = typer.Option("table", "--format", "-f", help="table, json, csv or markdown."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="For a scenario with a sweep table: a Dask scheduler "
-                                            "address, or local:N [default: run here]."),
+                                            "address, or local:N (default: run here)."),
 ) -> None:
     """Run a TOML scenario: one simulation, or a sweep when the file has a sweep table."""
     fmt = _choice(fmt, FORMATS, "--format")
