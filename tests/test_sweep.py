@@ -132,6 +132,9 @@ def test_a_store_of_another_sweep_is_refused(setup, tmp_path):
     other = {"r=0.99": L.lorenz_supervisors(0.99)["supervisory"], "linear": sups["linear"]}
     with pytest.raises(sv.ConfigError, match="store"):
         sweep(system, other, X[:5], T_SPAN, chunk=8, store=store, **KW)
+    with pytest.raises(sv.ConfigError) as e:  # the same sweep with another chunk size: the flags would not match
+        sweep(system, sups, X[:5], T_SPAN, chunk=3, store=store, **KW)
+    assert e.value.field == "chunk"
     (tmp_path / "junk").mkdir()
     with pytest.raises(sv.ConfigError, match="store"):
         sweep(system, sups, X[:5], T_SPAN, store=str(tmp_path / "junk"), **KW)

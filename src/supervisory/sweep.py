@@ -185,6 +185,9 @@ def _open_or_create(store, names, X, t_span, key, chunk, n_chunks):
         if ds.attrs.get("sweep_key") != key:
             raise ConfigError("store", f"{store!r} holds the results of a different sweep (other initial states, "
                                        f"supervisors, horizon or options); use a new store")
+        if int(ds.attrs.get("chunk", -1)) != chunk:
+            raise ConfigError("chunk", f"the store {store!r} was written with chunk={ds.attrs.get('chunk')}; pass "
+                                       f"that chunk size to resume it")
         return ds.load()
     ds = _empty_dataset(names, X, t_span, key, chunk, n_chunks)
     ds.to_zarr(store, mode="w", consolidated=False,
