@@ -70,6 +70,20 @@ def test_summary_quantiles(local):
         assert sum(s[name]["status"].values()) == s[name]["runs"] == 21
 
 
+def test_plot_histograms_hold_the_completed_runs(local):
+    ax = local.plot("J_e", bins=10)
+    patches = ax.patches  # one step histogram per supervisor
+    assert len(patches) == len(local.supervisors)
+    edges = np.geomspace(float(local.dataset["J_e"].min()), float(local.dataset["J_e"].max()), 11)
+    for k, name in enumerate(local.supervisors):
+        counts, _ = np.histogram(local.dataset["J_e"].values[k], bins=edges)
+        verts = patches[k].get_xy()  # the step outline: heights at the bin edges
+        assert int(round(max(verts[:, 1]))) == int(counts.max())
+        assert ax.get_legend().get_texts()[k].get_text() == f"{name} (21 runs)"
+    with pytest.raises(sv.ConfigError, match="metric"):
+        local.plot("J_x")
+
+
 def test_store_roundtrip_and_nothing_rerun(setup, local, tmp_path):
     system, sups, X = setup
     store = str(tmp_path / "s.zarr")

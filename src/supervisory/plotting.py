@@ -301,3 +301,40 @@ def write_pendulum_figures(rep: "PendulumReproduction", out: str | Path) -> list
                  fontsize=9)
     paths.append(_save(fig, out / "hybrid_switching.png"))
     return paths
+
+
+def plot_sweep(res, metric: str = "J_e", ax=None, bins: int = 40, log: bool = True):
+    """Histograms of one per-run metric of a :class:`~supervisory.sweep.SweepResult`, one per supervisor.
+
+    Completed runs with a finite positive value only (``log=True``: log-spaced bins over
+    their range).  Returns the axes.
+    """
+    import numpy as np
+
+    if ax is None:
+        ax = new_figure().add_subplot(1, 1, 1)
+    ds = res.dataset
+    if metric not in ds:
+        from .errors import ConfigError
+
+        raise ConfigError("metric", f"unknown metric {metric!r}; choose one of "
+                                    f"{[v for v in ds.data_vars if ds[v].dims == ('supervisor', 'run')]}")
+    vals = {}
+    for k, name in enumerate(res.supervisors):
+        v = np.asarray(ds[metric].values[k], dtype=float)
+        ok = (np.asarray(ds["status_code"].values[k]) == 0) & np.isfinite(v) & ((v > 0) if log else True)
+        vals[name] = v[ok]
+    allv = np.concatenate([v for v in vals.values() if v.size]) if any(v.size for v in vals.values()) else np.ones(1)
+    lo, hi = float(np.min(allv)), float(np.max(allv))
+    if hi <= lo:
+        hi = lo * 1.01 + 1e-300 if log else lo + 1.0
+    edges = np.geomspace(lo, hi, bins + 1) if log else np.linspace(lo, hi, bins + 1)
+    for name, v in vals.items():
+        ax.hist(v, bins=edges, histtype="step", linewidth=1.4, label=f"{name} ({v.size} runs)")
+    if log:
+        ax.set_xscale("log")
+    ax.set_xlabel(metric)
+    ax.set_ylabel("runs")
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(f"{metric} over {ds.sizes['run']} initial states")
+    return ax

@@ -77,6 +77,15 @@ class SweepResult:
         """The supervisor names (the ``supervisor`` coordinate)."""
         return tuple(str(v) for v in self.dataset["supervisor"].values)
 
+    def plot(self, metric: str = "J_e", ax=None, *, bins: int = 40, log: bool = True):
+        """Histograms of ``metric`` over the completed runs, one per supervisor (matplotlib imported here only).
+
+        Returns the axes.
+        """
+        from .plotting import plot_sweep
+
+        return plot_sweep(self, metric, ax=ax, bins=bins, log=log)
+
     def summary(self, metrics=("J_e", "J_a", "J_u", "n_switches"), quantiles=(0.1, 0.5, 0.9)) -> dict:
         """Per supervisor: quantiles of the given metrics over the completed runs, and the status counts.
 
