@@ -18,6 +18,7 @@ import numpy as np
 
 from ._validate import initial_states
 from .errors import ConfigError
+from .result import STATUS_NAMES
 from .supervisors import Supervisor
 from .system import SwitchedSystem
 
@@ -59,7 +60,7 @@ class BatchResult:
     initial_interval: np.ndarray
     final_interval: np.ndarray
     t_span: tuple[float, float]
-    status_names: tuple[str, ...] = ("completed", "max_switches", "non_finite", "step_size", "blow_up")
+    status_names: tuple[str, ...] = STATUS_NAMES
     info: Mapping[str, Any] = field(default_factory=dict)
 
     def __len__(self) -> int:
@@ -155,7 +156,7 @@ def simulate_batch(
         from .engine import scipy_engine
         from dataclasses import replace
 
-        names = ("completed", "max_switches", "non_finite", "step_size", "blow_up")
+        names = STATUS_NAMES
         mets = {k: np.empty(R) for k in METRIC_NAMES}
         if P.settle_level is not None:
             mets["settle_time"] = np.empty(R)

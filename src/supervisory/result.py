@@ -8,7 +8,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["Status", "SwitchLog", "SimulationResult"]
+__all__ = ["Status", "STATUS_NAMES", "SwitchLog", "SimulationResult"]
 
 
 class Status(str, Enum):
@@ -24,6 +24,10 @@ class Status(str, Enum):
     """The step size collapsed (a stiff mode with an explicit method?); try an implicit method."""
     BLOW_UP = "blow_up"
     """The state exceeded the blow-up bound (finite escape time?)."""
+
+
+STATUS_NAMES: tuple[str, ...] = tuple(s.value for s in Status)
+"""The status names in code order (``status_code`` of batches and sweeps indexes this tuple)."""
 
 
 @dataclass(frozen=True)

@@ -213,16 +213,16 @@ def _system(sec: SystemSection):
     from .system import SwitchedSystem
 
     params = dict(sec.params)
+    if sec.disturbed is not None:
+        params["disturbed"] = sec.disturbed
     if sec.case is not None:
         C, _, _ = _case_defaults(sec.case)
         make = C.lorenz_system if sec.case == "lorenz" else C.pendulum_system
         known = set(C.PARAMS) if sec.case == "lorenz" else {"omega", "amplitude", "frequency"}
-        unknown = sorted(set(params) - known)
+        unknown = sorted(set(sec.params) - known)
         if unknown:
             raise ConfigError(f"scenario.system.params.{unknown[0]}",
                               f"not a parameter of the {sec.case} case; known: {sorted(known)}")
-        if sec.disturbed is not None:
-            params["disturbed"] = sec.disturbed
         label = f"scenario.system (case {sec.case!r})"
     else:
         mod_name, _, fn_name = sec.factory.partition(":")
@@ -230,8 +230,6 @@ def _system(sec: SystemSection):
             make = getattr(importlib.import_module(mod_name), fn_name)
         except (ImportError, AttributeError) as exc:
             raise ConfigError("scenario.system.factory", f"cannot import {sec.factory!r}: {exc}") from None
-        if sec.disturbed is not None:
-            params["disturbed"] = sec.disturbed
         label = f"scenario.system.factory {sec.factory!r}"
     try:
         system = make(**params)

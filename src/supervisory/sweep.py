@@ -36,6 +36,7 @@ import numpy as np
 from ._validate import initial_states, int_at_least
 from .batch import METRIC_NAMES, _workers
 from .errors import ConfigError
+from .result import STATUS_NAMES
 from .supervisors import Supervisor
 from .system import SwitchedSystem
 
@@ -43,9 +44,6 @@ __all__ = ["SweepResult", "sweep", "INT_FIELDS"]
 
 INT_FIELDS = ("n_switches", "status_code", "n_steps", "n_rhs", "initial_interval", "final_interval")
 """Integer per-run fields kept by a sweep (besides the float metrics of :data:`supervisory.batch.METRIC_NAMES`)."""
-
-STATUS_NAMES = ("completed", "max_switches", "non_finite", "step_size", "blow_up")
-
 
 @dataclass(frozen=True)
 class SweepResult:
