@@ -98,8 +98,12 @@ NIO_ALL = NIO + 9
 OF_T0, OF_T1, OF_RTOL, OF_MAX_STEP, OF_FIRST_STEP, OF_SETTLE, OF_TAIL, OF_BLOW, OF_ERR_EXP = range(9)
 NOF = 9
 (OI_KIND, OI_NS, OI_ORDER_E, OI_MAX_SWITCHES, OI_MAX_STEPS, OI_NEV, OI_SUP_KIND, OI_KEEP_LOG,
- OI_RESTART) = range(9)
-NOI = 9
+ OI_RESTART, OI_LAZY) = range(10)
+NOI = 10
+#: lazy dense output (DOP853): a step is screened on the Hermite part only within ``LZ_AGE`` steps of
+#: the last calibration, with the calibrated gap to the full dense output times ``LZ_SF``
+LZ_AGE = 8
+LZ_SF = 16.0
 RESTART_SELECT = 0  # restart_step="select": scipy's select_initial_step after each switch
 RESTART_PREVIOUS = 1  # restart_step="previous": the last accepted step's step-size proposal
 RESTART_CODES = {"select": RESTART_SELECT, "previous": RESTART_PREVIOUS}
@@ -369,6 +373,90 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
 
 
 @_jit_inline
+def _retry(t_bad, t_fail, ts, n_retry, max_step):
+    """A non-finite value at ``t_fail`` in a segment's solver that started at ``ts``.
+
+    Returns ``(t_bad, n_retry, give_up, max_step)``: the earliest failure so far, the retry
+    count, whether to give up (more than 100 restarts, or the failure closer than 1e-12
+    relative), and the step limit of the restart (half the distance to the failure).
+    """
+    t_bad = min(t_bad, t_fail)
+    gap = t_bad - ts
+    n_retry += 1
+    give_up = n_retry > 100 or not gap > 1e-12 * max(1.0, abs(ts))
+    return t_bad, n_retry, give_up, min(max_step, 0.5 * gap)
+
+
+@_jit_inline
+def _lazy_quiet(svH, Xb, n_ev, n, lo, hi, peak_y, blow, M):
+    """Whether the full dense output can change nothing the step records, from its Hermite part.
+
+    ``svH[0..n_ev]``: ``|y|`` at the step's start (exact) and at the interior points on the
+    Hermite part; ``M``: the bound on their gap to the full dense output.  Quiet when no
+    guard can fire at the points (``lo < s < hi`` with room ``4 D + 8 M``, ``D`` the largest
+    change between neighbouring points: that also rules out the excursion detector, whose
+    parabola through three points rises at most ``D`` above them and flags only within
+    ``2 D`` of a level), ``|y|`` stays below its peak so far, and ``|x|`` below half the
+    blow-up level.
+    """
+    if not math.isfinite(M):
+        return False
+    smin = svH[0]
+    smax = svH[0]
+    D = 0.0
+    for j in range(1, n_ev + 1):
+        v = svH[j]
+        if not math.isfinite(v):
+            return False
+        if v < smin:
+            smin = v
+        if v > smax:
+            smax = v
+        d = abs(v - svH[j - 1])
+        if d > D:
+            D = d
+    M = M + 64.0 * EPS * max(1.0, smax)
+    w = 4.0 * D + 8.0 * M
+    if not (smax + w < hi and smin - w > lo and smax + M < peak_y):
+        return False
+    half = 0.5 * blow
+    for j in range(1, n_ev + 1):
+        for i in range(n):
+            if not abs(Xb[j, i]) < half:
+                return False
+    return True
+
+
+@_jit_inline
+def _lazy_calibrate(sysfn, m, hc, ta, h, y_old, F, sv, tl, Xbf, buf, n_ev, n, N, ncal, rs, ru):
+    """The largest gap of ``|y|`` (and ``|u|``) between the Hermite part and the full dense output, per h^4.
+
+    At the interior points of a full step (``sv``, the states in the rows of ``Xbf``: the
+    full dense output; the rows 0-2 of ``F`` are its Hermite part; the end point is the
+    same in both); the maximum with the segment's earlier calibrations (``ncal`` of them).
+    """
+    h4 = h * h * h * h
+    ds = 0.0
+    du = 0.0
+    for j in range(1, n_ev):
+        rk.hermite_eval(ta, h, y_old, F, tl[j], buf, n)
+        g = abs(sv[j] - sysfn(1, m, tl[j], rk.ptr(buf), rk.ptr(buf)))
+        if not g <= ds:
+            ds = g
+        if hc:
+            g = abs(sysfn(2, m, tl[j], rk.ptr_at(Xbf, j * N), rk.ptr(buf)) - sysfn(2, m, tl[j], rk.ptr(buf), rk.ptr(buf)))
+            if not g <= du:
+                du = g
+    r = ds / h4 if h4 > 0.0 else math.inf
+    if ncal == 0 or not r <= rs:
+        rs = r
+    r = du / h4 if h4 > 0.0 else math.inf
+    if ncal == 0 or not r <= ru:
+        ru = r
+    return rs, ru
+
+
+@_jit_inline
 def _copy(dst, src, cnt):
     """``dst[:cnt] = src[:cnt]`` as a plain loop (a slice assignment would need numba's runtime)."""
     for i in range(cnt):
@@ -412,6 +500,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     sup_kind = opt_i[OI_SUP_KIND]
     keep_log = opt_i[OI_KEEP_LOG] != 0
     restart_prev = opt_i[OI_RESTART] == RESTART_PREVIOUS
+    lazy = opt_i[OI_LAZY] != 0 and kind == rk.KIND_DOP853
     n = x0.shape[0]
     N = n + 3
     S = A.shape[0]
@@ -448,6 +537,10 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     Xb = Xbf.reshape((n_ev + 1, N))
     o += (n_ev + 1) * N
     frac = work[o:o + n_ev]  # (j + 1) / n_ev, computed once (the same values as in the loop)
+    o += n_ev
+    svH = work[o:o + n_ev + 1]  # |y| at the interior points on the Hermite part (lazy dense output)
+    o += n_ev + 1
+    svH1 = svH[1:]
     Xbf1 = Xbf[N:]
     sv1 = sv[1:]
     cap = log_t.shape[0]
@@ -577,9 +670,16 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         s_prev = s_cur
         switched = False
         nf_stop = False
+        lz_ncal = 0  # calibrations of the lazy dense output in this segment (none: every step is full)
+        lz_age = 0
+        lz_run = 0
+        lz_rs = 0.0
+        lz_ru = 0.0
         while True:
             if need:
                 need = False
+                lz_ncal = 0  # a fresh solver (a segment's start or a restart after a failure): recalibrate
+                lz_run = 0
                 ok = rk.eval_aug(sysfn, m, tail_on, ts, y, f)
                 n_rhs += 1
                 if ok:
@@ -599,25 +699,18 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 else:
                     t_bad = min(t_bad, ts)
                 if not ok:
-                    gap = t_bad - ts
-                    n_retry += 1
-                    if n_retry > 100 or not gap > 1e-12 * max(1.0, abs(ts)):
-                        nf_stop = True
+                    t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_bad, ts, n_retry, max_step)
+                    if nf_stop:
                         break
-                    ms = min(max_step, 0.5 * gap)
                     need = True
                     continue
             code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, tail_on, kind, ts, y, f, h_abs, nb_, ms, rtol,
                                                      atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, wrk, gen)
             n_rhs += nev
             if code == rk.STEP_NON_FINITE:
-                t_bad = min(t_bad, t_new)
-                gap = t_bad - ts
-                n_retry += 1
-                if n_retry > 100 or not gap > 1e-12 * max(1.0, abs(ts)):
-                    nf_stop = True
+                t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_new, ts, n_retry, max_step)
+                if nf_stop:
                     break
-                ms = min(max_step, 0.5 * gap)
                 need = True
                 continue
             if code == rk.STEP_TOO_SMALL:
@@ -638,155 +731,186 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 break
             ta = ts
             tb = t_new
-            ok, t_stage = rk.dense_prepare(sysfn, m, tail_on, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk, gen)
-            if kind == rk.KIND_DOP853:
-                n_rhs += S - ns - 1
-            if not ok:  # DOP853's extra dense-output stages
-                t_bad = min(t_bad, t_stage)
-                gap = t_bad - ts
-                n_retry += 1
-                if n_retry > 100 or not gap > 1e-12 * max(1.0, abs(ts)):
-                    nf_stop = True
-                    break
-                ms = min(max_step, 0.5 * gap)
-                need = True
-                continue
-            h_prev = h_abs
-            # interior points of the dense output
-            tl[0] = ta
-            sv[0] = s_prev
-            jb = -1
-            for j in range(n_ev):
-                tj = ta + (tb - ta) * frac[j]
-                if j == n_ev - 1:
-                    tj = tb
-                tl[j + 1] = tj
-                rk.dense_eval(kind, ta, h, y, Fd, nF, tj, Xb[j + 1], n)
-                if jb < 0:
-                    for i in range(n):
-                        if abs(Xb[j + 1, i]) > blow:
-                            jb = j
-                            break
-            if jb >= 0:
-                status = ST_BLOW_UP
-                fo[F_TFAIL] = tl[jb + 1]
-                io[I_FAILMODE] = m
-                break
-            # |y| at the n_ev points in one sysfn call (op 5: the same values as one op-1 call per point)
-            sysfn(5, m, float(n_ev), rk.ptr(Xbf1), rk.ptr(sv1))
-            fin = True
-            for j in range(n_ev):
-                if not math.isfinite(sv[j + 1]):
-                    fin = False
-            if not (fin and math.isfinite(sv[0])):
-                status = ST_NON_FINITE
-                fo[F_TFAIL] = tb
-                io[I_FAILMODE] = m
-                io[I_MSG] = 2
-                break
-            i, which = first_crossing(sv, lo, hi)
-            a = tl[i - 1] if i > 0 else ta
-            b = tl[i] if i > 0 else tb
-            # excursions beyond a level that start and end between two samples (a touch with a tiny
-            # overshoot): parabolic detector on each triple of samples before the first sign change,
-            # then the extremum of s on the interpolant decides (as the scipy engine)
-            cmax = i if i > 0 else n_ev
-            for c in range(1, cmax):
-                hit = 0
-                cand_hi, cand_lo = peak_candidates(tl[c - 1], tl[c], tl[c + 1], sv[c - 1], sv[c], sv[c + 1], lo, hi)
-                for sg in (1, -1):
-                    if cand_hi if sg > 0 else cand_lo:
-                        tm, sm = _extremum(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl[c - 1], tl[c + 1], sg,
-                                           4.0 * EPS * max(1.0, abs(tl[c + 1])), 200)
-                        if (sm > hi) if sg > 0 else (sm < lo):
-                            if hit == 0 or tm < b:
-                                hit = sg
-                                a = tl[c - 1]
-                                b = tm
-                if hit != 0:
-                    i = c + 1
-                    which = hit
-                    break
-            if i > 0:
-                level = lo if which < 0 else hi
-                target = lo_t if which < 0 else hi_t
-                # s at the bracket: an interior sample already holds it (the same dense output, the same
-                # output function: the same value), only the step start and an extremum are evaluated
-                fa = (sv[i - 1] if (i >= 2 and a == tl[i - 1]) else _s_at(sysfn, m, kind, ta, h, y, Fd, nF, a, buf, n)) - level
-                fb = (sv[i] if b == tl[i] else _s_at(sysfn, m, kind, ta, h, y, Fd, nF, b, buf, n)) - level
-                if fa == 0.0:
-                    r = a
-                    fr = fa
-                elif not (math.isfinite(fa) and math.isfinite(fb)):
-                    status = ST_NON_FINITE
-                    fo[F_TFAIL] = b
+            lz_run += 1
+            quiet = False
+            if lazy and lz_ncal > 0 and lz_age < LZ_AGE and not settle_on and not (ie < nte and te[ie] <= tb):
+                # DOP853's 3 extra dense-output stages only where an interpolated value can matter: the
+                # interior points on the cubic Hermite part of the dense output first (its first 3 rows),
+                # the full dense output only if a guard, a peak, the blow-up level or a sample is within
+                # reach of them (_lazy_quiet), with the gap calibrated on a full step of this segment
+                rk.hermite_rows(h, y, y_new, K, ns, Fd, n)
+                tl[0] = ta
+                svH[0] = s_prev
+                for j in range(n_ev):
+                    tj = ta + (tb - ta) * frac[j]
+                    if j == n_ev - 1:
+                        tj = tb
+                    tl[j + 1] = tj
+                    rk.hermite_eval(ta, h, y, Fd, tj, Xb[j + 1], n)
+                sysfn(5, m, float(n_ev), rk.ptr(Xbf1), rk.ptr(svH1))
+                h4 = h * h * h * h
+                quiet = _lazy_quiet(svH, Xb, n_ev, n, lo, hi, peak_y, blow, LZ_SF * lz_rs * h4)
+                if quiet and hc:
+                    vu = sysfn(6, m, float(n_ev + 1), rk.ptr(Xbf), rk.ptr(tl))
+                    quiet = vu + LZ_SF * lz_ru * h4 + 64.0 * EPS * abs(vu) < peak_u
+            finished = t_new - nb_ >= 0
+            if quiet:
+                lz_age += 1
+                h_prev = h_abs
+                sv[n_ev] = svH[n_ev]  # (the full dense output's value too: both are y_old + (y_new - y_old))
+            else:
+                ok, t_stage = rk.dense_prepare(sysfn, m, tail_on, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk, gen)
+                if kind == rk.KIND_DOP853:
+                    n_rhs += S - ns - 1
+                if not ok:  # DOP853's extra dense-output stages
+                    t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_stage, ts, n_retry, max_step)
+                    if nf_stop:
+                        break
+                    need = True
+                    continue
+                h_prev = h_abs
+                # interior points of the dense output
+                tl[0] = ta
+                sv[0] = s_prev
+                jb = -1
+                for j in range(n_ev):
+                    tj = ta + (tb - ta) * frac[j]
+                    if j == n_ev - 1:
+                        tj = tb
+                    tl[j + 1] = tj
+                    rk.dense_eval(kind, ta, h, y, Fd, nF, tj, Xb[j + 1], n)
+                    if jb < 0:
+                        for i in range(n):
+                            if abs(Xb[j + 1, i]) > blow:
+                                jb = j
+                                break
+                if jb >= 0:
+                    status = ST_BLOW_UP
+                    fo[F_TFAIL] = tl[jb + 1]
                     io[I_FAILMODE] = m
-                    io[I_MSG] = 3
                     break
-                elif (fa < 0.0) == (fb < 0.0):
-                    r = a  # the guard had already fired at a (1-ulp disagreement of two interpolants)
-                    fr = fa
-                else:
-                    r, fr, ok = _brent(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, level, a, b, fa, fb,
-                                       4.0 * EPS * max(1.0, abs(b)), 4.0 * EPS, 200)
-                    if not ok:
+                # |y| at the n_ev points in one sysfn call (op 5: the same values as one op-1 call per point)
+                sysfn(5, m, float(n_ev), rk.ptr(Xbf1), rk.ptr(sv1))
+                fin = True
+                for j in range(n_ev):
+                    if not math.isfinite(sv[j + 1]):
+                        fin = False
+                if not (fin and math.isfinite(sv[0])):
+                    status = ST_NON_FINITE
+                    fo[F_TFAIL] = tb
+                    io[I_FAILMODE] = m
+                    io[I_MSG] = 2
+                    break
+                i, which = first_crossing(sv, lo, hi)
+                a = tl[i - 1] if i > 0 else ta
+                b = tl[i] if i > 0 else tb
+                # excursions beyond a level that start and end between two samples (a touch with a tiny
+                # overshoot): parabolic detector on each triple of samples before the first sign change,
+                # then the extremum of s on the interpolant decides (as the scipy engine)
+                cmax = i if i > 0 else n_ev
+                for c in range(1, cmax):
+                    hit = 0
+                    cand_hi, cand_lo = peak_candidates(tl[c - 1], tl[c], tl[c + 1], sv[c - 1], sv[c], sv[c + 1], lo, hi)
+                    for sg in (1, -1):
+                        if cand_hi if sg > 0 else cand_lo:
+                            tm, sm = _extremum(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl[c - 1], tl[c + 1], sg,
+                                               4.0 * EPS * max(1.0, abs(tl[c + 1])), 200)
+                            if (sm > hi) if sg > 0 else (sm < lo):
+                                if hit == 0 or tm < b:
+                                    hit = sg
+                                    a = tl[c - 1]
+                                    b = tm
+                    if hit != 0:
+                        i = c + 1
+                        which = hit
+                        break
+                if i > 0:
+                    level = lo if which < 0 else hi
+                    target = lo_t if which < 0 else hi_t
+                    # s at the bracket: an interior sample already holds it (the same dense output, the same
+                    # output function: the same value), only the step start and an extremum are evaluated
+                    fa = (sv[i - 1] if (i >= 2 and a == tl[i - 1]) else _s_at(sysfn, m, kind, ta, h, y, Fd, nF, a, buf, n)) - level
+                    fb = (sv[i] if b == tl[i] else _s_at(sysfn, m, kind, ta, h, y, Fd, nF, b, buf, n)) - level
+                    if fa == 0.0:
+                        r = a
+                        fr = fa
+                    elif not (math.isfinite(fa) and math.isfinite(fb)):
                         status = ST_NON_FINITE
                         fo[F_TFAIL] = b
                         io[I_FAILMODE] = m
                         io[I_MSG] = 3
                         break
-                # the ulp nudge (at most 64 evaluations) until the guard has fired: at r itself the value
-                # f(r) = s(r) - level is known (s - level < 0 exactly when s < level)
-                fired = (fr < 0.0) if which < 0 else (fr > 0.0)
-                sr = math.nan
-                t_sr = math.nan
-                k_n = 0
-                while not (fired or r >= b):
-                    r = min(np.nextafter(r, math.inf), b)
-                    k_n += 1
-                    if k_n == 64:
-                        break
-                    sr = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, r, buf, n)
-                    t_sr = r
-                    fired = (sr < lo) if which < 0 else (sr > hi)
-                # the full state at the switch: the dense rows of the quadrature states first
-                rk.dense_rows(kind, h, y, y_new, K, Dn, ns, Fd, n, N, gen)
-                rk.dense_eval(kind, ta, h, y, Fd, nF, r, work2, N)
-                if t_sr != r:
-                    sr = sysfn(1, m, r, rk.ptr(work2), rk.ptr(buf))
-                while ie < nte and te[ie] < r:
+                    elif (fa < 0.0) == (fb < 0.0):
+                        r = a  # the guard had already fired at a (1-ulp disagreement of two interpolants)
+                        fr = fa
+                    else:
+                        r, fr, ok = _brent(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, level, a, b, fa, fb,
+                                           4.0 * EPS * max(1.0, abs(b)), 4.0 * EPS, 200)
+                        if not ok:
+                            status = ST_NON_FINITE
+                            fo[F_TFAIL] = b
+                            io[I_FAILMODE] = m
+                            io[I_MSG] = 3
+                            break
+                    # the ulp nudge (at most 64 evaluations) until the guard has fired: at r itself the value
+                    # f(r) = s(r) - level is known (s - level < 0 exactly when s < level)
+                    fired = (fr < 0.0) if which < 0 else (fr > 0.0)
+                    sr = math.nan
+                    t_sr = math.nan
+                    k_n = 0
+                    while not (fired or r >= b):
+                        r = min(np.nextafter(r, math.inf), b)
+                        k_n += 1
+                        if k_n == 64:
+                            break
+                        sr = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, r, buf, n)
+                        t_sr = r
+                        fired = (sr < lo) if which < 0 else (sr > hi)
+                    # the full state at the switch: the dense rows of the quadrature states first
+                    rk.dense_rows(kind, h, y, y_new, K, Dn, ns, Fd, n, N, gen)
+                    rk.dense_eval(kind, ta, h, y, Fd, nF, r, work2, N)
+                    if t_sr != r:
+                        sr = sysfn(1, m, r, rk.ptr(work2), rk.ptr(buf))
+                    while ie < nte and te[ie] < r:
+                        samp_t[ie] = te[ie]
+                        rk.dense_eval(kind, ta, h, y, Fd, nF, te[ie], buf, n)
+                        _copy(samp_x[ie], buf, n)
+                        samp_q[ie] = q
+                        ie += 1
+                    pk = 0
+                    while pk < i and tl[pk] < r:
+                        pk += 1
+                    tl[pk] = r
+                    sv[pk] = sr
+                    _copy(Xb[pk], work2, N)
+                    peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, pk + 1,
+                                                      peak_y, peak_u, settle_on, settle, settle_t)
+                    t = r
+                    _copy(z, work2, N)
+                    s_cur = sr
+                    t_run = r
+                    _copy(z_run, work2, N)
+                    (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
+                        1, target, r, sr, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
+                        keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
+                    switched = True
+                    break
+                while ie < nte and (te[ie] < tb or ((not finished) and te[ie] == tb)):
                     samp_t[ie] = te[ie]
                     rk.dense_eval(kind, ta, h, y, Fd, nF, te[ie], buf, n)
                     _copy(samp_x[ie], buf, n)
                     samp_q[ie] = q
                     ie += 1
-                pk = 0
-                while pk < i and tl[pk] < r:
-                    pk += 1
-                tl[pk] = r
-                sv[pk] = sr
-                _copy(Xb[pk], work2, N)
-                peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, pk + 1,
+                peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, n_ev + 1,
                                                   peak_y, peak_u, settle_on, settle, settle_t)
-                t = r
-                _copy(z, work2, N)
-                s_cur = sr
-                t_run = r
-                _copy(z_run, work2, N)
-                (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
-                    1, target, r, sr, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
-                    keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
-                switched = True
-                break
-            finished = t_new - nb_ >= 0
-            while ie < nte and (te[ie] < tb or ((not finished) and te[ie] == tb)):
-                samp_t[ie] = te[ie]
-                rk.dense_eval(kind, ta, h, y, Fd, nF, te[ie], buf, n)
-                _copy(samp_x[ie], buf, n)
-                samp_q[ie] = q
-                ie += 1
-            peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, n_ev + 1,
-                                              peak_y, peak_u, settle_on, settle, settle_t)
+                if lazy and lz_run >= 2 and not settle_on and not (ie < nte and te[ie] <= tb + (tb - ta)):
+                    # calibrate on this full step (from a segment's second step on, unless a sample lies
+                    # within the next step's likely span): the largest gap between the Hermite part and the
+                    # full dense output at the interior points, per h^4
+                    lz_rs, lz_ru = _lazy_calibrate(sysfn, m, hc, ta, h, y, Fd, sv, tl, Xbf, buf, n_ev, n, N, lz_ncal,
+                                                   lz_rs, lz_ru)
+                    lz_ncal += 1
+                    lz_age = 0
             t_run = tb
             _copy(z_run, y_new, N)
             s_prev = sv[n_ev]
@@ -1277,6 +1401,7 @@ def prepare_arrays(P: Problem, method: str) -> dict:
     opt_i[OI_SUP_KIND] = P.spec.kind
     opt_i[OI_KEEP_LOG] = 1 if P.keep_log else 0
     opt_i[OI_RESTART] = RESTART_CODES[P.restart_step]
+    opt_i[OI_LAZY] = 1 if P.lazy_dense else 0
     levels, entry, mode_index, has_ctrl, dwell = _spec_arrays(P)
     return dict(tab=tab, opt_f=opt_f, opt_i=opt_i, atol=atol, levels=levels, entry=entry, mode_index=mode_index,
                 has_ctrl=has_ctrl, dwell=dwell, method_name=name, kind=kind, ns=ns, n_ev=int(P.event_points))
@@ -1289,7 +1414,7 @@ def work_size(a: dict, n: int) -> int:
     S = A.shape[0]
     nF = 7 if a["kind"] == rk.KIND_DOP853 else a["tab"][5].shape[1]
     n_ev = a["n_ev"]
-    return S * N + nF * N + 8 * N + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev
+    return S * N + nF * N + 8 * N + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1)
 
 
 _I8 = types.int64

@@ -33,6 +33,7 @@ DEFAULTS = dict(
     blow_up=1e12,
     keep_log=True,
     restart_step="previous",
+    lazy_dense=True,
 )
 
 RESTART_STEPS = ("select", "previous")
@@ -70,6 +71,12 @@ class Problem:
     segment and ``max_step``); ``"select"`` runs scipy's ``select_initial_step`` afresh (one
     extra right-hand-side evaluation, and often a smaller first step).  Both engines implement
     both; a user's ``first_step`` overrides either.  The very first segment always selects."""
+    lazy_dense: bool = True
+    """Numba engine, DOP853: evaluate the three extra dense-output stages only on steps where an
+    interpolated value can matter (a guard, a peak, the blow-up level or a sample within reach of
+    the interior points on the dense output's cubic Hermite part); ``False`` evaluates them on
+    every step.  The results are the same either way (tests/test_lazy_dense.py); the scipy
+    engine ignores the option (scipy forms its dense output itself)."""
 
 
 def _as_float(v, field):
@@ -297,6 +304,7 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
         n_disturbance=d0.shape[0],
         keep_log=_flag(o["keep_log"], "keep_log"),
         restart_step=_restart_step(o["restart_step"]),
+        lazy_dense=_flag(o["lazy_dense"], "lazy_dense"),
     )
 
 

@@ -167,6 +167,20 @@ def ptr(typingctx, arr):
     return sig, codegen
 
 
+@intrinsic
+def ptr_at(typingctx, arr, k):
+    """The address of ``arr[k]`` of a 1-D array (a row of a flat block, for :data:`SYSFN_SIG`)."""
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and isinstance(k, types.Integer)):
+        return None
+    sig = types.CPointer(arr.dtype)(arr, k)
+
+    def codegen(context, builder, sig, args):
+        data = context.make_array(sig.args[0])(context, builder, args[0]).data
+        return builder.gep(data, [args[1]])
+
+    return sig, codegen
+
+
 @_jit
 def rms_norm(v):
     """RMS norm ``|v|_2 / sqrt(len(v))``."""
@@ -411,6 +425,36 @@ def dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, i0, i1, gen=False):
             for j in range(ns + 1):
                 acc += K[j, i] * Dn[j, k]
             F[k, i] = acc
+
+
+@_jit_inline
+def hermite_rows(h, y_old, y_new, K, ns, F, nx):
+    """Rows 0-2 of DOP853's dense output for the components ``0..nx-1``: its cubic Hermite part.
+
+    The very formulas of :func:`dop853_rows` (and :func:`dense_rows`): they need no extra
+    stage (``K[0]`` and ``K[ns]`` are the derivatives at both ends of the step).
+    """
+    for i in range(nx):
+        dy = y_new[i] - y_old[i]
+        F[0, i] = dy
+        F[1, i] = h * K[0, i] - dy
+        F[2, i] = 2.0 * dy - h * (K[ns, i] + K[0, i])
+
+
+@_jit_inline
+def hermite_eval(t_old, h, y_old, F, t, out, nout):
+    """The cubic Hermite part of DOP853's dense output (rows 0-2 of ``F``) at ``t``.
+
+    The full dense output is this plus ``x^2 (1-x)^2 P(x)`` (``P`` from rows 3-6); at the
+    step's end (``x = 1``) both give ``y_old + F[0]`` to the last bit.
+    """
+    x = (t - t_old) / h
+    x1 = 1.0 - x
+    for i in range(nout):
+        v = F[2, i] * x
+        v = (v + F[1, i]) * x1
+        v = (v + F[0, i]) * x
+        out[i] = v + y_old[i]
 
 
 @_jit_inline
