@@ -178,15 +178,20 @@ def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int =
             # run (loop, scipy, loop, scipy, loop) -- so that a burst of load on the shared machine (which
             # slows everything by 1.5-2x for seconds) falls on a minority of each engine's samples and the
             # medians stay what the machine does without it
+            # numba twice per block: the metrics only (keep_log=False: what the loop computes, the headline
+            # ratio) and the full result (the default: the switch log and 1001 samples of x, y, |y|, mode)
             nb_times: list[float] = []
+            nb_full: list[float] = []
             loop_all: list[float] = []
             sp_all: list[float] = []
             nb_block = max(5, repeats)
 
             def numba_block():
-                t, r = _all_times(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="numba", **kw),
-                                  nb_block)
+                t, r = _all_times(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="numba", keep_log=False,
+                                                      **kw), nb_block)
                 nb_times.extend(t)
+                t, _ = _all_times(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="numba", **kw), nb_block)
+                nb_full.extend(t)
                 return r
 
             progress(f"case {name}: engine='numba', the hand-written solve_ivp loop and engine='scipy', interleaved ...")
@@ -198,18 +203,22 @@ def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int =
                     loop_all.extend(t)
                     r_nb = numba_block()
                 if k < n_sp:
-                    t, r_sp = _all_times(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="scipy", **kw), 1)
+                    t, r_sp = _all_times(lambda: sv.simulate(system, sup, x0, (0.0, T_FINAL), engine="scipy",
+                                                             keep_log=False, **kw), 1)
                     sp_all.extend(t)
                     r_nb = numba_block()
             t_loop = statistics.median(loop_all)
             t_sp = statistics.median(sp_all)
             t_nb = statistics.median(nb_times)
-            cases.append(dict(case=name, handwritten_s=t_loop, scipy_s=t_sp, numba_s=t_nb, handwritten_all_s=loop_all,
-                              scipy_all_s=sp_all, numba_all_s=nb_times,
+            t_full = statistics.median(nb_full)
+            cases.append(dict(case=name, handwritten_s=t_loop, scipy_s=t_sp, numba_s=t_nb, numba_full_result_s=t_full,
+                              handwritten_all_s=loop_all, scipy_all_s=sp_all, numba_all_s=nb_times,
+                              numba_full_result_all_s=nb_full,
                               n_switches=dict(handwritten=nsw_loop, scipy=int(r_sp.metrics["n_switches"]),
                                               numba=int(r_nb.metrics["n_switches"])),
                               J_e=dict(handwritten=float(je_loop), scipy=r_sp.metrics["J_e"], numba=r_nb.metrics["J_e"]),
-                              speedup_numba_vs_handwritten=t_loop / t_nb, speedup_numba_vs_scipy=t_sp / t_nb))
+                              speedup_numba_vs_handwritten=t_loop / t_nb, speedup_numba_vs_scipy=t_sp / t_nb,
+                              speedup_numba_full_result_vs_handwritten=t_loop / t_full))
     out["single"] = cases
     # batches
     rng = np.random.default_rng(seed)
@@ -283,13 +292,16 @@ def _table(res: dict) -> None:
     con = Console(width=max(Console().width, 132))  # the tables are wide: do not truncate cells
     t = Table(title=f"Lorenz supervisory runs, T={T_FINAL:g}, rtol={RTOL:g}, atol={ATOL:g} (medians)")
     for c in ("case", "switches (loop/scipy/numba)", "hand-written loop", "engine=scipy", "engine=numba",
-              "numba vs loop", "numba vs scipy"):
+              "numba vs loop", "numba vs scipy", "numba, full result", "full result vs loop"):
         t.add_column(c, justify="right")
     for c in res["single"]:
         ns = c["n_switches"]
         t.add_row(c["case"], f"{ns['handwritten']}/{ns['scipy']}/{ns['numba']}", f"{c['handwritten_s'] * 1e3:.0f} ms",
-                  f"{c['scipy_s'] * 1e3:.0f} ms", f"{c['numba_s'] * 1e3:.1f} ms",
-                  f"{c['speedup_numba_vs_handwritten']:.0f}x", f"{c['speedup_numba_vs_scipy']:.0f}x")
+                  f"{c['scipy_s'] * 1e3:.0f} ms", f"{c['numba_s'] * 1e3:.2f} ms",
+                  f"{c['speedup_numba_vs_handwritten']:.0f}x", f"{c['speedup_numba_vs_scipy']:.0f}x",
+                  f"{c['numba_full_result_s'] * 1e3:.2f} ms", f"{c['speedup_numba_full_result_vs_handwritten']:.0f}x")
+    con.print("(engine=scipy and engine=numba: keep_log=False, the metrics only, as the loop; "
+              "full result: the default keep_log=True, with the switch log and 1001 samples)")
     con.print(t)
     bt = Table(title="batches (slave uniform in [-15, 15]^3)")
     ncore = res["settings"]["cores"]

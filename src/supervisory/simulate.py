@@ -70,6 +70,10 @@ def simulate(
         ``"previous"`` (default) takes the step-size proposal of the last accepted step;
         ``"select"`` estimates it afresh (scipy's ``select_initial_step``, one extra
         right-hand-side evaluation).  Both engines implement both; ``first_step`` overrides it.
+    lazy_dense : bool
+        Numba engine, DOP853: evaluate the three extra dense-output stages only on steps where
+        an interpolated value can matter (default ``True``; the results are the same to the
+        last bit as with ``False``, see docs/engines.md).  The scipy engine ignores it.
 
     Returns
     -------

@@ -102,7 +102,7 @@ NOF = 9
 NOI = 10
 #: lazy dense output (DOP853): a step is screened on the Hermite part only within ``LZ_AGE`` steps of
 #: the last calibration, with the calibrated gap to the full dense output times ``LZ_SF``
-LZ_AGE = 8
+LZ_AGE = 16
 LZ_SF = 16.0
 RESTART_SELECT = 0  # restart_step="select": scipy's select_initial_step after each switch
 RESTART_PREVIOUS = 1  # restart_step="previous": the last accepted step's step-size proposal
@@ -389,36 +389,41 @@ def _retry(t_bad, t_fail, ts, n_retry, max_step):
 
 @_jit_inline
 def _lazy_quiet(svH, Xb, n_ev, n, lo, hi, peak_y, blow, M):
-    """Whether the full dense output can change nothing the step records, from its Hermite part.
+    """Whether the full dense output can change nothing the step records, judged on its Hermite part.
 
     ``svH[0..n_ev]``: ``|y|`` at the step's start (exact) and at the interior points on the
-    Hermite part; ``M``: the bound on their gap to the full dense output.  Quiet when no
-    guard can fire at the points (``lo < s < hi`` with room ``4 D + 8 M``, ``D`` the largest
-    change between neighbouring points: that also rules out the excursion detector, whose
-    parabola through three points rises at most ``D`` above them and flags only within
-    ``2 D`` of a level), ``|y|`` stays below its peak so far, and ``|x|`` below half the
-    blow-up level.
+    Hermite part; ``M``: the bound on their gap to the full dense output (plus 64 ulp here).
+    Quiet when, with every value moved by up to ``M``:
+
+    * no guard fires at a point (``lo < s < hi``);
+    * the excursion detector flags no triple: its parabola through ``s0, s1, s2`` rises at
+      most ``w / 2`` above ``s1`` (``w = |s1 - s0| + |s2 - s1|``, vertex within the triple)
+      and flags only a vertex within ``w`` of a level; so ``max + 1.5 w + 7 M < hi`` (and
+      the mirror image for ``lo``) rules it out;
+    * ``|y|`` stays below its peak so far and ``|x|`` below half the blow-up level.
     """
     if not math.isfinite(M):
         return False
-    smin = svH[0]
     smax = svH[0]
-    D = 0.0
     for j in range(1, n_ev + 1):
         v = svH[j]
         if not math.isfinite(v):
             return False
-        if v < smin:
-            smin = v
         if v > smax:
             smax = v
-        d = abs(v - svH[j - 1])
-        if d > D:
-            D = d
     M = M + 64.0 * EPS * max(1.0, smax)
-    w = 4.0 * D + 8.0 * M
-    if not (smax + w < hi and smin - w > lo and smax + M < peak_y):
+    if not smax + M < peak_y:
         return False
+    for j in range(1, n_ev + 1):
+        if not (svH[j] + M < hi and svH[j] - M > lo):
+            return False
+    for c in range(1, n_ev):
+        s0 = svH[c - 1]
+        s1 = svH[c]
+        s2 = svH[c + 1]
+        w = 1.5 * (abs(s1 - s0) + abs(s2 - s1)) + 8.0 * M
+        if not (max(s0, s1, s2) + w < hi and min(s0, s1, s2) - w > lo):
+            return False
     half = 0.5 * blow
     for j in range(1, n_ev + 1):
         for i in range(n):
@@ -672,14 +677,12 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         nf_stop = False
         lz_ncal = 0  # calibrations of the lazy dense output in this segment (none: every step is full)
         lz_age = 0
-        lz_run = 0
         lz_rs = 0.0
         lz_ru = 0.0
         while True:
             if need:
                 need = False
                 lz_ncal = 0  # a fresh solver (a segment's start or a restart after a failure): recalibrate
-                lz_run = 0
                 ok = rk.eval_aug(sysfn, m, tail_on, ts, y, f)
                 n_rhs += 1
                 if ok:
@@ -731,7 +734,6 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 break
             ta = ts
             tb = t_new
-            lz_run += 1
             quiet = False
             if lazy and lz_ncal > 0 and lz_age < LZ_AGE and not settle_on and not (ie < nte and te[ie] <= tb):
                 # DOP853's 3 extra dense-output stages only where an interpolated value can matter: the
@@ -903,10 +905,10 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     ie += 1
                 peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, n_ev + 1,
                                                   peak_y, peak_u, settle_on, settle, settle_t)
-                if lazy and lz_run >= 2 and not settle_on and not (ie < nte and te[ie] <= tb + (tb - ta)):
-                    # calibrate on this full step (from a segment's second step on, unless a sample lies
-                    # within the next step's likely span): the largest gap between the Hermite part and the
-                    # full dense output at the interior points, per h^4
+                if lazy and not settle_on and not (ie < nte and te[ie] <= tb + (tb - ta)):
+                    # calibrate on this full step (unless a sample lies within the next step's likely
+                    # span): the largest gap between the Hermite part and the full dense output at the
+                    # interior points, per h^4
                     lz_rs, lz_ru = _lazy_calibrate(sysfn, m, hc, ta, h, y, Fd, sv, tl, Xbf, buf, n_ev, n, N, lz_ncal,
                                                    lz_rs, lz_ru)
                     lz_ncal += 1

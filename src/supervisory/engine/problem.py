@@ -124,18 +124,21 @@ def check_vector_result(value, field, n=None, allow_empty=False) -> np.ndarray:
     return a
 
 
+_FLOAT_TYPES = frozenset((float, np.float64))
+
+
 def _probe(value, field, n=None, allow_empty=False, finite=False) -> int:
     """Validate a user function's result (:func:`check_vector_result`, and finiteness); returns its length.
 
     A tuple of Python floats (what fast user functions return) is checked without numpy.
     """
-    if type(value) is tuple and all(isinstance(v, float) for v in value):  # (numpy float64 is a float)
+    if type(value) is tuple and set(map(type, value)) <= _FLOAT_TYPES:
         k = len(value)
         if n is not None and k != n:
             raise ConfigError(field, f"must have shape ({n},), got ({k},)")
         if k == 0 and not allow_empty:
             raise ConfigError(field, "returned an empty array")
-        if finite and not all(math.isfinite(v) for v in value):
+        if finite and not all(map(math.isfinite, value)):
             raise ConfigError(field, "returned a non-finite value")
         return k
     a = check_vector_result(value, field, n, allow_empty)
@@ -218,8 +221,8 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
         raise ConfigError("x0", f"must be an array of {n} numbers") from None
     if x0a.shape != (n,):
         raise ConfigError("x0", f"must have shape ({n},), got {x0a.shape}")
-    bad = np.flatnonzero(~np.isfinite(x0a))
-    if bad.size:
+    if not all(map(math.isfinite, x0a.tolist())):
+        bad = np.flatnonzero(~np.isfinite(x0a))
         raise ConfigError(f"x0[{bad[0]}]", f"must be finite, got {x0a[bad[0]]}")
     x0a = x0a.copy()
 
