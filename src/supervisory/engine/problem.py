@@ -191,6 +191,58 @@ def validate_tolerance(value, field, n):
     return float(a) if a.ndim == 0 else a
 
 
+def _options(o: dict[str, Any], n: int, t0: float, t1: float) -> tuple:
+    """The validated numeric options of a request (raises :class:`ConfigError`)."""
+    rtol = validate_tolerance(o["rtol"], "rtol", n)
+    atol = validate_tolerance(o["atol"], "atol", n)
+    max_step = math.inf if o["max_step"] is None else _positive(o["max_step"], "max_step", allow_inf=True)
+    first_step = None if o["first_step"] is None else _positive(o["first_step"], "first_step")
+    max_switches = _int_at_least(o["max_switches"], "max_switches", 0)
+    max_steps = _int_at_least(o["max_steps"], "max_steps", 1)
+    event_points = _int_at_least(o["event_points"], "event_points", 1)
+    blow_up = _positive(o["blow_up"], "blow_up", allow_inf=True)
+    settle = None if o["settle_level"] is None else _positive(o["settle_level"], "settle_level")
+    tail = _as_float(o["tail_fraction"], "tail_fraction")
+    if not 0.0 < tail <= 1.0:
+        raise ConfigError("tail_fraction", f"must lie in (0, 1], got {tail}")
+    tail_start = t1 - tail * (t1 - t0)
+
+    if o["t_eval"] is not None:
+        te = _vector(o["t_eval"], "t_eval")
+        if np.any(~np.isfinite(te)):
+            raise ConfigError("t_eval", "must be finite")
+        if np.any(np.diff(te) <= 0):
+            raise ConfigError("t_eval", "must be strictly increasing")
+        if te.size and (te[0] < t0 or te[-1] > t1):
+            raise ConfigError("t_eval", f"must lie within t_span = ({t0}, {t1})")
+    else:
+        ns = _int_at_least(o["n_samples"], "n_samples", 0)
+        te = _linspace(t0, t1, ns) if ns >= 2 else (np.array([t1]) if ns == 1 else np.zeros(0))
+
+    return (rtol, atol, max_step, first_step, max_switches, max_steps, event_points, blow_up, settle, tail_start, te,
+            _flag(o["keep_log"], "keep_log"), _restart_step(o["restart_step"]), _flag(o["lazy_dense"], "lazy_dense"))
+
+
+_OPT_CACHE: dict = {}
+
+
+def _cached_options(opts: dict[str, Any], n: int, t0: float, t1: float) -> tuple:
+    """:func:`_options`, once per distinct request (options typed and hashable; a study repeats them)."""
+    try:
+        key = (n, t0, t1, tuple((k, type(v), v) for k, v in opts.items()))
+        hit = _OPT_CACHE.get(key)
+    except TypeError:  # an array among the options: validate afresh
+        return _options({**DEFAULTS, **opts}, n, t0, t1)
+    if hit is None:
+        hit = _options({**DEFAULTS, **opts}, n, t0, t1)
+        if hit[10].flags.writeable:
+            hit[10].setflags(write=False)
+        if len(_OPT_CACHE) > 256:
+            _OPT_CACHE.clear()
+        _OPT_CACHE[key] = hit
+    return hit
+
+
 def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: dict[str, Any]) -> Problem:
     """Validate a request and return its :class:`Problem` (raises :class:`ConfigError`)."""
     unknown = set(opts) - set(DEFAULTS)
@@ -226,31 +278,8 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
         raise ConfigError(f"x0[{bad[0]}]", f"must be finite, got {x0a[bad[0]]}")
     x0a = x0a.copy()
 
-    rtol = validate_tolerance(o["rtol"], "rtol", n)
-    atol = validate_tolerance(o["atol"], "atol", n)
-    max_step = math.inf if o["max_step"] is None else _positive(o["max_step"], "max_step", allow_inf=True)
-    first_step = None if o["first_step"] is None else _positive(o["first_step"], "first_step")
-    max_switches = _int_at_least(o["max_switches"], "max_switches", 0)
-    max_steps = _int_at_least(o["max_steps"], "max_steps", 1)
-    event_points = _int_at_least(o["event_points"], "event_points", 1)
-    blow_up = _positive(o["blow_up"], "blow_up", allow_inf=True)
-    settle = None if o["settle_level"] is None else _positive(o["settle_level"], "settle_level")
-    tail = _as_float(o["tail_fraction"], "tail_fraction")
-    if not 0.0 < tail <= 1.0:
-        raise ConfigError("tail_fraction", f"must lie in (0, 1], got {tail}")
-    tail_start = t1 - tail * (t1 - t0)
-
-    if o["t_eval"] is not None:
-        te = _vector(o["t_eval"], "t_eval")
-        if np.any(~np.isfinite(te)):
-            raise ConfigError("t_eval", "must be finite")
-        if np.any(np.diff(te) <= 0):
-            raise ConfigError("t_eval", "must be strictly increasing")
-        if te.size and (te[0] < t0 or te[-1] > t1):
-            raise ConfigError("t_eval", f"must lie within t_span = ({t0}, {t1})")
-    else:
-        ns = _int_at_least(o["n_samples"], "n_samples", 0)
-        te = _linspace(t0, t1, ns) if ns >= 2 else (np.array([t1]) if ns == 1 else np.zeros(0))
+    (rtol, atol, max_step, first_step, max_switches, max_steps, event_points, blow_up, settle, tail_start, te,
+     keep_log, restart_step, lazy_dense) = _cached_options(opts, n, t0, t1)
 
     # probe the user's functions once at (t0, x0)
     dist = system.disturbance_fn()
@@ -305,9 +334,9 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
         n_output=n_output,
         n_control=n_control,
         n_disturbance=d0.shape[0],
-        keep_log=_flag(o["keep_log"], "keep_log"),
-        restart_step=_restart_step(o["restart_step"]),
-        lazy_dense=_flag(o["lazy_dense"], "lazy_dense"),
+        keep_log=keep_log,
+        restart_step=restart_step,
+        lazy_dense=lazy_dense,
     )
 
 
