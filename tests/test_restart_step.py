@@ -32,7 +32,9 @@ def test_previous_proposal_skips_the_initial_step_probe(engine):
     # the same switches with fewer evaluations: no select_initial_step probe after each switch
     sysm = scalar_system({"up": 1.0, "down": -2.0})
     sup = sv.HysteresisSupervisor(sv.Partition([1.0], ["up", "down"], entry=[0.5]))
-    kw = dict(engine=engine, rtol=1e-10, atol=1e-12, n_samples=0)
+    # (lazy_dense=False: the count of DOP853's extra dense stages, which the lazy dense output skips
+    # on a number of steps that depends on the step sequence, would blur the probe's evaluations)
+    kw = dict(engine=engine, rtol=1e-10, atol=1e-12, n_samples=0, lazy_dense=False)
     a = sv.simulate(sysm, sup, [0.2], (0.0, 20.0), restart_step="select", **kw)
     b = sv.simulate(sysm, sup, [0.2], (0.0, 20.0), restart_step="previous", **kw)
     assert len(a.switches) == len(b.switches) > 20

@@ -56,7 +56,7 @@ def simulate(
     tail_fraction : float
         Length of the ``J_a`` window as a fraction of ``T`` (default 0.1, the paper's).
     event_points : int
-        Interior points of each step at which the guards are checked (default 8).
+        Interior points of each step at which the guards are checked (default 4; see docs/numerics.md).
     blow_up : float
         The run ends with status ``blow_up`` when ``max|x_i|`` exceeds this (default 1e12).
     keep_log : bool
