@@ -48,6 +48,8 @@ class BatchResult:
     t_span : tuple of float
     info : dict
         Engine, method, tolerances, workers and wall time.
+    params : mapping of str to ndarray, shape (R,)
+        The per-run parameters (``simulate_batch(..., params=...)``); empty otherwise.
     """
 
     x0: np.ndarray
@@ -62,6 +64,7 @@ class BatchResult:
     t_span: tuple[float, float]
     status_names: tuple[str, ...] = STATUS_NAMES
     info: Mapping[str, Any] = field(default_factory=dict)
+    params: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return int(self.x0.shape[0])
@@ -83,7 +86,10 @@ class BatchResult:
         )
         attrs = {k: (v if isinstance(v, (int, float, str)) else str(v)) for k, v in self.info.items()}
         attrs.update(t0=float(self.t_span[0]), t1=float(self.t_span[1]))
-        return xr.Dataset(data, coords={"run": np.arange(len(self))}, attrs=attrs)
+        coords = {"run": np.arange(len(self))}
+        for k, v in self.params.items():  # the parameters label the runs
+            coords[k if k not in data and k != "run" else f"param_{k}"] = ("run", np.asarray(v))
+        return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
 def _workers(workers) -> int:
@@ -96,11 +102,12 @@ def _workers(workers) -> int:
 
 
 def simulate_batch(
-    system: SwitchedSystem,
+    system,
     supervisor: Supervisor,
     x0s,
     t_span,
     *,
+    params: Mapping[str, Any] | None = None,
     engine: str = "numba",
     method: str = "DOP853",
     workers: int | None = None,
@@ -111,11 +118,18 @@ def simulate_batch(
 
     Parameters
     ----------
-    system : SwitchedSystem
+    system : SwitchedSystem, or a callable ``system(**p) -> SwitchedSystem`` with ``params``
+        With ``params``, a factory such as :func:`supervisory.cases.lorenz.lorenz_system`.
     supervisor : Supervisor
-    x0s : array_like, shape (R, n)
-        Initial states, one run per row.
+    x0s : array_like, shape (R, n), or shape (n,) with ``params``
+        Initial states, one run per row (one state for every run when 1-D).
     t_span : (float, float)
+    params : mapping of str to sequence of length R, optional
+        Per-run parameters: run ``r`` simulates ``system(**{k: v[r] for k, v in params.items()})``.
+        Runs with equal parameters share one system, built once and run as one batch; with the
+        numba engine each distinct set compiles its functions once (cached on disk when their
+        closures hold plain values).  The values label the runs in :attr:`BatchResult.params`
+        and :meth:`BatchResult.to_xarray`.
     engine : {"numba", "scipy"}
         ``"numba"`` runs the compiled kernel on threads with the GIL released;
         ``"scipy"`` runs :func:`supervisory.simulate` one by one (slow, for checks).
@@ -138,8 +152,104 @@ def simulate_batch(
     Raises
     ------
     ConfigError
-        Invalid input (checked on the first initial state and the shape of ``x0s``).
+        Invalid input (checked on the first initial state of every system and the shapes of
+        ``x0s`` and ``params``), before any run starts.
     """
+    if params is None:
+        return _batch(system, supervisor, x0s, t_span, engine, method, workers, options)
+    if isinstance(system, SwitchedSystem) or not callable(system):
+        raise ConfigError("system", "with params, pass a factory system(**params) -> SwitchedSystem "
+                                    "(e.g. supervisory.cases.lorenz.lorenz_system)")
+    cols = _param_columns(params)
+    R = len(next(iter(cols.values())))
+    X = np.asarray(x0s, dtype=float) if not isinstance(x0s, str) else x0s
+    if isinstance(X, np.ndarray) and X.ndim == 1:
+        X = np.tile(X, (R, 1))
+    X = initial_states(X, None)
+    if X.shape[0] != R:
+        raise ConfigError("x0s", f"has {X.shape[0]} rows but params have {R} runs")
+    groups: dict[tuple, list[int]] = {}
+    for r in range(R):
+        groups.setdefault(tuple(cols[k][r] for k in cols), []).append(r)
+    built = []
+    for key in groups:  # every system is built and validated before any run starts
+        p = dict(zip(cols, key))
+        try:
+            sysg = system(**p)
+        except ConfigError:
+            raise
+        except Exception as exc:
+            raise ConfigError("params", f"system(**{p}) raised {type(exc).__name__}: {exc}") from exc
+        if not isinstance(sysg, SwitchedSystem):
+            raise ConfigError("system", f"system(**{p}) must return a SwitchedSystem, got {type(sysg).__name__}")
+        _check(sysg, supervisor, X[groups[key][0]], t_span, engine, method, workers, options)
+        built.append(sysg)
+    parts = [(np.array(idx), _batch(sysg, supervisor, X[idx], t_span, engine, method, workers, options))
+             for sysg, idx in zip(built, groups.values())]
+    return _merge(parts, X, cols)
+
+
+def _check(system, supervisor, x0, t_span, engine, method, workers, options) -> None:
+    """Everything :func:`_batch` validates, and the numba compile, without running (raises :class:`ConfigError`)."""
+    from .engine.problem import prepare
+
+    if engine not in ("numba", "scipy"):
+        raise ConfigError("engine", f"unknown engine {engine!r}; choose 'numba' or 'scipy'")
+    _workers(workers)
+    P = prepare(system, supervisor, x0, t_span, {**options, "keep_log": False, "n_samples": 0})
+    if engine == "numba":
+        from .engine import numba_engine as ne
+
+        ne.prepare_arrays(P, method)
+        ne.compile_system(P)
+
+
+def _param_columns(params) -> dict[str, list]:
+    """``params`` as equal-length columns of plain hashable values (or :class:`ConfigError`)."""
+    if not isinstance(params, Mapping) or not params:
+        raise ConfigError("params", "must be a non-empty mapping name -> sequence of values (one per run)")
+    cols: dict[str, list] = {}
+    for k, v in params.items():
+        if not isinstance(k, str) or not k.isidentifier():
+            raise ConfigError("params", f"names must be identifiers, got {k!r}")
+        if isinstance(v, (str, bytes)) or not hasattr(v, "__len__"):
+            raise ConfigError(f"params[{k!r}]", f"must be a sequence of values, one per run, got {v!r}")
+        vals = [x.item() if isinstance(x, np.generic) else x for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
+        for x in vals:
+            try:
+                hash(x)
+            except TypeError:
+                raise ConfigError(f"params[{k!r}]", f"values must be plain numbers, flags or names, got {x!r}") from None
+        cols[k] = vals
+    lens = {k: len(v) for k, v in cols.items()}
+    if len(set(lens.values())) != 1 or 0 in lens.values():
+        raise ConfigError("params", f"every parameter needs one value per run (at least one run); lengths {lens}")
+    return cols
+
+
+def _merge(parts, X, cols) -> BatchResult:
+    """The batches of the parameter groups, back in run order."""
+    R = X.shape[0]
+    first = parts[0][1]
+    mets = {k: np.empty(R) for k in first.metrics}
+    out = {f: np.empty(R, np.int64) for f in ("n_switches", "status_code", "n_steps", "n_rhs", "initial_interval",
+                                               "final_interval")}
+    status = np.empty(R, dtype=object)
+    for idx, b in parts:
+        for k in mets:
+            mets[k][idx] = b.metrics[k]
+        for f in out:
+            out[f][idx] = getattr(b, f)
+        status[idx] = b.status
+    for v in mets.values():
+        v.setflags(write=False)
+    info = {**first.info, "runs": R, "systems": len(parts), "wall_s": sum(b.info["wall_s"] for _, b in parts)}
+    return BatchResult(x0=X.copy(), metrics=mets, status=status, t_span=first.t_span, status_names=first.status_names,
+                       info=info, params={k: np.asarray(v) for k, v in cols.items()}, **out)
+
+
+def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) -> BatchResult:
+    """One system: every row of ``x0s`` (the body of :func:`simulate_batch`)."""
     import time
 
     from .engine.problem import prepare

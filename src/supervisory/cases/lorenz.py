@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..partition import Partition
 from ..supervisors import FixedMode, HysteresisSupervisor
 from ..system import Mode, SwitchedSystem
@@ -130,6 +131,9 @@ def lorenz_system(disturbed: bool = False, **params) -> SwitchedSystem:
     **params
         Override ``sigma, beta, rho, lam, alpha`` (defaults: the paper's).
     """
+    for k in params:
+        if k not in PARAMS:
+            raise ConfigError(k, f"unknown Lorenz parameter; the parameters are {sorted(PARAMS)}")
     p = {**PARAMS, **params}
     f = _make_functions(p["sigma"], p["beta"], p["rho"], p["lam"], p["alpha"], disturbed)
     modes = {
