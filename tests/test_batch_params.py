@@ -108,3 +108,36 @@ def test_a_bad_later_system_stops_before_any_run(monkeypatch):
                           engine="scipy", **KW)
     assert ei.value.field == "system.output(x0)"
     assert calls == []
+
+
+# ------------------------------------------------------------------------------------- sweep with params
+
+
+def test_sweep_with_params_equals_the_batches_and_resumes(tmp_path):
+    from supervisory.sweep import sweep
+
+    sups = {"r=0.95": L.lorenz_supervisors(0.95)["supervisory"], "linear": L.lorenz_supervisors(0.99)["linear"]}
+    params = dict(alpha=ALPHA, disturbed=DIST)
+    store = str(tmp_path / "p.zarr")
+    res = sweep(L.lorenz_system, sups, L.initial_state("ic7"), (0.0, 3.0), params=params, chunk=4, store=store,
+                **KW)
+    assert res.chunks_run == 2 * 2
+    np.testing.assert_array_equal(res.dataset["alpha"].values, ALPHA)
+    np.testing.assert_array_equal(res.dataset["disturbed"].values, DIST)
+    for name, sup in sups.items():
+        b = sv.simulate_batch(L.lorenz_system, sup, L.initial_state("ic7"), (0.0, 3.0), params=params, **KW)
+        for k in ("J_e", "J_a", "J_u", "peak_u"):
+            np.testing.assert_array_equal(res.dataset[k].sel(supervisor=name).values, b.metrics[k], err_msg=k)
+        np.testing.assert_array_equal(res.dataset["n_switches"].sel(supervisor=name).values, b.n_switches)
+    again = sweep(L.lorenz_system, sups, L.initial_state("ic7"), (0.0, 3.0), params=params, chunk=4, store=store,
+                  **KW)
+    assert again.chunks_run == 0 and again.chunks_skipped == 4
+    np.testing.assert_array_equal(again.dataset["J_e"].values, res.dataset["J_e"].values)
+    # other parameters: another sweep, refused by the store
+    with pytest.raises(ConfigError) as ei:
+        sweep(L.lorenz_system, sups, L.initial_state("ic7"), (0.0, 3.0), params=dict(alpha=ALPHA[::-1], disturbed=DIST),
+              chunk=4, store=store, **KW)
+    assert ei.value.field == "store"
+    with pytest.raises(ConfigError) as ei:
+        sweep(L.lorenz_system(False), sups, L.initial_state("ic7"), (0.0, 3.0), params=params, **KW)
+    assert ei.value.field == "system"

@@ -22,7 +22,7 @@ from .result import STATUS_NAMES
 from .supervisors import Supervisor
 from .system import SwitchedSystem
 
-__all__ = ["BatchResult", "simulate_batch", "METRIC_NAMES"]
+__all__ = ["BatchResult", "simulate_batch", "METRIC_NAMES", "parameter_groups"]
 
 METRIC_NAMES = ("J_e", "J_a", "J_u", "peak_y", "peak_u", "min_gap", "t_final")
 
@@ -157,7 +157,24 @@ def simulate_batch(
     """
     if params is None:
         return _batch(system, supervisor, x0s, t_span, engine, method, workers, options)
-    if isinstance(system, SwitchedSystem) or not callable(system):
+    cols, X, groups = parameter_groups(system, params, x0s)
+    for sysg, idx in groups:  # every system is validated (and compiled) before any run starts
+        _check(sysg, supervisor, X[idx[0]], t_span, engine, method, workers, options)
+    parts = [(idx, _batch(sysg, supervisor, X[idx], t_span, engine, method, workers, options))
+             for sysg, idx in groups]
+    return _merge(parts, X, cols)
+
+
+def parameter_groups(factory, params, x0s) -> tuple[dict[str, list], np.ndarray, list]:
+    """Validate per-run ``params`` for a system ``factory`` and group the runs by their parameters.
+
+    Returns ``(columns, X, groups)``: the parameters as columns of plain values, the initial
+    states as an ``(R, n)`` array (a 1-D ``x0s`` repeated), and ``[(system, run_indices), ...]``
+    with every distinct parameter set's system built once, in order of first appearance.
+    Raises :class:`ConfigError` (``system``, ``params``, ``params[name]``, ``x0s``, or the
+    factory's own).
+    """
+    if isinstance(factory, SwitchedSystem) or not callable(factory):
         raise ConfigError("system", "with params, pass a factory system(**params) -> SwitchedSystem "
                                     "(e.g. supervisory.cases.lorenz.lorenz_system)")
     cols = _param_columns(params)
@@ -168,25 +185,24 @@ def simulate_batch(
     X = initial_states(X, None)
     if X.shape[0] != R:
         raise ConfigError("x0s", f"has {X.shape[0]} rows but params have {R} runs")
-    groups: dict[tuple, list[int]] = {}
+    index: dict[tuple, list[int]] = {}
     for r in range(R):
-        groups.setdefault(tuple(cols[k][r] for k in cols), []).append(r)
-    built = []
-    for key in groups:  # every system is built and validated before any run starts
+        index.setdefault(tuple(cols[k][r] for k in cols), []).append(r)
+    groups = []
+    for key, idx in index.items():
         p = dict(zip(cols, key))
         try:
-            sysg = system(**p)
+            sysg = factory(**p)
         except ConfigError:
             raise
         except Exception as exc:
             raise ConfigError("params", f"system(**{p}) raised {type(exc).__name__}: {exc}") from exc
         if not isinstance(sysg, SwitchedSystem):
             raise ConfigError("system", f"system(**{p}) must return a SwitchedSystem, got {type(sysg).__name__}")
-        _check(sysg, supervisor, X[groups[key][0]], t_span, engine, method, workers, options)
-        built.append(sysg)
-    parts = [(np.array(idx), _batch(sysg, supervisor, X[idx], t_span, engine, method, workers, options))
-             for sysg, idx in zip(built, groups.values())]
-    return _merge(parts, X, cols)
+        if sysg.n_state != X.shape[1]:
+            raise ConfigError("x0s", f"must have shape (runs, {sysg.n_state}), got {X.shape}")
+        groups.append((sysg, np.array(idx)))
+    return cols, X, groups
 
 
 def _check(system, supervisor, x0, t_span, engine, method, workers, options) -> None:

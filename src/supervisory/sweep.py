@@ -34,7 +34,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ._validate import initial_states, int_at_least
-from .batch import METRIC_NAMES, _workers
+from .batch import METRIC_NAMES, _workers, parameter_groups
 from .errors import ConfigError
 from .result import STATUS_NAMES
 from .supervisors import Supervisor
@@ -136,11 +136,20 @@ def _code_id(fn) -> str:
     return hashlib.sha256(code.co_code + repr((code.co_consts, code.co_names)).encode()).hexdigest()[:16]
 
 
-def _sweep_key(system, sups, X, t_span, engine, method, options) -> str:
+def _sweep_key(system, sups, X, t_span, engine, method, options, params=None) -> str:
     """A fingerprint of what the sweep computes (a store written by another sweep is refused)."""
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(X).tobytes())
     h.update(repr(X.shape).encode())
+    if params is not None:  # a factory: its code, its module and name, and every run's parameters
+        h.update(json.dumps(dict(factory=[_code_id(system), getattr(system, "__module__", ""),
+                                          getattr(system, "__qualname__", "")],
+                                 params={k: _stable_repr(v) for k, v in params.items()},
+                                 supervisors={k: _stable_repr(v) for k, v in sups.items()},
+                                 t_span=[float(t_span[0]), float(t_span[1])], engine=engine, method=str(method),
+                                 options={k: _stable_repr(v) for k, v in sorted(options.items())}),
+                            sort_keys=True).encode())
+        return h.hexdigest()
     modes = {name: [_code_id(m.rhs), _code_id(m.control) if m.control is not None else None]
              for name, m in system.modes.items()}
     desc = dict(t_span=[float(t_span[0]), float(t_span[1])], engine=engine, method=str(method),
@@ -153,18 +162,19 @@ def _sweep_key(system, sups, X, t_span, engine, method, options) -> str:
     return h.hexdigest()
 
 
-def _run_chunk(system, supervisor, X, t_span, engine, method, workers, options) -> dict:
+def _run_chunk(system, supervisor, X, t_span, engine, method, workers, options, params=None) -> dict:
     """One chunk: a :func:`simulate_batch` call, returned as plain arrays (what travels back from a worker)."""
     from .batch import simulate_batch
 
-    b = simulate_batch(system, supervisor, X, t_span, engine=engine, method=method, workers=workers, **options)
+    b = simulate_batch(system, supervisor, X, t_span, params=params, engine=engine, method=method, workers=workers,
+                       **options)
     out = {k: np.asarray(b.metrics[k], dtype=float) for k in METRIC_NAMES}
     out.update(n_switches=b.n_switches, status_code=b.status_code, n_steps=b.n_steps, n_rhs=b.n_rhs,
                initial_interval=b.initial_interval, final_interval=b.final_interval)
     return {k: np.asarray(v) for k, v in out.items()}
 
 
-def _empty_dataset(names, X, t_span, key, chunk, n_chunks):
+def _empty_dataset(names, X, t_span, key, chunk, n_chunks, params=None):
     import xarray as xr
 
     S, R = len(names), X.shape[0]
@@ -173,11 +183,13 @@ def _empty_dataset(names, X, t_span, key, chunk, n_chunks):
     data["x0"] = (("run", "state"), X)
     data["done"] = (("supervisor", "chunk"), np.zeros((S, n_chunks), bool))
     attrs = dict(sweep_key=key, t0=float(t_span[0]), t1=float(t_span[1]), chunk=int(chunk))
-    return xr.Dataset(data, coords={"supervisor": np.array(list(names), dtype=object), "run": np.arange(R)},
-                      attrs=attrs)
+    coords = {"supervisor": np.array(list(names), dtype=object), "run": np.arange(R)}
+    for k, v in (params or {}).items():  # the per-run parameters label the runs
+        coords[k if k not in data and k not in coords else f"param_{k}"] = ("run", np.asarray(v))
+    return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def _open_or_create(store, names, X, t_span, key, chunk, n_chunks):
+def _open_or_create(store, names, X, t_span, key, chunk, n_chunks, params=None):
     """The store's dataset (created if missing); ``ConfigError`` if it holds a different sweep."""
     import os
 
@@ -196,7 +208,7 @@ def _open_or_create(store, names, X, t_span, key, chunk, n_chunks):
             raise ConfigError("chunk", f"the store {store!r} was written with chunk={ds.attrs.get('chunk')}; pass "
                                        f"that chunk size to resume it")
         return ds.load()
-    ds = _empty_dataset(names, X, t_span, key, chunk, n_chunks)
+    ds = _empty_dataset(names, X, t_span, key, chunk, n_chunks, params)
     ds.to_zarr(store, mode="w", consolidated=False,
                encoding={v: {"chunks": ds[v].shape if v in ("x0", "done") else (1, chunk)} for v in ds.data_vars})
     return ds
@@ -218,11 +230,12 @@ def _write_chunk(store, ds, k, c, sl, res):
 
 
 def sweep(
-    system: SwitchedSystem,
+    system,
     supervisor,
     x0s,
     t_span,
     *,
+    params=None,
     chunk: int = 256,
     store: str | None = None,
     client=None,
@@ -236,13 +249,16 @@ def sweep(
 
     Parameters
     ----------
-    system : SwitchedSystem
+    system : SwitchedSystem, or a factory ``system(**p) -> SwitchedSystem`` with ``params``
     supervisor : Supervisor or mapping of str to Supervisor
         One supervisor, or several by name (a partition design compared across entry
         ratios, a fixed mode against the supervisor, ...): the dimension ``supervisor``.
-    x0s : array_like, shape (R, n)
-        Initial states.
+    x0s : array_like, shape (R, n), or shape (n,) with ``params``
+        Initial states (one for every run when 1-D).
     t_span : (float, float)
+    params : mapping of str to sequence of length R, optional
+        Per-run parameters, as for :func:`supervisory.simulate_batch`: run ``r`` simulates
+        ``system(**{k: v[r]})``.  They become coordinates of the dimension ``run``.
     chunk : int
         Runs per chunk (default 256): the unit of work sent to a worker and of the store.
     store : str, optional
@@ -268,10 +284,16 @@ def sweep(
     """
     from .engine.problem import prepare
 
-    if not isinstance(system, SwitchedSystem):
-        raise ConfigError("system", f"must be a SwitchedSystem, got {type(system).__name__}")
     sups = _supervisor_map(supervisor)
-    X = initial_states(x0s, system.n_state)
+    if params is None:
+        if not isinstance(system, SwitchedSystem):
+            raise ConfigError("system", f"must be a SwitchedSystem, got {type(system).__name__}")
+        X = initial_states(x0s, system.n_state)
+        systems = [system]
+    else:
+        cols, X, groups = parameter_groups(system, params, x0s)
+        systems = [g[0] for g in groups]
+        params = {k: np.asarray(v) for k, v in cols.items()}
     chunk = int_at_least(chunk, "chunk", 1)
     if store is not None and not isinstance(store, str):
         raise ConfigError("store", f"must be a path (str) or None, got {type(store).__name__}")
@@ -285,17 +307,21 @@ def sweep(
         if k in options:
             raise ConfigError(k, "a sweep keeps per-run metrics only (no samples, no switch log)")
     # validate everything once, per supervisor, before any work (the same checks as a run)
-    for name, sup in sups.items():
-        prepare(system, sup, X[0], t_span, {**options, "keep_log": False, "n_samples": 0})
+    for sysg in systems:
+        for name, sup in sups.items():
+            prepare(sysg, sup, X[0], t_span, {**options, "keep_log": False, "n_samples": 0})
     if workers is not None:
         _workers(workers)
     t_span = (float(t_span[0]), float(t_span[1]))
     names = list(sups)
     R = X.shape[0]
     n_chunks = -(-R // chunk)
-    key = _sweep_key(system, sups, X, t_span, engine, method, options)
-    ds = _open_or_create(store, names, X, t_span, key, chunk, n_chunks) if store is not None else \
-        _empty_dataset(names, X, t_span, key, chunk, n_chunks)
+    key = _sweep_key(system, sups, X, t_span, engine, method, options, params)
+    ds = _open_or_create(store, names, X, t_span, key, chunk, n_chunks, params) if store is not None else \
+        _empty_dataset(names, X, t_span, key, chunk, n_chunks, params)
+
+    def psl(sl):
+        return None if params is None else {k: v[sl] for k, v in params.items()}
     done = np.asarray(ds["done"].values)
     todo = [(k, c) for k in range(len(names)) for c in range(n_chunks) if not done[k, c]]
     skipped = len(names) * n_chunks - len(todo)
@@ -309,7 +335,7 @@ def sweep(
     if client is None:
         for k, c in todo:
             sl = span(c)
-            res = _run_chunk(system, sups[names[k]], X[sl], t_span, engine, method, workers, options)
+            res = _run_chunk(system, sups[names[k]], X[sl], t_span, engine, method, workers, options, psl(sl))
             _write_chunk(store, ds, k, c, sl, res)
             finished += 1
             if progress is not None:
@@ -323,7 +349,7 @@ def sweep(
         futs = {}
         for k, c in todo:
             sl = span(c)
-            f = client.submit(_run_chunk, sys_f, sups[names[k]], X[sl], t_span, engine, method, w, options,
+            f = client.submit(_run_chunk, sys_f, sups[names[k]], X[sl], t_span, engine, method, w, options, psl(sl),
                               pure=False)
             futs[f] = (k, c, sl)
         for f in as_completed(list(futs)):
