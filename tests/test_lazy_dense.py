@@ -142,3 +142,21 @@ def test_bad_flag_is_config_error(bad):
     with pytest.raises(ConfigError) as ei:
         sv.simulate(L.lorenz_system(False), sup, L.initial_state("ic7"), (0.0, 1.0), engine="numba", lazy_dense=bad)
     assert ei.value.field == "lazy_dense"
+
+
+# ------------------------------------------------------------------ random partitions and supervisors
+
+from hypothesis import given, settings  # noqa: E402
+
+from test_properties import MAX_SW, T_END, build, scenarios  # noqa: E402
+
+
+@settings(max_examples=300)
+@given(sc=scenarios())
+def test_random_partitions_identical(sc):
+    # property-test scenarios (tests/test_properties.py): 1-3 levels, random entry levels, hysteresis
+    # or dwell-time supervisors, scalar or rotating planar linear modes; long steps (loose tolerances)
+    system, sup, x0 = build(sc)
+    for kw in (dict(rtol=1e-10, atol=1e-13), dict(rtol=1e-5, atol=1e-8, max_step=None)):
+        _pair(system, sup, x0, (0.0, T_END), max_switches=MAX_SW, keep_log=True, n_samples=0, **kw)
+        _pair(system, sup, x0, (0.0, 4 * T_END), max_switches=MAX_SW, keep_log=False, **kw)
