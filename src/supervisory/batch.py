@@ -92,6 +92,12 @@ class BatchResult:
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
+def check_engine(engine) -> None:
+    """``ConfigError("engine")`` unless ``engine`` is ``"numba"`` or ``"scipy"``."""
+    if engine not in ("numba", "scipy"):
+        raise ConfigError("engine", f"unknown engine {engine!r}; choose 'numba' or 'scipy'")
+
+
 def _workers(workers) -> int:
     n = os.cpu_count() or 1
     if workers is None:
@@ -179,7 +185,10 @@ def parameter_groups(factory, params, x0s) -> tuple[dict[str, list], np.ndarray,
                                     "(e.g. supervisory.cases.lorenz.lorenz_system)")
     cols = _param_columns(params)
     R = len(next(iter(cols.values())))
-    X = np.asarray(x0s, dtype=float) if not isinstance(x0s, str) else x0s
+    try:
+        X = np.asarray(x0s, dtype=float)
+    except (TypeError, ValueError):
+        X = x0s  # initial_states names the field
     if isinstance(X, np.ndarray) and X.ndim == 1:
         X = np.tile(X, (R, 1))
     X = initial_states(X, None)
@@ -209,8 +218,7 @@ def _check(system, supervisor, x0, t_span, engine, method, workers, options) -> 
     """Everything :func:`_batch` validates, and the numba compile, without running (raises :class:`ConfigError`)."""
     from .engine.problem import prepare
 
-    if engine not in ("numba", "scipy"):
-        raise ConfigError("engine", f"unknown engine {engine!r}; choose 'numba' or 'scipy'")
+    check_engine(engine)
     _workers(workers)
     P = prepare(system, supervisor, x0, t_span, {**options, "keep_log": False, "n_samples": 0})
     if engine == "numba":
@@ -271,8 +279,7 @@ def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) ->
     from .engine.problem import prepare
 
     X = initial_states(x0s, system.n_state if isinstance(system, SwitchedSystem) else None)
-    if engine not in ("numba", "scipy"):
-        raise ConfigError("engine", f"unknown engine {engine!r}; choose 'numba' or 'scipy'")
+    check_engine(engine)
     nw = _workers(workers)
     opts = {**options, "keep_log": False, "n_samples": 0}
     P = prepare(system, supervisor, X[0], t_span, opts)

@@ -34,7 +34,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ._validate import initial_states, int_at_least
-from .batch import METRIC_NAMES, _workers, parameter_groups
+from .batch import METRIC_NAMES, _workers, check_engine, parameter_groups
 from .errors import ConfigError
 from .result import STATUS_NAMES
 from .supervisors import Supervisor
@@ -141,23 +141,18 @@ def _sweep_key(system, sups, X, t_span, engine, method, options, params=None) ->
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(X).tobytes())
     h.update(repr(X.shape).encode())
-    if params is not None:  # a factory: its code, its module and name, and every run's parameters
-        h.update(json.dumps(dict(factory=[_code_id(system), getattr(system, "__module__", ""),
-                                          getattr(system, "__qualname__", "")],
-                                 params={k: _stable_repr(v) for k, v in params.items()},
-                                 supervisors={k: _stable_repr(v) for k, v in sups.items()},
-                                 t_span=[float(t_span[0]), float(t_span[1])], engine=engine, method=str(method),
-                                 options={k: _stable_repr(v) for k, v in sorted(options.items())}),
-                            sort_keys=True).encode())
-        return h.hexdigest()
-    modes = {name: [_code_id(m.rhs), _code_id(m.control) if m.control is not None else None]
-             for name, m in system.modes.items()}
     desc = dict(t_span=[float(t_span[0]), float(t_span[1])], engine=engine, method=str(method),
-                options={k: _stable_repr(v) for k, v in sorted(options.items())}, modes=modes,
-                output=_code_id(system.output),
-                disturbance=None if system.disturbance is None else _code_id(system.disturbance),
-                n_state=int(system.n_state), params=_stable_repr(sorted((system.params or {}).items())),
+                options={k: _stable_repr(v) for k, v in sorted(options.items())},
                 supervisors={k: _stable_repr(v) for k, v in sups.items()})
+    if params is not None:  # a factory: its code, its module and name, and every run's parameters
+        desc.update(factory=[_code_id(system), getattr(system, "__module__", ""), getattr(system, "__qualname__", "")],
+                    params={k: _stable_repr(v) for k, v in params.items()})
+    else:
+        desc.update(modes={name: [_code_id(m.rhs), _code_id(m.control) if m.control is not None else None]
+                           for name, m in system.modes.items()},
+                    output=_code_id(system.output),
+                    disturbance=None if system.disturbance is None else _code_id(system.disturbance),
+                    n_state=int(system.n_state), params=_stable_repr(sorted((system.params or {}).items())))
     h.update(json.dumps(desc, sort_keys=True).encode())
     return h.hexdigest()
 
@@ -301,8 +296,7 @@ def sweep(
         raise ConfigError("client", f"must be a dask.distributed.Client (or None), got {type(client).__name__}")
     if progress is not None and not callable(progress):
         raise ConfigError("progress", "must be callable or None")
-    if engine not in ("numba", "scipy"):
-        raise ConfigError("engine", f"unknown engine {engine!r}; choose 'numba' or 'scipy'")
+    check_engine(engine)
     for k in ("keep_log", "n_samples", "t_eval"):
         if k in options:
             raise ConfigError(k, "a sweep keeps per-run metrics only (no samples, no switch log)")

@@ -734,21 +734,21 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 break
             ta = ts
             tb = t_new
+            # the interior points of the step (the same for the Hermite screen and the full dense output)
+            tl[0] = ta
+            for j in range(n_ev - 1):
+                tl[j + 1] = ta + (tb - ta) * frac[j]
+            tl[n_ev] = tb
             quiet = False
             if lazy and lz_ncal > 0 and lz_age < LZ_AGE and not settle_on and not (ie < nte and te[ie] <= tb):
                 # DOP853's 3 extra dense-output stages only where an interpolated value can matter: the
                 # interior points on the cubic Hermite part of the dense output first (its first 3 rows),
                 # the full dense output only if a guard, a peak, the blow-up level or a sample is within
                 # reach of them (_lazy_quiet), with the gap calibrated on a full step of this segment
-                rk.hermite_rows(h, y, y_new, K, ns, Fd, n)
-                tl[0] = ta
+                rk.hermite_rows(h, y, y_new, K, ns, Fd, 0, n)
                 svH[0] = s_prev
                 for j in range(n_ev):
-                    tj = ta + (tb - ta) * frac[j]
-                    if j == n_ev - 1:
-                        tj = tb
-                    tl[j + 1] = tj
-                    rk.hermite_eval(ta, h, y, Fd, tj, Xb[j + 1], n)
+                    rk.hermite_eval(ta, h, y, Fd, tl[j + 1], Xb[j + 1], n)
                 sysfn(5, m, float(n_ev), rk.ptr(Xbf1), rk.ptr(svH1))
                 h4 = h * h * h * h
                 quiet = _lazy_quiet(svH, Xb, n_ev, n, lo, hi, peak_y, blow, LZ_SF * lz_rs * h4)
@@ -772,15 +772,10 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     continue
                 h_prev = h_abs
                 # interior points of the dense output
-                tl[0] = ta
                 sv[0] = s_prev
                 jb = -1
                 for j in range(n_ev):
-                    tj = ta + (tb - ta) * frac[j]
-                    if j == n_ev - 1:
-                        tj = tb
-                    tl[j + 1] = tj
-                    rk.dense_eval(kind, ta, h, y, Fd, nF, tj, Xb[j + 1], n)
+                    rk.dense_eval(kind, ta, h, y, Fd, nF, tl[j + 1], Xb[j + 1], n)
                     if jb < 0:
                         for i in range(n):
                             if abs(Xb[j + 1, i]) > blow:

@@ -248,7 +248,6 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
     unknown = set(opts) - set(DEFAULTS)
     if unknown:
         raise ConfigError(sorted(unknown)[0], f"unknown option; known options are {sorted(DEFAULTS)}")
-    o = {**DEFAULTS, **opts}
     if not isinstance(system, SwitchedSystem):
         raise ConfigError("system", f"must be a SwitchedSystem, got {type(system).__name__}")
     if not isinstance(supervisor, Supervisor):

@@ -407,11 +407,8 @@ def dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, i0, i1, gen=False):
         return
     if kind == KIND_DOP853:
         S = K.shape[0]
+        hermite_rows(h, y_old, y_new, K, ns, F, i0, i1)
         for i in range(i0, i1):
-            dy = y_new[i] - y_old[i]
-            F[0, i] = dy
-            F[1, i] = h * K[0, i] - dy
-            F[2, i] = 2.0 * dy - h * (K[ns, i] + K[0, i])
             for r in range(4):
                 acc = 0.0
                 for j in range(S):
@@ -428,13 +425,13 @@ def dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, i0, i1, gen=False):
 
 
 @_jit_inline
-def hermite_rows(h, y_old, y_new, K, ns, F, nx):
-    """Rows 0-2 of DOP853's dense output for the components ``0..nx-1``: its cubic Hermite part.
+def hermite_rows(h, y_old, y_new, K, ns, F, i0, i1):
+    """Rows 0-2 of DOP853's dense output for the components ``i0..i1-1``: its cubic Hermite part.
 
-    The very formulas of :func:`dop853_rows` (and :func:`dense_rows`): they need no extra
-    stage (``K[0]`` and ``K[ns]`` are the derivatives at both ends of the step).
+    They need no extra stage (``K[0]`` and ``K[ns]`` are the derivatives at both ends of the
+    step); :func:`dense_rows` and :func:`dop853_rows` form the same rows with this function.
     """
-    for i in range(nx):
+    for i in range(i0, i1):
         dy = y_new[i] - y_old[i]
         F[0, i] = dy
         F[1, i] = h * K[0, i] - dy
@@ -670,11 +667,8 @@ def dop853_dense(sysfn, m, tail, t_old, h, y_old, y_new, K, F, work):
 @_jit_inline
 def dop853_rows(h, y_old, y_new, K, F, i0, i1):
     """Rows ``F[:, i0:i1]`` of DOP853's dense output (literal coefficients), once its 16 stages are in ``K``."""
+    hermite_rows(h, y_old, y_new, K, 12, F, i0, i1)
     for i in range(i0, i1):
-        dy = y_new[i] - y_old[i]
-        F[0, i] = dy
-        F[1, i] = h * K[0, i] - dy
-        F[2, i] = 2.0 * dy - h * (K[12, i] + K[0, i])
         F[3, i] = h * (-8.428938276109013 * K[0, i] + 0.5667149535193777 * K[5, i] + -3.0689499459498917 * K[6, i] + 2.38466765651207 * K[7, i] + 2.117034582445028 * K[8, i] + -0.871391583777973 * K[9, i] + 2.2404374302607883 * K[10, i] + 0.6315787787694688 * K[11, i] + -0.08899033645133331 * K[12, i] + 18.148505520854727 * K[13, i] + -9.194632392478356 * K[14, i] + -4.436036387594894 * K[15, i])
         F[4, i] = h * (10.427508642579134 * K[0, i] + 242.28349177525817 * K[5, i] + 165.20045171727028 * K[6, i] + -374.5467547226902 * K[7, i] + -22.113666853125306 * K[8, i] + 7.733432668472264 * K[9, i] + -30.674084731089398 * K[10, i] + -9.332130526430229 * K[11, i] + 15.697238121770845 * K[12, i] + -31.139403219565178 * K[13, i] + -9.35292435884448 * K[14, i] + 35.81684148639408 * K[15, i])
         F[5, i] = h * (19.985053242002433 * K[0, i] + -387.0373087493518 * K[5, i] + -189.17813819516758 * K[6, i] + 527.8081592054236 * K[7, i] + -11.57390253995963 * K[8, i] + 6.8812326946963 * K[9, i] + -1.0006050966910838 * K[10, i] + 0.7777137798053443 * K[11, i] + -2.778205752353508 * K[12, i] + -60.19669523126412 * K[13, i] + 84.32040550667716 * K[14, i] + 11.99229113618279 * K[15, i])
