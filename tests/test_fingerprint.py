@@ -282,3 +282,33 @@ def test_the_fingerprint_is_the_same_in_two_fresh_processes(tmp_path):
     c = _run(tmp_path, _SCRIPT, "2.0", seed="1").split()
     assert len(a) == 5 and a == b
     assert [x != y for x, y in zip(a, c)] == [True, True, True, False, False]
+
+
+_SWEEP = '''
+import sys
+import numpy as np
+import supervisory as sv
+
+def make(k):
+    def rhs(t, x, d): return (-k * x[0] - x[1], x[0] - k * x[1])
+    return rhs
+def out(x): return (x[0],)
+def system(k): return sv.SwitchedSystem({"a": sv.Mode(make(k)), "b": sv.Mode(make(k))}, out, 2)
+sup = {"h": sv.HysteresisSupervisor(sv.Partition([0.5], ["a", "b"], entry=0.9))}
+X = np.random.default_rng(0).uniform(-2, 2, (20, 2))
+try:
+    r = sv.sweep(system(float(sys.argv[1])), sup, X, (0.0, 10.0), chunk=10, store="m.zarr", engine="scipy")
+except sv.ConfigError as exc:
+    print("ConfigError", exc.field, str(exc).replace(chr(10), " "))
+else:
+    print("ok", r.chunks_run, r.chunks_skipped, float(r.dataset["J_e"].sum()))
+'''
+
+
+def test_a_changed_closure_value_is_refused_on_resume_in_another_process(tmp_path):
+    first = _run(tmp_path, _SWEEP, "0.1", seed="1").split()
+    assert first[:3] == ["ok", "2", "0"]
+    same = _run(tmp_path, _SWEEP, "0.1", seed="2").split()
+    assert same[:3] == ["ok", "0", "2"] and same[3] == first[3]  # resumed: nothing rerun, the same numbers
+    other = _run(tmp_path, _SWEEP, "2.0", seed="3")
+    assert other.startswith("ConfigError store") and "system changed" in other

@@ -182,6 +182,10 @@ def test_dask_cluster_gives_the_same_numbers(setup, local, tmp_path):
     (dict(keep_log=True), "keep_log"),
     (dict(t_span=(1.0, 0.0)), "t_span"),
     (dict(rtol=-1.0), "rtol"),
+    (dict(resume="yes"), "resume"),
+    (dict(resume=None), "resume"),
+    (dict(key=""), "key"),
+    (dict(key=3), "key"),
 ])
 def test_bad_input_is_a_config_error_naming_the_field(setup, kwargs, field):
     system, sups, X = setup
@@ -192,6 +196,141 @@ def test_bad_input_is_a_config_error_naming_the_field(setup, kwargs, field):
     with pytest.raises(sv.ConfigError) as e:
         sweep(args["system"], args["supervisor"], args["x0s"], args["t_span"], **{**KW, **kwargs})
     assert e.value.field == field
+
+
+# ----------------------------------------------------------------------------- the store's identity (D2)
+
+def _make(k):
+    def rhs(t, x, d):
+        return (-k * x[0] - x[1], x[0] - k * x[1])
+    return rhs
+
+
+def _out(x):
+    return (x[0],)
+
+
+def _small(k=0.1, rhs=None):
+    r = rhs if rhs is not None else _make(k)
+    return sv.SwitchedSystem({"a": sv.Mode(r), "b": sv.Mode(_make(2.0))}, _out, 2)
+
+
+SMALL_SUP = {"h": sv.HysteresisSupervisor(sv.Partition([0.5], ["a", "b"], entry=0.9))}
+SMALL_X = np.random.default_rng(0).uniform(-2, 2, (12, 2))
+SMALL = dict(chunk=6, engine="scipy")
+
+
+def test_a_changed_closure_dwell_callable_or_factory_global_is_refused(tmp_path):
+    store = str(tmp_path / "k.zarr")
+    first = sweep(_small(0.1), SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, **SMALL)
+    again = sweep(_small(0.1), SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, **SMALL)  # rebuilt, equal
+    assert again.chunks_skipped == 2 and again.info["identity"] == "fingerprint"
+    _same(again, first)
+    with pytest.raises(sv.ConfigError, match="system changed") as e:  # the repro of issue 11, D2
+        sweep(_small(2.0), SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, **SMALL)
+    assert e.value.field == "store"
+    # a dwell callable's closure
+    part = sv.Partition([0.5], ["a", "b"], entry=0.9)
+
+    def dwell(c):
+        return lambda q, s: c * (q + 1)
+    store2 = str(tmp_path / "dw.zarr")
+    sweep(_small(), {"d": sv.DwellTimeSupervisor(part, dwell(0.2))}, SMALL_X, (0.0, 5.0), store=store2, **SMALL)
+    assert sweep(_small(), {"d": sv.DwellTimeSupervisor(part, dwell(0.2))}, SMALL_X, (0.0, 5.0), store=store2,
+                 **SMALL).chunks_skipped == 2
+    with pytest.raises(sv.ConfigError, match=r"supervisor\['d'\] changed"):
+        sweep(_small(), {"d": sv.DwellTimeSupervisor(part, dwell(0.3))}, SMALL_X, (0.0, 5.0), store=store2, **SMALL)
+
+
+K_GLOBAL = {"k": 0.1}
+
+
+def _factory(k=0.1):
+    return _small(k * K_GLOBAL["k"] * 10.0)
+
+
+def test_a_factory_is_fingerprinted_with_the_globals_it_reads(tmp_path):
+    store = str(tmp_path / "f.zarr")
+    ks = np.repeat([0.1, 0.2], 6)
+    sweep(_factory, SMALL_SUP, SMALL_X[0], (0.0, 5.0), params={"k": ks}, store=store, **SMALL)
+    assert sweep(_factory, SMALL_SUP, SMALL_X[0], (0.0, 5.0), params={"k": ks}, store=store,
+                 **SMALL).chunks_skipped == 2
+    K_GLOBAL["k"] = 0.2
+    try:
+        with pytest.raises(sv.ConfigError, match="system changed"):
+            sweep(_factory, SMALL_SUP, SMALL_X[0], (0.0, 5.0), params={"k": ks}, store=store, **SMALL)
+    finally:
+        K_GLOBAL["k"] = 0.1
+    many = np.linspace(0.1, 0.2, 1200)  # a long parameter column: by content, not by its (abridged) repr
+    other = many.copy()
+    other[600] += 1e-9
+    X1 = np.tile(SMALL_X[0], (1200, 1))
+    from supervisory.sweep import _data_key
+
+    assert _data_key(_factory, SMALL_SUP, X1, (0, 1), "scipy", "DOP853", {}, {"k": many}) != \
+        _data_key(_factory, SMALL_SUP, X1, (0, 1), "scipy", "DOP853", {}, {"k": other})
+
+
+class _Counter:  # a mutable object read by the rhs: no stable fingerprint
+    def __init__(self):
+        self.k = 0.1
+
+
+COUNTER = _Counter()
+
+
+def _opaque_rhs(t, x, d):
+    return (-COUNTER.k * x[0] - x[1], x[0] - COUNTER.k * x[1])
+
+
+def test_without_a_fingerprint_a_new_store_works_and_resuming_needs_force(tmp_path):
+    store = str(tmp_path / "u.zarr")
+    system = _small(rhs=_opaque_rhs)
+    with pytest.warns(RuntimeWarning, match="resume='force'"):
+        first = sweep(system, SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, **SMALL)
+    assert first.chunks_run == 2 and first.info["identity"] == "none"
+    with pytest.raises(sv.ConfigError) as e:
+        sweep(system, SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, **SMALL)
+    msg = str(e.value)
+    assert e.value.field == "store" and "resume='force'" in msg and "COUNTER" in msg
+    with pytest.raises(sv.ConfigError) as e:  # a key cannot vouch for a store written without one
+        sweep(system, SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, key="v1", **SMALL)
+    assert e.value.field == "key"
+    forced = sweep(system, SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, resume="force", **SMALL)
+    assert forced.chunks_skipped == 2 and forced.info["resume"] == "force"
+    _same(forced, first)
+    assert sweep(system, SMALL_SUP, SMALL_X, (0.0, 10.0), **SMALL).chunks_run == 2  # no store: nothing to check
+
+
+def test_a_user_key_is_the_identity_of_the_functions(tmp_path):
+    store = str(tmp_path / "key.zarr")
+    system = _small(rhs=_opaque_rhs)
+    first = sweep(system, SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, key="model v1", **SMALL)
+    assert first.info["identity"] == "key"
+    again = sweep(system, SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, key="model v1", **SMALL)
+    assert again.chunks_skipped == 2
+    _same(again, first)
+    for kw in (dict(key="model v2"), {}):
+        with pytest.raises(sv.ConfigError, match="model v1") as e:
+            sweep(system, SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, **kw, **SMALL)
+        assert e.value.field == "key"
+    with pytest.raises(sv.ConfigError, match="different sweep"):  # the key replaces the functions only
+        sweep(system, SMALL_SUP, SMALL_X[:6], (0.0, 10.0), store=store, key="model v1", **SMALL)
+
+
+def test_force_resumes_other_functions_with_a_warning_but_not_other_data(tmp_path):
+    store = str(tmp_path / "force.zarr")
+    first = sweep(_small(0.1), SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, **SMALL)
+    with pytest.warns(RuntimeWarning, match="force"):
+        forced = sweep(_small(2.0), SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, resume="force", **SMALL)
+    _same(forced, first)  # the stored numbers, as documented: the caller's responsibility
+    for kw in (dict(x0s=SMALL_X[:6]), dict(t_span=(0.0, 5.0))):
+        with pytest.raises(sv.ConfigError, match="different sweep"):
+            sweep(_small(0.1), SMALL_SUP, kw.get("x0s", SMALL_X), kw.get("t_span", (0.0, 10.0)), store=store,
+                  resume="force", **SMALL)
+    with pytest.raises(sv.ConfigError) as e:
+        sweep(_small(0.1), SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, resume=False, **SMALL)
+    assert e.value.field == "resume"
 
 
 # ----------------------------------------------------------------------------- the command
