@@ -4,7 +4,8 @@ A sweep store (:func:`supervisory.sweep`) records the fingerprint of the system 
 supervisors it was written with, and refuses to resume with other ones; the numba engine can key
 its compile caches on the same digests.  A fingerprint is a SHA-256 hex string that is equal in
 every process for the same code and the same values: it never depends on ``id()``, memory
-addresses, hash randomisation or the order of a set.
+addresses, hash randomisation or the order of a set.  It does depend on the Python version
+(whose compiler writes the bytecode): another version gives other fingerprints.
 
 What a function's fingerprint covers
 ------------------------------------
