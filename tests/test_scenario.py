@@ -45,14 +45,18 @@ def test_lorenz_scenario_is_the_python_run():
     np.testing.assert_array_equal(r.switches.t, ref.switches.t)
 
 
-def test_factory_with_explicit_partition_is_the_case_run():
+def _factory_lorenz(factory="supervisory.cases.lorenz:lorenz_system", params="rho = 28.0"):
+    """LORENZ with the case replaced by a factory, and the partition and x0 a factory needs."""
     text = LORENZ.replace('case = "lorenz"\ndisturbed = false',
-                          'factory = "supervisory.cases.lorenz:lorenz_system"\ndisturbed = false\n'
-                          '[system.params]\nrho = 28.0')
+                          f'factory = "{factory}"\ndisturbed = false\n' + (f"[system.params]\n{params}" if params else ""))
     text = text.replace('entry_ratio = 0.95', 'levels = [0.1, 1.0, 5.0]\n'
                         'modes = ["no_control", "linear", "cancellation", "no_control"]\nentry_ratio = 0.95')
-    text = text.replace("[run]\n", "[run]\nx0 = [0.1, 0.0, 0.0, -1.0, 1.0, -1.0]\n")
-    a = run_scenario(load_scenario(text))
+    return text.replace("[run]\n", "[run]\nx0 = [0.1, 0.0, 0.0, -1.0, 1.0, -1.0]\n")
+
+
+def test_factory_with_explicit_partition_is_the_case_run():
+    text = _factory_lorenz()
+    a = run_scenario(load_scenario(text), trust=True)  # a factory: imported and called only when trusted
     b = run_scenario(load_scenario(LORENZ))
     assert a.metrics["J_e"] == b.metrics["J_e"] and a.metrics["n_switches"] == b.metrics["n_switches"]
 
@@ -142,9 +146,6 @@ def test_schema_errors_name_the_key(text, field):
     (("rtol = 1e-9", "rtol = 1e-9\nwobble = 3"), "scenario.run.options.wobble"),
     (("t_span = [0.0, 4.0]", "t_span = [4.0, 0.0]"), "scenario.run.t_span"),
     (("t_span = [0.0, 4.0]", "t_span = [0.0, 4.0]\nx0 = [1.0, 2.0]"), "scenario.run.x0"),
-    (('case = "lorenz"', 'factory = "supervisory.cases.lorenz:no_such_function"'), "scenario.system.factory"),
-    (('case = "lorenz"\ndisturbed = false', 'factory = "supervisory.cases.lorenz:initial_state"'),
-     "scenario.system.factory"),
     (('case = "lorenz"\ndisturbed = false', 'case = "lorenz"\n[system.params]\nwarp = 9'),
      "scenario.system.params.warp"),
 ])
@@ -152,8 +153,27 @@ def test_build_errors_name_the_key(edit, field):
     old, new = edit
     assert old in LORENZ
     with pytest.raises(sv.ConfigError) as e:
-        build_scenario(load_scenario(LORENZ.replace(old, new, 1)))
+        build_scenario(load_scenario(LORENZ.replace(old, new, 1)), trust=True)
     assert e.value.field == field
+
+
+@pytest.mark.parametrize("factory, params, field", [
+    ("supervisory.cases.lorenz:no_such_function", "", "scenario.system.factory"),
+    ("supervisory.cases.lorenz:initial_state", "", "scenario.system.disturbed"),  # its signature: no 'disturbed'
+    ("supervisory.cases.lorenz:lorenz_system", "warp = 9.0", "scenario.system.params.warp"),  # its own check
+    ("supervisory.cases.lorenz:lorenz_system", "", None),
+])
+def test_factory_errors_name_the_key(factory, params, field):
+    text = _factory_lorenz(factory, params)
+    with pytest.raises(sv.ConfigError) as e:
+        build_scenario(load_scenario(text))  # untrusted: refused whatever the factory
+    assert e.value.field == "scenario.system.factory" and "--trust" in str(e.value)
+    if field is None:
+        assert build_scenario(load_scenario(text), trust=True).system.n_state == 6
+        return
+    with pytest.raises(sv.ConfigError) as e:
+        build_scenario(load_scenario(text), trust=True)
+    assert e.value.field == field, str(e.value)
 
 
 def test_cli_run_json_and_errors(tmp_path, capsys):

@@ -640,12 +640,15 @@ def run(
     fmt: str = typer.Option("table", "--format", "-f", help="table, json, csv or markdown."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="For a scenario with a sweep table: a Dask scheduler "
                                             "address, or local:N (default: run here)."),
+    trust: bool = typer.Option(False, "--trust", help="Allow a factory system: import the module the file names and "
+                                                      "call its function (runs that code; see docs/scenarios.md, "
+                                                      "Security)."),
 ) -> None:
     """Run a TOML scenario: one simulation, or a sweep when the file has a sweep table."""
     fmt = _choice(fmt, FORMATS, "--format")
     from .scenario import build_scenario, load_scenario, run_scenario
 
-    built = build_scenario(load_scenario(file))
+    built = build_scenario(load_scenario(file), trust=trust)
     scn = built.scenario
     title = scn.name or file.name
     if scn.sweep is not None:
