@@ -352,3 +352,205 @@ def test_internal_error_is_one_line_exit_1(monkeypatch, capsys):
     assert cli.main(["bench"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "RuntimeError: boom second line" in err and "--debug" in err
+
+
+# ----------------------------------------------------------------------------- every user mistake: one line, exit 2
+
+SMALL = """
+[system]
+case = "lorenz"
+[supervisor]
+kind = "hysteresis"
+[run]
+t_span = [0.0, 0.2]
+engine = "scipy"
+[run.options]
+n_samples = 11
+"""
+SMALL_SWEEP = SMALL + """
+[sweep]
+runs = 2
+low = [0.1, 0.0, 0.0, -1.0, -1.0, -1.0]
+high = [0.1, 0.0, 0.0, 1.0, 1.0, 1.0]
+chunk = 2
+"""
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    """Scenario files, good and bad, in one directory."""
+    d = tmp_path_factory.mktemp("scenarios")
+    (d / "ok.toml").write_text(SMALL)
+    (d / "sweep.toml").write_text(SMALL_SWEEP)
+    (d / "empty.toml").write_text("")
+    (d / "binary.toml").write_bytes(b"\x7fELF\x02\x01\x01\x00\x00\x00\xd0\xff" * 64)
+    (d / "latin1.toml").write_bytes(b'name = "caf\xe9"\n' + SMALL.encode())
+    (d / "invalid.toml").write_text("[system\ncase = 1\n")
+    (d / "dup.toml").write_text(SMALL.replace('engine = "scipy"', 'engine = "scipy"\nengine = "numba"'))
+    (d / "max_switches.toml").write_text(SMALL + "max_switches = 1e20\n")
+    (d / "max_switches_int.toml").write_text(SMALL + "max_switches = 99999999999999999999999\n")
+    (d / "unknown.toml").write_text(SMALL + "wobble = 1\n")
+    (d / "factory.toml").write_text(
+        SMALL.replace('case = "lorenz"', f'factory = "os:system"\n[system.params]\ncommand = "touch {d / "pwned"}"')
+        .replace('kind = "hysteresis"', 'kind = "hysteresis"\nlevels = [1.0]\nmodes = ["a", "b"]')
+        .replace("[run]", "[run]\nx0 = [1.0]"))
+    (d / "deep.toml").write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    (d / "huge.toml").write_text("#" + "x" * 2_000_000 + "\n" + SMALL)
+    (d / "markup.toml").write_text('name = "[/bold] [link=x"\n' + SMALL)
+    (d / "a_dir.toml").mkdir()
+    return d
+
+
+def _one_line_exit_2(code: int, err: str, needle: str) -> None:
+    assert code == 2, (code, err)
+    assert err.count("\n") == 1 and err.endswith("\n"), err
+    assert err.startswith("error: ") and "Traceback" not in err and "usage:" not in err.lower(), err
+    assert "internal error" not in err, err
+    assert needle in err, (needle, err)
+
+
+# the issue's repros (D10), as a user runs them
+@pytest.mark.parametrize("args, needle", [
+    (["run", "/bin/ls"], "binary file"),
+    (["run", "{d}/sweep.toml", "--scheduler", "bogus"], "--scheduler"),
+    (["run", "{d}/sweep.toml", "--scheduler", "tcp://"], "--scheduler"),
+    (["sweep", "lorenz", "--runs", "2", "--scheduler", "bogus"], "--scheduler"),
+    (["sweep", "lorenz", "--runs", "2", "--scheduler", "tcp://"], "host and a port"),
+    (["run", "{d}/max_switches.toml"], "scenario.run.options.max_switches"),
+    (["bench", "--bogus"], "--bogus"),
+    (["run", "{d}/factory.toml"], "--trust"),
+    (["run", "{d}/a_dir.toml"], "directory"),
+])
+def test_issue_repros_one_line_exit_2(files, args, needle):
+    if args[1] == "/bin/ls" and not Path("/bin/ls").exists():
+        args = ["run", str(files / "binary.toml")]
+    proc = run(*[a.format(d=files) for a in args], timeout=120)
+    _one_line_exit_2(proc.returncode, proc.stderr, needle)
+    assert proc.stdout == ""
+    assert not (files / "pwned").exists()
+
+
+@pytest.mark.parametrize("args, needle", [
+    # run: files
+    (["run", "{d}/missing.toml"], "No such file"),
+    (["run", "{d}/a_dir.toml"], "directory"),
+    (["run", "{d}"], "directory"),
+    (["run", os.devnull], "not a regular file"),
+    (["run", "{d}/empty.toml"], "scenario.system"),
+    (["run", "{d}/binary.toml"], "binary file"),
+    (["run", "{d}/latin1.toml"], "not UTF-8"),
+    (["run", "{d}/invalid.toml"], "invalid TOML"),
+    (["run", "{d}/dup.toml"], "invalid TOML"),
+    (["run", "{d}/deep.toml"], "nested"),
+    (["run", "{d}/huge.toml"], "at most"),
+    (["run", "{d}/unknown.toml"], "scenario.run.options.wobble"),
+    (["run", "{d}/max_switches.toml"], "scenario.run.options.max_switches: must be an integer"),
+    (["run", "{d}/max_switches_int.toml"], "scenario.run.options.max_switches: must fit in a 64-bit"),
+    (["run", "{d}/factory.toml"], "--trust"),
+    (["run", "{d}/factory.toml", "--trust"], "standard library"),
+    # run: options
+    (["run"], "FILE"),
+    (["run", "{d}/ok.toml", "--bogus"], "--bogus"),
+    (["run", "{d}/ok.toml", "--format", "xml"], "--format"),
+    (["run", "{d}/ok.toml", "--format"], "--format"),
+    (["run", "{d}/ok.toml", "extra"], "extra"),
+    (["run", "{d}/ok.toml", "--scheduler", "local:1"], "[sweep]"),
+    (["run", "{d}/sweep.toml", "--scheduler", "bogus"], "--scheduler"),
+    (["run", "{d}/sweep.toml", "--scheduler", "tcp://"], "--scheduler"),
+    (["run", "{d}/sweep.toml", "--scheduler", "tcp://host"], "port"),
+    (["run", "{d}/sweep.toml", "--scheduler", "tcp://host:99999"], "port"),
+    (["run", "{d}/sweep.toml", "--scheduler", "http://host:80"], "--scheduler"),
+    (["run", "{d}/sweep.toml", "--scheduler", "local:0"], "local:N"),
+    (["run", "{d}/sweep.toml", "--scheduler", "local:100000"], "local:N"),
+    (["run", "{d}/sweep.toml", "--scheduler", "local:x"], "local:N"),
+    (["run", "{d}/sweep.toml", "--scheduler", ""], "--scheduler"),
+    # sweep
+    (["sweep"], "CASE"),
+    (["sweep", "mars"], "mars"),
+    (["sweep", "lorenz", "--runs", "0"], "--runs"),
+    (["sweep", "lorenz", "--runs", "abc"], "--runs"),
+    (["sweep", "lorenz", "--runs", "99999999999999999999"], "--runs"),
+    (["sweep", "lorenz", "--runs"], "--runs"),
+    (["sweep", "lorenz", "--seed", "-1"], "--seed"),
+    (["sweep", "lorenz", "--chunk", "0"], "--chunk"),
+    (["sweep", "lorenz", "--ratios", ","], "--ratios"),
+    (["sweep", "lorenz", "--ratios", "x"], "--ratios"),
+    (["sweep", "lorenz", "--engine", "gpu"], "--engine"),
+    (["sweep", "lorenz", "--format", "xml"], "--format"),
+    (["sweep", "lorenz", "--wobble"], "--wobble"),
+    (["sweep", "lorenz", "--runs", "2", "--scheduler", "bogus"], "--scheduler"),
+    (["sweep", "lorenz", "--runs", "2", "--horizon", "0.1", "--engine", "scipy", "--store", "/dev/null/x"],
+     "Not a directory"),
+    (["sweep", "lorenz", "--runs", "2", "--horizon", "0.1", "--engine", "scipy", "--store", "{d}"], "store"),
+    (["sweep", "lorenz", "--runs", "2", "--horizon", "nan", "--engine", "scipy"], "t_span"),
+    # reproduce / analyze / bench / top level
+    (["reproduce", "lorenz", "--out", "/dev/null/x"], "--out"),
+    (["reproduce", "lorenz", "--ensemble", "99999999999999999999999"], "--ensemble"),
+    (["reproduce", "lorenz", "--out"], "--out"),
+    (["analyze"], "CASE"),
+    (["analyze", "lorenz", "--format", "csv"], "--format"),
+    (["analyze", "lorenz", "--wobble"], "--wobble"),
+    (["bench", "--bogus"], "--bogus"),
+    (["bench", "--repeats", "x"], "--repeats"),
+    (["bench", "--repeats"], "--repeats"),
+    (["--bogus"], "--bogus"),
+    (["nosuchcommand"], "nosuchcommand"),
+    (["--debu"], "--debu"),
+])
+def test_every_mistake_is_one_line_exit_2(files, capsys, args, needle):
+    code = cli.main([a.format(d=files) for a in args])
+    out, err = capsys.readouterr()
+    _one_line_exit_2(code, err, needle)
+    assert out == ""
+    assert not (files / "pwned").exists()
+
+
+def test_unreadable_file_is_one_line(files, capsys, monkeypatch):
+    target = str(files / "ok.toml")
+    real_open = os.open
+
+    def fake_open(path, *a, **k):  # root reads anything: refuse this one file as a non-root user would be
+        if os.fspath(path) == target:
+            raise PermissionError(13, "Permission denied", target)
+        return real_open(path, *a, **k)
+
+    monkeypatch.setattr(os, "open", fake_open)
+    _one_line_exit_2(cli.main(["run", target]), capsys.readouterr().err, "Permission denied")
+
+
+def test_messages_escape_control_characters(capsys):
+    code = cli.main(["run", "--form\x1b[2J"])
+    err = capsys.readouterr().err
+    _one_line_exit_2(code, err, "--form")
+    assert "\x1b" not in err and "\\x1b" in err
+
+
+def test_rich_markup_in_a_name_is_printed_not_interpreted(files, capsys):
+    assert cli.main(["run", str(files / "markup.toml")]) == 0
+    assert "[/bold] [link=x" in capsys.readouterr().out
+
+
+def test_bench_help_still_works(capsys):
+    assert cli.main(["bench", "--help"]) == 0
+    assert "--repeats" in capsys.readouterr().out
+
+
+def test_bench_argparse_patch_is_scoped(monkeypatch):
+    """Only the bench parser's errors are turned into one line, and only while bench runs."""
+    import argparse
+
+    original = argparse.ArgumentParser.error
+    fake = types.ModuleType("supervisory.bench")
+
+    def main(argv):
+        other = argparse.ArgumentParser(prog="other")
+        with pytest.raises(SystemExit):
+            other.parse_args(["--x"])  # another parser: argparse's own behaviour
+        p = argparse.ArgumentParser(prog="supervisory bench")
+        p.parse_args(argv)
+        return 0
+
+    fake.main = main
+    monkeypatch.setitem(sys.modules, "supervisory.bench", fake)
+    assert cli.main(["bench", "--bogus"]) == 2
+    assert argparse.ArgumentParser.error is original

@@ -16,6 +16,7 @@ import csv
 import io
 import json
 import math
+import re
 import sys
 import traceback
 from pathlib import Path
@@ -86,6 +87,18 @@ def _ratios(text: str | None) -> tuple[float, ...] | None:
     if not vals:
         raise _UserError("--ratios: needs at least one entry ratio")
     return vals
+
+
+def _writable_dir(path: Path, option: str) -> None:
+    """Create ``path`` (a directory) now, so a bad ``--out`` fails before the runs, not after them."""
+    import os
+
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _UserError(f"{option}: cannot create the directory {str(path)!r}: {exc.strerror or exc}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise _UserError(f"{option}: the directory {str(path)!r} is not writable")
 
 
 def _console(stderr: bool = False):
@@ -425,7 +438,7 @@ def reproduce(
     convergence: bool = typer.Option(False, "--convergence", help="Lorenz: rerun at 100× tighter tolerances and "
                                                                  "report each cell's change."),
     ensemble: Optional[int] = typer.Option(
-        None, "--ensemble", help="Lorenz: runs per supervisory cell (median over ulp-perturbed initial states; "
+        None, "--ensemble", min=0, max=10**6, help="Lorenz: runs per supervisory cell (median over ulp-perturbed initial states; "
                                  "0 = the single run) [default: 64]."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Write PNG figures under --out."),
     disturbance: bool = typer.Option(True, "--disturbance/--no-disturbance",
@@ -439,6 +452,8 @@ def reproduce(
     if case == "pendulum" and (entry_sweep or convergence or sweep_ratios is not None or ensemble is not None):
         raise _UserError("--entry-sweep, --ratios, --convergence and --ensemble apply to the lorenz case only")
     out_dir = Path("out") / case if out is None else out
+    if figures:
+        _writable_dir(out_dir, "--out")
     from . import reproduce as R
 
     console = _console()
@@ -558,36 +573,63 @@ def _sweep_output(res, fmt: str, title: str, head: dict) -> None:
                   f"{res.info['scheduler']}, {res.info['wall_s']:.2f} s")
 
 
+_SCHEDULER_SCHEMES = ("tcp", "tls")
+_HOST = re.compile(r"[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?|\[[0-9A-Fa-f:.]+\]")
+
+
+def _scheduler(value: str | None) -> tuple[str, Any] | None:
+    """``--scheduler`` checked before any work: ``("local", N)``, ``("address", "tcp://host:port")`` or ``None``."""
+    if value is None:
+        return None
+    import os
+
+    v = value.strip()
+    usage = "give tcp://host:port (or tls://host:port) for a running Dask scheduler, or local:N"
+    if v.startswith("local:"):
+        try:
+            nw = int(v[6:])
+        except ValueError:
+            raise _UserError(f"--scheduler: local:N needs a number of workers, got {value!r}") from None
+        top = 4 * (os.cpu_count() or 1)
+        if not 1 <= nw <= top:
+            raise _UserError(f"--scheduler: local:N needs 1 <= N <= {top} (4 per CPU here), got {nw}")
+        return "local", nw
+    scheme, sep, rest = v.partition("://")
+    if not sep or scheme not in _SCHEDULER_SCHEMES:
+        raise _UserError(f"--scheduler: {value!r} is not a scheduler address; {usage}")
+    host, colon, port = rest.rpartition(":")
+    if not colon or not _HOST.fullmatch(host) or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise _UserError(f"--scheduler: {value!r} needs a host and a port 1..65535 ({scheme}://host:port); {usage}")
+    return "address", v
+
+
 def _dask_client(scheduler: str | None):
     """``(client, cluster)`` for ``--scheduler`` (``tcp://host:port`` or ``local:N``), or ``(None, None)``."""
-    if not scheduler:
+    spec = _scheduler(scheduler)
+    if spec is None:
         return None, None
     dd = _optional_module("distributed", "--scheduler")
-    if scheduler.startswith("local:"):
-        try:
-            nw = int(scheduler[6:])
-        except ValueError:
-            raise _UserError(f"--scheduler: local:N needs a number of workers, got {scheduler!r}") from None
-        if nw < 1:
-            raise _UserError(f"--scheduler: local:N needs N >= 1, got {nw}")
-        cluster = dd.LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=None)
+    kind, arg = spec
+    if kind == "local":
+        cluster = dd.LocalCluster(n_workers=arg, threads_per_worker=1, processes=True, dashboard_address=None)
         return dd.Client(cluster), cluster
     try:
-        return dd.Client(scheduler, timeout="10s"), None
-    except OSError as exc:
-        raise _UserError(f"--scheduler: cannot reach {scheduler!r} ({_one_line(exc)})") from None
+        return dd.Client(arg, timeout="10s"), None
+    except (OSError, ValueError, TypeError) as exc:
+        raise _UserError(f"--scheduler: cannot reach {arg!r} ({type(exc).__name__}: {_one_line(exc)})") from None
 
 
 @app.command()
 def sweep(
     case: str = typer.Argument(..., metavar="CASE", help="lorenz: master as in (7), slave uniform in [-15, 15]^3."),
-    runs: int = typer.Option(1000, "--runs", "-n", help="Number of initial states."),
+    runs: int = typer.Option(1000, "--runs", "-n", min=1, max=2**31 - 1, help="Number of initial states."),
     ratios: str = typer.Option("0.99", "--ratios", help="Entry ratios of the supervisors to compare, e.g. 0.95,0.99."),
     fixed: bool = typer.Option(False, "--fixed/--no-fixed", help="Also run the fixed cancellation and linear modes."),
     horizon: float = typer.Option(30.0, "--horizon", help="T: the runs cover [0, T]."),
     disturbance: bool = typer.Option(False, "--disturbance/--no-disturbance", help="Apply the disturbance (9)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the initial states."),
-    chunk: int = typer.Option(256, "--chunk", help="Runs per chunk (the unit of work and of the store)."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**63 - 1, help="Seed of the initial states."),
+    chunk: int = typer.Option(256, "--chunk", min=1, max=2**31 - 1,
+                              help="Runs per chunk (the unit of work and of the store)."),
     store: Optional[Path] = typer.Option(None, "--store", help="Zarr store: results chunk by chunk, resumable."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="A Dask scheduler address (tcp://host:port), "
                                             "or local:N for a local cluster of N worker processes (default: run here)."),
@@ -605,6 +647,7 @@ def sweep(
         raise _UserError("--ratios: give at least one entry ratio")
     if runs < 1:
         raise _UserError(f"--runs: must be at least 1, got {runs}")
+    _scheduler(scheduler)
     import numpy as np
 
     from .cases import lorenz as L
@@ -646,11 +689,16 @@ def run(
 ) -> None:
     """Run a TOML scenario: one simulation, or a sweep when the file has a sweep table."""
     fmt = _choice(fmt, FORMATS, "--format")
+    _scheduler(scheduler)
+    from rich.markup import escape
+
     from .scenario import build_scenario, load_scenario, run_scenario
 
-    built = build_scenario(load_scenario(file), trust=trust)
-    scn = built.scenario
-    title = scn.name or file.name
+    scn = load_scenario(file)
+    if scheduler and scn.sweep is None:
+        raise _UserError("--scheduler: only for a scenario with a [sweep] table")
+    built = build_scenario(scn, trust=trust)
+    title = escape(scn.name or file.name)
     if scn.sweep is not None:
         client, cluster = _dask_client(scheduler)
         try:
@@ -664,8 +712,6 @@ def run(
                 cluster.close()
         _sweep_output(res, fmt, title, dict(scenario=str(file), name=scn.name, runs=scn.sweep.runs))
         return
-    if scheduler:
-        raise _UserError("--scheduler: only for a scenario with a [sweep] table")
     with _Progress(f"{title}: simulating"):
         r = run_scenario(built)
     (sup_name,) = built.supervisors
@@ -685,7 +731,7 @@ def run(
     else:
         from rich.table import Table
 
-        t = Table(title=f"{title}: {r.status.value} ({r.message}), engine={scn.run.engine}")
+        t = Table(title=f"{title}: {r.status.value} ({escape(str(r.message))}), engine={scn.run.engine}")
         t.add_column("metric")
         t.add_column("value", justify="right")
         for k in keys:
@@ -701,8 +747,37 @@ def bench(
     """Run the benchmarks; all arguments are passed on to the benchmark runner (try `bench --help`)."""
     B = _optional_module("supervisory.bench", "bench")
 
-    code = B.main(list(ctx.args))
+    with _argparse_one_line("supervisory bench"):
+        code = B.main(list(ctx.args))
     raise typer.Exit(int(code or 0))
+
+
+class _argparse_one_line:
+    """While forwarding to an argparse ``main``: its usage errors (``prog`` only) become one-line user errors.
+
+    argparse prints its usage (several lines) and exits with 2; here ``ArgumentParser.error``
+    of the parser named ``prog`` raises :class:`_UserError` instead (other parsers are untouched).
+    """
+
+    def __init__(self, prog: str):
+        self.prog = prog
+
+    def __enter__(self):
+        import argparse
+
+        self.cls, self.original = argparse.ArgumentParser, argparse.ArgumentParser.error
+        prog, original = self.prog, self.original
+
+        def error(parser, message):
+            if parser.prog != prog:
+                return original(parser, message)
+            raise _UserError(f"{prog}: {message} (see {prog} --help)")
+
+        self.cls.error = error
+        return self
+
+    def __exit__(self, *exc):
+        self.cls.error = self.original
 
 
 # ----------------------------------------------------------------------------- entry point
@@ -726,8 +801,13 @@ def _is_usage_error(exc: BaseException) -> bool:
     return callable(getattr(exc, "format_message", None)) and isinstance(getattr(exc, "exit_code", None), int)
 
 
-def _one_line(msg: str) -> str:
-    return " ".join(str(msg).split())
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def _one_line(msg: Any) -> str:
+    """``msg`` on one line, control characters (terminal escapes) shown escaped."""
+    text = " ".join(str(msg).split())
+    return _CONTROL.sub(lambda m: repr(m.group())[1:-1], text)
 
 
 def main(argv: List[str] | None = None) -> int:
@@ -752,6 +832,11 @@ def main(argv: List[str] | None = None) -> int:
     except (typer.Abort, KeyboardInterrupt):
         err.write("error: interrupted\n")
         return 130
+    except SystemExit as exc:  # a forwarded main (bench) exiting, e.g. after --help
+        if exc.code is None or isinstance(exc.code, int):
+            return int(exc.code or 0)
+        err.write(f"error: {_one_line(exc.code)}\n")
+        return 1
     except _UserError as exc:
         if debug:
             traceback.print_exc()
@@ -767,6 +852,13 @@ def main(argv: List[str] | None = None) -> int:
             return 2
         if isinstance(exc, SupervisoryError):
             err.write(f"error: {_one_line(exc)}\n")
+            return 2
+        if isinstance(exc, OSError) and exc.filename is not None:  # a path the user gave: missing, a directory...
+            err.write(f"error: {_one_line(exc.filename)}: {_one_line(exc.strerror or exc)}\n")
+            return 2
+        if isinstance(exc, MemoryError):
+            err.write(f"error: out of memory: the request is too large for this machine"
+                      f"{' (' + _one_line(exc) + ')' if str(exc) else ''}\n")
             return 2
         err.write(f"error: internal error: {type(exc).__name__}: {_one_line(exc)}"
                   + ("" if debug else " (rerun with --debug for the traceback)") + "\n")
