@@ -306,8 +306,7 @@ def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) ->
             nsw[r] = int(res.metrics["n_switches"])
             code[r] = names.index(res.status.value)
             nst[r], nrhs[r], q0[r] = res.n_steps, res.n_rhs, res.initial_interval
-            qf[r] = res.interval[-1] if res.interval.shape[0] else (
-                res.switches.to_interval[-1] if len(res.switches) else res.initial_interval)
+            qf[r] = res.final_interval
         info = {"engine": "scipy", "method": str(method), "workers": 1}
     else:
         from .engine import numba_engine as ne
@@ -333,7 +332,7 @@ def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) ->
             try:
                 fo, io, x_last = ne.new_outputs(X.shape[1])
                 kern(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], Xc, a["atol"], a["levels"],
-                     a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], counter, out_f, out_i,
+                     a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], counter, out_f, out_i,
                      np.empty(nwork), fo, io, x_last)
             except BaseException as exc:  # pragma: no cover - re-raised below
                 errors.append(exc)
@@ -349,9 +348,6 @@ def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) ->
         if errors:
             raise errors[0]
         st = out_i[:, ne.I_STATUS]
-        if np.any(st == ne.ST_BAD_DWELL):
-            r = int(np.flatnonzero(st == ne.ST_BAD_DWELL)[0])
-            ne.status_message(P, out_f[r], out_i[r], a["method_name"])  # raises ConfigError
         T = P.t1 - P.t0
         tail = P.t1 - P.tail_start
         mets = {

@@ -174,6 +174,11 @@ def _global_names(code, out: set) -> set:
     return out
 
 
+def global_names(code) -> set:
+    """The names ``code`` (and the code nested in it) loads as globals."""
+    return _global_names(code, set())
+
+
 class _Walker:
     """One fingerprinting pass: a depth-first walk with cycle detection and a memo of finished subtrees.
 

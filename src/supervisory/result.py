@@ -24,6 +24,11 @@ class Status(str, Enum):
     """The step size collapsed (a stiff mode with an explicit method?); try an implicit method."""
     BLOW_UP = "blow_up"
     """The state exceeded the blow-up bound (finite escape time?)."""
+    USER_ERROR = "user_error"
+    """A user function failed after the start: it raised (the exception is ``info["exception"]``),
+    returned a result of another length than at ``(t0, x0)``, or a dwell function returned a dwell
+    time out of range.  ``info`` names the function, the time and the mode; the partial result up to
+    the last accepted step is kept."""
 
 
 STATUS_NAMES: tuple[str, ...] = tuple(s.value for s in Status)
@@ -105,6 +110,8 @@ class SimulationResult:
     initial_interval : int
     info : dict
         Engine, method, tolerances and, for failures, the failure time and mode.
+    final_interval : int
+        Active interval at the end of the run (kept also without samples or log).
     """
 
     t: np.ndarray
@@ -122,6 +129,7 @@ class SimulationResult:
     n_rhs: int
     initial_interval: int
     info: Mapping[str, Any] = field(default_factory=dict)
+    final_interval: int = -1
 
     @property
     def ok(self) -> bool:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Mapping
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -74,6 +74,13 @@ class SwitchedSystem:
         Optional ``disturbance(t) -> d`` (a 1-D array); ``None`` for no disturbance.
     params
         Free-form metadata (the case studies store their parameters here).
+    breakpoints
+        Declared discontinuities (like DifferentialEquations.jl's ``tstops``): a sequence of
+        times, or a callable ``breakpoints(t0, t1) -> times`` giving those of a span.  Every
+        integration segment ends exactly at the next breakpoint, and on each segment the user's
+        functions are evaluated at times one ulp inside a breakpoint that bounds it (their
+        one-sided values), so a jump or a pulse of the disturbance narrower than a step is never
+        stepped over.  Times outside the run's span are ignored (docs/numerics.md).
     """
 
     modes: Mapping[str, Mode]
@@ -81,6 +88,7 @@ class SwitchedSystem:
     n_state: int
     disturbance: Callable[[float], np.ndarray] | None = None
     params: Mapping[str, object] = field(default_factory=dict)
+    breakpoints: Sequence[float] | Callable[[float, float], Sequence[float]] | None = None
 
     def __post_init__(self):
         if not isinstance(self.modes, Mapping) or not self.modes:
@@ -100,6 +108,20 @@ class SwitchedSystem:
             raise ConfigError("system.n_state", f"must be a positive integer, got {self.n_state!r}")
         if self.disturbance is not None and not callable(self.disturbance):
             raise ConfigError("system.disturbance", "must be callable disturbance(t) or None")
+        bp = self.breakpoints
+        if bp is not None and not callable(bp):
+            if isinstance(bp, (str, bytes)):
+                raise ConfigError("system.breakpoints", f"must be times or a callable (t0, t1) -> times, got {bp!r}")
+            try:
+                a = np.asarray(bp, dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                raise ConfigError("system.breakpoints", "must be times (numbers) or a callable (t0, t1) -> times") from None
+            bad = np.flatnonzero(~np.isfinite(a))
+            if bad.size:
+                raise ConfigError(f"system.breakpoints[{bad[0]}]", f"must be finite, got {a[bad[0]]}")
+            a = np.unique(a)
+            a.setflags(write=False)
+            object.__setattr__(self, "breakpoints", a)
 
     @property
     def mode_names(self) -> tuple[str, ...]:
@@ -111,4 +133,5 @@ class SwitchedSystem:
 
     def with_disturbance(self, disturbance) -> "SwitchedSystem":
         """A copy of this system with another disturbance."""
-        return SwitchedSystem(dict(self.modes), self.output, self.n_state, disturbance, dict(self.params))
+        return SwitchedSystem(dict(self.modes), self.output, self.n_state, disturbance, dict(self.params),
+                              breakpoints=self.breakpoints)

@@ -47,20 +47,28 @@ def metrics_from(P: Problem, quad, peak_y, peak_u, switch_t, settle_t, t_final, 
     return m
 
 
+def _output_row(P: Problem, x) -> np.ndarray:
+    """The output at a sampled state (NaN where the output raises or changes its length there)."""
+    try:
+        y = np.asarray(P.system.output(x), dtype=float).reshape(-1)
+    except Exception:
+        return np.full(P.n_output, np.nan)
+    return y if y.shape[0] == P.n_output else np.full(P.n_output, np.nan)
+
+
 def build_result(P: Problem, *, samples_t, samples_x, samples_q, log, quad, peak_y, peak_u, settle_t,
                  t_final, status: Status, message: str, n_steps: int, n_rhs: int, q0: int, info: dict,
-                 n_switches=None) -> SimulationResult:
+                 n_switches=None, q_final: int = -1) -> SimulationResult:
     spec = P.spec
     ts = np.asarray(samples_t, dtype=float)
     xs = np.asarray(samples_x, dtype=float).reshape(len(ts), P.system.n_state)
     qs = np.asarray(samples_q, dtype=np.int64)
-    h = P.system.output
-    ys = np.array([np.asarray(h(x), dtype=float).reshape(-1) for x in xs]).reshape(len(ts), P.n_output)
+    ys = np.array([_output_row(P, x) for x in xs]).reshape(len(ts), P.n_output)
     ss = np.array([logic.norm2(y) for y in ys]) if len(ts) else np.zeros(0)
     names = tuple(spec.mode_names[spec.mode_index[q]] for q in qs)
     metrics = metrics_from(P, quad, peak_y, peak_u, log.t, settle_t, t_final, n_switches)
     return SimulationResult(
         t=ts, x=xs, y=ys, s=ss, interval=qs, mode=names, switches=log, metrics=metrics, status=status,
         message=message, t_span=(P.t0, P.t1), n_steps=int(n_steps), n_rhs=int(n_rhs), initial_interval=int(q0),
-        info=info,
+        info=info, final_interval=int(q_final),
     )

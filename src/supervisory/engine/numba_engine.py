@@ -35,7 +35,7 @@ from numba import types
 
 from ..errors import ConfigError
 from ..result import Status
-from . import logic
+from . import dense_check, frozen, logic
 from . import rk
 from ..result import SimulationResult, SwitchLog
 from .assemble import metrics_from
@@ -72,28 +72,33 @@ next_sample_level = _logic_jit("next_sample_level")
 norm2 = _logic_jit("norm2", inline=True)
 peak_candidate = _logic_jit("peak_candidate")
 peak_candidates = _logic_jit("peak_candidates", inline=True)
+dense_consistent = rk.cached_jit(inline="always")(dense_check.dense_consistent)
 
 KIND_FIXED = logic.KIND_FIXED
 KIND_HYSTERESIS = logic.KIND_HYSTERESIS
 KIND_DWELL = logic.KIND_DWELL
 
 # statuses (indices into _STATUS); ST_LOG_FULL is internal (the log is grown and the run resumed)
-ST_COMPLETED, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE, ST_BLOW_UP, ST_BAD_DWELL, ST_LOG_FULL = range(7)
-_STATUS = (Status.COMPLETED, Status.MAX_SWITCHES, Status.NON_FINITE, Status.STEP_SIZE, Status.BLOW_UP)
+ST_COMPLETED, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE, ST_BLOW_UP, ST_USER_ERROR, ST_LOG_FULL = range(7)
+_STATUS = (Status.COMPLETED, Status.MAX_SWITCHES, Status.NON_FINITE, Status.STEP_SIZE, Status.BLOW_UP,
+           Status.USER_ERROR)
 STATUS_NAMES = tuple(s.value for s in _STATUS)
+# what a user_error status is about (io[I_MSG]): a dwell time out of range, a result of the wrong length
+UE_DWELL, UE_LENGTH = 0, 1
 
 # float outputs
 F_J0, F_J1, F_J2, F_PEAK_Y, F_PEAK_U, F_SETTLE, F_TFINAL, F_TFAIL, F_TLAST, F_MINGAP, F_BADVAL, F_BADS = range(12)
 NFO = 12
-# int outputs
-I_STATUS, I_STEPS, I_RHS, I_Q0, I_NSW, I_NSAMP, I_FAILMODE, I_MSG, I_QFINAL, I_BADQ, I_NLOG = range(11)
-NIO = 11
+# int outputs (I_DENSE_REJECT: steps rejected because their dense output was inconsistent, engine/dense_check.py)
+(I_STATUS, I_STEPS, I_RHS, I_Q0, I_NSW, I_NSAMP, I_FAILMODE, I_MSG, I_QFINAL, I_BADQ, I_NLOG,
+ I_DENSE_REJECT) = range(12)
+NIO = 12
 # the saved state of a run stopped by a full log (after the outputs in ``fo`` / ``io``)
 (FS_T, FS_S, FS_LO, FS_HI, FS_DWELL_END, FS_LAST_SW, FS_MIN_GAP, FS_PEAK_Y, FS_PEAK_U, FS_SETTLE_T, FS_T_RUN,
  FS_H_PREV) = range(NFO, NFO + 12)
 NFO_ALL = NFO + 12
-I_RESUME, IS_Q, IS_TAIL, IS_LO_T, IS_HI_T, IS_NSW, IS_STEPS, IS_RHS, IS_IE = range(NIO, NIO + 9)
-NIO_ALL = NIO + 9
+I_RESUME, IS_Q, IS_TAIL, IS_LO_T, IS_HI_T, IS_NSW, IS_STEPS, IS_RHS, IS_IE, IS_IB = range(NIO, NIO + 10)
+NIO_ALL = NIO + 10
 # scalar options (``opt_f`` / ``opt_i`` of simulate_core)
 OF_T0, OF_T1, OF_RTOL, OF_MAX_STEP, OF_FIRST_STEP, OF_SETTLE, OF_TAIL, OF_BLOW, OF_ERR_EXP = range(9)
 NOF = 9
@@ -327,8 +332,10 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
             if math.isnan(T):
                 T = sysfn(3, q, s, rk.ptr(buf), rk.ptr(buf))
                 if not (math.isfinite(T) and T >= 0.0 and (T > 0.0 or q == 0)):
-                    status = ST_BAD_DWELL
+                    status = ST_USER_ERROR
+                    io[I_MSG] = UE_DWELL
                     io[I_BADQ] = q
+                    fo[F_TFAIL] = tnow
                     fo[F_BADVAL] = T
                     fo[F_BADS] = s
                     break
@@ -385,6 +392,16 @@ def _retry(t_bad, t_fail, ts, n_retry, max_step):
     n_retry += 1
     give_up = n_retry > 100 or not gap > 1e-12 * max(1.0, abs(ts))
     return t_bad, n_retry, give_up, min(max_step, 0.5 * gap)
+
+
+@_jit_inline
+def _length_error(seg, t_fail, m, fo, io):
+    """Record a user function's result of the wrong length (its code in ``seg``); returns ``ST_USER_ERROR``."""
+    fo[F_TFAIL] = t_fail
+    fo[F_BADVAL] = seg[rk.SEG_CODE]
+    io[I_FAILMODE] = m
+    io[I_MSG] = UE_LENGTH
+    return ST_USER_ERROR
 
 
 @_jit_inline
@@ -470,13 +487,14 @@ def _copy(dst, src, cnt):
 
 @_jit
 def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, entry, mode_index, has_ctrl,
-                  dwell, te, work, fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last, ys, ss):
+                  dwell, bps, te, work, fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last, ys, ss):
     """One run of the hybrid loop, written into the caller's arrays (nothing is allocated here).
 
     ``sysc``, ``sysj``: the addresses of the compiled ``sysfn`` (:func:`supervisory.engine.rk.fnval`).
     ``opt_f``, ``opt_i``: the scalar options (``OF_*``, ``OI_*``); ``first_step`` and
     ``settle`` are NaN when not given; ``dwell[q]`` is NaN where the dwell time comes
-    from ``sysfn(3, q, s)``.  ``work`` holds :func:`work_size` floats.  Results go to
+    from ``sysfn(3, q, s)``.  ``bps``: the declared breakpoints inside ``(t0, t1)``, increasing
+    (every segment ends at the next one).  ``work`` holds :func:`work_size` floats.  Results go to
     ``fo`` / ``io`` (``F_*``, ``I_*``), the log (room for ``log_t.shape[0]`` switches),
     the samples at ``te`` and their outputs ``ys`` / norms ``ss`` (``ys`` may have
     fewer rows than ``te``: then only those).
@@ -545,11 +563,14 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     o += n_ev
     svH = work[o:o + n_ev + 1]  # |y| at the interior points on the Hermite part (lazy dense output)
     o += n_ev + 1
+    seg = work[o:o + rk.SEG_SIZE]  # the segment descriptor of rk.eval_aug
+    o += rk.SEG_SIZE
     svH1 = svH[1:]
     Xbf1 = Xbf[N:]
     sv1 = sv[1:]
     cap = log_t.shape[0]
     nte = te.shape[0]
+    nbp = bps.shape[0]
     settle_on = not math.isnan(settle)
 
     if io[I_RESUME] != 0:
@@ -576,6 +597,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         n_steps = io[IS_STEPS]
         n_rhs = io[IS_RHS]
         ie = io[IS_IE]
+        ib = io[IS_IB]
         status = ST_COMPLETED
     else:
         for i in range(work.shape[0]):
@@ -605,6 +627,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         n_steps = 0
         n_rhs = 0
         ie = 0
+        ib = 0
         h_prev = math.nan
         peak_y = s_cur
         peak_u = sysfn(2, mode_index[q], t0, rk.ptr(z), rk.ptr(buf)) if has_ctrl[mode_index[q]] else 0.0
@@ -645,6 +668,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             io[IS_STEPS] = n_steps
             io[IS_RHS] = n_rhs
             io[IS_IE] = ie
+            io[IS_IB] = ib
             io[I_NSW] = nsw
             io[I_STATUS] = ST_LOG_FULL
             return
@@ -663,6 +687,17 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             nb_ = min(nb_, tail_start)
         if dwell_end > t:
             nb_ = min(nb_, dwell_end)
+        # declared breakpoints: the segment ends at the next one; the user's functions are evaluated
+        # one ulp inside a breakpoint that bounds the segment (their one-sided values there)
+        while ib < nbp and bps[ib] <= t:
+            ib += 1
+        seg[rk.SEG_TAIL] = 1.0 if tail_on else 0.0
+        seg[rk.SEG_TLO] = np.nextafter(t, math.inf) if (ib > 0 and bps[ib - 1] == t) else -math.inf
+        seg[rk.SEG_THI] = math.inf
+        seg[rk.SEG_CODE] = 0.0
+        if ib < nbp and bps[ib] <= nb_:
+            nb_ = bps[ib]
+            seg[rk.SEG_THI] = np.nextafter(nb_, -math.inf)
         # --- a fresh solver on [t, nb_]; a mode that fails (NaN/Inf) inside a step is restarted from the
         # last finite state with max_step half the distance to the failure (at most 100 restarts per
         # segment), so that the failure time is located, as in the scipy engine
@@ -675,6 +710,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         s_prev = s_cur
         switched = False
         nf_stop = False
+        dense_rejected = False  # the last step tried was rejected for an inconsistent dense output
         lz_ncal = 0  # calibrations of the lazy dense output in this segment (none: every step is full)
         lz_age = 0
         lz_rs = 0.0
@@ -683,7 +719,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             if need:
                 need = False
                 lz_ncal = 0  # a fresh solver (a segment's start or a restart after a failure): recalibrate
-                ok = rk.eval_aug(sysfn, m, tail_on, ts, y, f)
+                ok = rk.eval_aug(sysfn, m, seg, ts, y, f)
                 n_rhs += 1
                 if ok:
                     if not math.isnan(first_step):
@@ -694,22 +730,28 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                         # restart_step="previous": the step-size proposal of the last accepted step
                         h_abs = min(h_prev, nb_ - ts, ms)
                     else:
-                        h_abs, ok = rk.select_initial_step(sysfn, m, tail_on, ts, y, nb_, ms, f, order_e, rtol,
+                        h_abs, ok = rk.select_initial_step(sysfn, m, seg, ts, y, nb_, ms, f, order_e, rtol,
                                                            atol, wrk, work2)
                         n_rhs += 1
                         if not ok:
                             t_bad = min(t_bad, ts + h_abs)
                 else:
                     t_bad = min(t_bad, ts)
+                if not ok and seg[rk.SEG_CODE] != 0.0:
+                    status = _length_error(seg, ts if math.isinf(t_bad) else t_bad, m, fo, io)
+                    break
                 if not ok:
                     t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_bad, ts, n_retry, max_step)
                     if nf_stop:
                         break
                     need = True
                     continue
-            code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, tail_on, kind, ts, y, f, h_abs, nb_, ms, rtol,
+            code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, seg, kind, ts, y, f, h_abs, nb_, ms, rtol,
                                                      atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, wrk, gen)
             n_rhs += nev
+            if code == rk.STEP_NON_FINITE and seg[rk.SEG_CODE] != 0.0:
+                status = _length_error(seg, t_new, m, fo, io)
+                break
             if code == rk.STEP_NON_FINITE:
                 t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_new, ts, n_retry, max_step)
                 if nf_stop:
@@ -723,7 +765,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 status = ST_STEP_SIZE
                 fo[F_TFAIL] = ts
                 io[I_FAILMODE] = m
-                io[I_MSG] = 0
+                io[I_MSG] = 2 if dense_rejected else 0
                 break
             n_steps += 1
             if n_steps > max_steps:
@@ -761,15 +803,28 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 h_prev = h_abs
                 sv[n_ev] = svH[n_ev]  # (the full dense output's value too: both are y_old + (y_new - y_old))
             else:
-                ok, t_stage = rk.dense_prepare(sysfn, m, tail_on, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk, gen)
+                ok, t_stage = rk.dense_prepare(sysfn, m, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk, gen)
                 if kind == rk.KIND_DOP853:
                     n_rhs += S - ns - 1
+                if not ok and seg[rk.SEG_CODE] != 0.0:
+                    status = _length_error(seg, t_stage, m, fo, io)
+                    break
                 if not ok:  # DOP853's extra dense-output stages
                     t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_stage, ts, n_retry, max_step)
                     if nf_stop:
                         break
                     need = True
                     continue
+                if kind == rk.KIND_DOP853 and not dense_consistent(K, dense_check.N_MAIN_DOP853, S, h, y, y_new,
+                                                                   atol, rtol, N):
+                    # the extra stages saw what the step's main stages did not (a feature narrower than
+                    # the step): this interpolant is not used; the step is retried with half its size
+                    n_steps -= 1
+                    io[I_DENSE_REJECT] += 1
+                    dense_rejected = True
+                    h_abs = 0.5 * abs(h)
+                    continue
+                dense_rejected = False
                 h_prev = h_abs
                 # interior points of the dense output
                 sv[0] = s_prev
@@ -972,7 +1027,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
 
 @_jit
 def batch_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, entry, mode_index, has_ctrl,
-               dwell, counter, out_f, out_i, work, fo, io, x_last):
+               dwell, bps, counter, out_f, out_i, work, fo, io, x_last):
     """Runs of a batch (rows of ``X0``) without logs or samples, on one thread; fills rows of ``out_f`` / ``out_i``.
 
     Each thread takes the next run from the shared ``counter`` (an atomic increment), so
@@ -992,7 +1047,7 @@ def batch_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, 
             break
         io[I_RESUME] = 0
         simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0[r], atol, levels, entry, mode_index,
-                      has_ctrl, dwell, te, work, fo, io, logf, logi, logi, logf, te, sx, sq, x_last, sx, te)
+                      has_ctrl, dwell, bps, te, work, fo, io, logf, logi, logi, logf, te, sx, sq, x_last, sx, te)
         for k in range(NFO):
             out_f[r, k] = fo[k]
         for k in range(NIO):
@@ -1064,12 +1119,19 @@ def _cache_identity(fn):
 
 
 def _jitted(fn):
+    """A fresh numba dispatcher of ``fn`` (of its ``py_func`` for a dispatcher the user compiled).
+
+    Fresh, so that it freezes the current values of the globals and closure cells (a user's own
+    dispatcher may hold a copy compiled with older ones); cached on disk only when that is safe
+    (numba's index key covers the code and closure values, the source file stamp the rest, see
+    :func:`_cache_identity`).
+    """
     from numba.core.registry import CPUDispatcher
 
     if isinstance(fn, CPUDispatcher):
-        return fn
-    # a user function that can be cached safely is cached on disk (numba's index key covers its code and
-    # closure values; the source file stamp covers the rest, see _cache_identity)
+        py = fn.py_func
+        opts = {k: v for k, v in fn.targetoptions.items() if k in ("fastmath", "error_model", "boundscheck", "nogil")}
+        return nb.njit(cache=_cache_identity(py) is not None, **opts)(py)
     return nb.njit(cache=_cache_identity(fn) is not None)(fn)
 
 
@@ -1130,28 +1192,52 @@ def _as_floats(var, vk, w, indent):
         w(f"{indent}{var} = ({items}{',' if vk[1] == 1 else ''})")
 
 
-def _gen_source(n, used, ctrl_of, has_dwell, kinds):
+def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths):
+    """The source of the system function ``sysfn(op, m, t, zp, outp)`` (ops in the comments below).
+
+    ``lengths``: what the probe at ``(t0, x0)`` found (``"OUT"``, ``"DIST"``, ``"CTRL_<i>"``).  A result
+    returned as an array has its length checked on every evaluation (a tuple's is fixed by its type):
+    op 0 then fills its output with NaN and returns :func:`supervisory.engine.rk.length_code`, the
+    other ops return NaN, so that a result of another length can never be read or written out of bounds.
+    """
     L = []
     w = L.append
+
+    def check(var, key, fn, indent, op0):
+        # generated length check of an array result (nothing for a tuple: its length is its type)
+        if kinds[key][0] != "array":
+            return
+        w(f"{indent}if {var}.shape[0] != {lengths[key]}:")
+        if op0:
+            w(f"{indent}    for k in range({n + 3}):")
+            w(f"{indent}        out[k] = math.nan")
+            w(f"{indent}    return -(1.0 + {fn} + 4.0 * {var}.shape[0])")
+        else:
+            w(f"{indent}    return math.nan")
+
     # z and out are raw data pointers (no array structs, so no reference counting on the hot path)
     w("def sysfn(op, m, t, zp, outp):")
     w("    if op == 0:  # the right-hand side first: the hot path")
     w(f"        x = carray(zp, ({n},))")
     w(f"        out = carray(outp, ({n + 3},))")
     w("        d = DIST(t)")
+    check("d", "DIST", rk.FN_DISTURBANCE, "        ", True)
     w("        uu = 0.0")
     for j, i in enumerate(used):
         w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
         w(f"            dx = RHS_{i}(t, x, d)")
+        check("dx", f"RHS_{i}", rk.FN_RHS, "            ", True)
         for k in range(n):
             w(f"            out[{k}] = dx[{k}]")
         if ctrl_of[i]:
             w(f"            u = CTRL_{i}(t, x)")
+            check("u", f"CTRL_{i}", rk.FN_CONTROL, "            ", True)
             _sumsq("u", kinds[f"CTRL_{i}"], "uu", w, "            ")
     w("        else:")
     w("            for k in range(%d):" % n)
     w("                out[k] = math.nan")
     w("        y = OUT(x)")
+    check("y", "OUT", rk.FN_OUTPUT, "        ", True)
     w("        yy = 0.0")
     _sumsq("y", kinds["OUT"], "yy", w, "        ")
     w(f"        out[{n}] = yy")
@@ -1166,12 +1252,14 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds):
     w(f"        out = carray(outp, ({n + 3},))")
     w("    if op == 1:")
     w("        y = OUT(x)")
+    check("y", "OUT", rk.FN_OUTPUT, "        ", False)
     _as_floats("y", kinds["OUT"], w, "        ")
     w("        return NORM(y)")
     w("    elif op == 2:")
     for j, i in enumerate([i for i in used if ctrl_of[i]]):
         w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
         w(f"            u = CTRL_{i}(t, x)")
+        check("u", f"CTRL_{i}", rk.FN_CONTROL, "            ", False)
         _as_floats("u", kinds[f"CTRL_{i}"], w, "            ")
         w("            return NORM(u)")
     w("        return 0.0")
@@ -1179,6 +1267,10 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds):
     w("    elif op == 5:")
     w("        for j in range(int(t)):")
     w(f"            y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
+    if kinds["OUT"][0] == "array":
+        w(f"            if y.shape[0] != {lengths['OUT']}:")
+        w("                out[j] = math.nan")
+        w("                continue")
     _as_floats("y", kinds["OUT"], w, "            ")
     w("            out[j] = NORM(y)")
     w("        return 0.0")
@@ -1189,15 +1281,22 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds):
         w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
         w("            for j in range(1, int(t)):")
         w(f"                u = CTRL_{i}(out[j], z[j * {n + 3}:j * {n + 3} + {n}])")
+        check("u", f"CTRL_{i}", rk.FN_CONTROL, "                ", False)
         _as_floats("u", kinds[f"CTRL_{i}"], w, "                ")
         w("                v = NORM(u)")
         w("                if v > mx:")
         w("                    mx = v")
     w("        return mx")
+    # op 4: the output at a sample into outp[:n_output], returns |y|
     w("    elif op == 4:")
     w("        y = OUT(x)")
+    w(f"        o4 = carray(outp, ({lengths['OUT']},))")
+    if kinds["OUT"][0] == "array":
+        w(f"        if y.shape[0] != {lengths['OUT']}:")
+        w(f"            for k in range({lengths['OUT']}):")
+        w("                o4[k] = math.nan")
+        w("            return math.nan")
     _as_floats("y", kinds["OUT"], w, "        ")
-    w("        o4 = carray(outp, (len(y),))")
     w("        for k in range(len(y)):")
     w("            o4[k] = y[k]")
     w("        return NORM(y)")
@@ -1264,6 +1363,10 @@ def _sysfn_file(src, fns, kinds, stamp):
     return path
 
 
+_KIND_FIELDS = {"OUT": "system.output", "DIST": "system.disturbance", "RHS_": "system.modes[..].rhs",
+                "CTRL": "system.modes[..].control"}
+
+
 def compile_system(P: Problem):
     """The compiled ``sysfn`` of ``P``'s system (cached per set of user functions)."""
     system = P.system
@@ -1276,11 +1379,14 @@ def compile_system(P: Problem):
     for i in used:
         md = system.modes[names[i]]
         fns += [md.rhs, md.control]
-    key = (P.system.n_state, tuple(used), tuple(id(f) for f in fns))
+    key = (P.system.n_state, tuple(used), tuple(id(f) for f in fns), P.n_output, P.n_disturbance,
+           tuple(P.control_lengths))
     with _SYS_LOCK:
         hit = _SYS_CACHE.get(key)
-        if hit is not None and all(a is b for a, b in zip(hit[1], fns)):
+        # reused only while the values numba froze into it (globals, closure cells, defaults) are unchanged
+        if hit is not None and all(a is b for a, b in zip(hit[1], fns)) and hit[2].unchanged():
             return hit[0]
+        frozen_now = frozen.snapshot(fns)
         t_start = time.perf_counter()
         n = system.n_state
         g: dict[str, Any] = {"math": math, "np": np, "carray": nb.carray}
@@ -1288,12 +1394,15 @@ def compile_system(P: Problem):
         g["OUT"], rt = _compile_user(system.output, (_A1C,), "system.output")
         kinds["OUT"] = _vector_kind(rt)
         g["DIST"], d_type = _compile_user(dist, (_F8,), "system.disturbance")
+        kinds["DIST"] = _vector_kind(d_type) or ("array", None)
         g["NORM"] = norm2 if norm2 is not None else _norm_sqrt
         ctrl_of = {}
+        rhs_kinds = {}
         for i in used:
             md = system.modes[names[i]]
             g[f"RHS_{i}"], rt = _compile_user(md.rhs, (_F8, _A1C, d_type), f"system.modes[{names[i]!r}].rhs")
             vk = _vector_kind(rt)
+            rhs_kinds[i] = vk
             if vk[0] == "tuple" and vk[1] != n:
                 raise ConfigError(f"system.modes[{names[i]!r}].rhs", f"returns {vk[1]} values, the state has {n}")
             ctrl_of[i] = md.control is not None
@@ -1302,7 +1411,15 @@ def compile_system(P: Problem):
                 kinds[f"CTRL_{i}"] = _vector_kind(rt)
         if dwell_fn is not None:
             g["DWELL"], _ = _compile_user(dwell_fn, (types.int64, _F8), "supervisor.dwell", want_array=False)
-        src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds)
+        for i in used:
+            kinds[f"RHS_{i}"] = rhs_kinds[i]
+        lengths = {"OUT": P.n_output, "DIST": P.n_disturbance, **{f"RHS_{i}": n for i in used},
+                   **{f"CTRL_{i}": int(P.control_lengths[i]) for i in used if ctrl_of[i]}}
+        for fname_, vk in kinds.items():
+            if vk[0] == "tuple" and fname_ in lengths and vk[1] != lengths[fname_]:
+                raise ConfigError(_KIND_FIELDS.get(fname_[:4], "system"), f"returns {vk[1]} values in numba, "
+                                  f"{lengths[fname_]} in Python at (t0, x0)")
+        src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds, lengths)
         fname = _sysfn_file(src, fns, kinds, rk.ENGINE_STAMP)
         cache = fname is not None
         if fname is None:
@@ -1323,7 +1440,7 @@ def compile_system(P: Problem):
                                         f"{str(exc).strip().splitlines()[0][:200]}); use engine='scipy'") from None
         _addresses(sysfn)
         COMPILE_STATS["system"] = time.perf_counter() - t_start
-        _SYS_CACHE[key] = (sysfn, fns)
+        _SYS_CACHE[key] = (sysfn, fns, frozen_now)
         return sysfn
 
 
@@ -1401,7 +1518,8 @@ def prepare_arrays(P: Problem, method: str) -> dict:
     opt_i[OI_LAZY] = 1 if P.lazy_dense else 0
     levels, entry, mode_index, has_ctrl, dwell = _spec_arrays(P)
     return dict(tab=tab, opt_f=opt_f, opt_i=opt_i, atol=atol, levels=levels, entry=entry, mode_index=mode_index,
-                has_ctrl=has_ctrl, dwell=dwell, method_name=name, kind=kind, ns=ns, n_ev=int(P.event_points))
+                has_ctrl=has_ctrl, dwell=dwell, bps=np.array(P.breakpoints, float), method_name=name, kind=kind, ns=ns,
+                n_ev=int(P.event_points))
 
 
 def work_size(a: dict, n: int) -> int:
@@ -1411,14 +1529,14 @@ def work_size(a: dict, n: int) -> int:
     S = A.shape[0]
     nF = 7 if a["kind"] == rk.KIND_DOP853 else a["tab"][5].shape[1]
     n_ev = a["n_ev"]
-    return S * N + nF * N + 8 * N + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1)
+    return S * N + nF * N + 8 * N + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1) + rk.SEG_SIZE
 
 
 _I8 = types.int64
 _A2 = types.float64[:, ::1]
 _AI = types.int64[::1]
 _TAB = (_A2, _A1, _A1, _A1, _A1, _A2)
-_PROB = (_A1, _AI, _A1, _A1, _A1, _A1, _AI, types.boolean[::1], _A1)  # opt_f, opt_i, x0, atol, ..., dwell
+_PROB = (_A1, _AI, _A1, _A1, _A1, _A1, _AI, types.boolean[::1], _A1, _A1)  # opt_f, opt_i, x0, atol, ..., dwell, bps
 CORE_SIG = (_I8, _I8) + _TAB + _PROB + (_A1, _A1, _A1, _AI, _A1, _AI, _AI, _A1, _A1, _A2, _AI, _A1, _A2, _A1)
 BATCH_SIG = ((_I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, types.int64[:, ::1], _A1, _A1, _AI, _A1))
 
@@ -1476,12 +1594,22 @@ def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, d
     mname = names[int(io[I_FAILMODE])] if 0 <= int(io[I_FAILMODE]) < len(names) else "?"
     msg = int(io[I_MSG])
     tf = float(fo[F_TFAIL])
-    if st == ST_BAD_DWELL:
-        q = int(io[I_BADQ])
-        from ..supervisors import _check_dwell_value
-
-        _check_dwell_value(float(fo[F_BADVAL]), f"dwell({q}, {float(fo[F_BADS]):g})", allow_zero=(q == 0))
-        raise ConfigError(f"dwell({q}, {float(fo[F_BADS]):g})", f"invalid dwell time {float(fo[F_BADVAL])!r}")
+    if st == ST_USER_ERROR:
+        if msg == UE_DWELL:
+            q = int(io[I_BADQ])
+            sb = float(fo[F_BADS])
+            v = float(fo[F_BADVAL])
+            return (Status.USER_ERROR,
+                    f"supervisor.dwell({q}, {sb:.17g}) returned {v!r} at t={tf:.17g}: a dwell time must be finite "
+                    f"and > 0 (only T_0 may be 0, Remark 3)",
+                    {"t_fail": tf, "function": "supervisor.dwell", "interval": q, "s": sb, "value": v})
+        fn, got = rk.decode_length_code(float(fo[F_BADVAL]))
+        field = _length_field(P, fn, mname)
+        want = _expected_length(P, fn, int(io[I_FAILMODE]))
+        return (Status.USER_ERROR,
+                f"{field} returned {got} values at t={tf:.17g} (mode {mname!r}), {want} at (t0, x0): a user "
+                f"function must keep the length of its result", {"t_fail": tf, "mode": mname, "function": field,
+                                                                 "length": got, "expected_length": want})
     if st == ST_COMPLETED:
         return Status.COMPLETED, "reached the horizon", {}
     if st == ST_MAX_SWITCHES:
@@ -1502,12 +1630,40 @@ def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, d
             return (Status.STEP_SIZE, f"step limit max_steps={P.max_steps} reached at t={tf:.17g} in mode "
                     f"{mname!r} ({method_name}); the mode may be stiff: try an implicit method such as "
                     f"method='BDF' or 'Radau' (engine='scipy')", {"t_fail": tf, "mode": mname})
+        if msg == 2:
+            return (Status.STEP_SIZE,
+                    f"step size collapsed at t={tf:.17g} in mode {mname!r} ({method_name}): the dense output stayed "
+                    f"inconsistent with its step (a feature of the right-hand side narrower than the step?); declare "
+                    f"the times of jumps and pulses as SwitchedSystem(breakpoints=...)",
+                    {"t_fail": tf, "mode": mname})
         return (Status.STEP_SIZE,
                 f"step size collapsed at t={tf:.17g} in mode {mname!r} ({method_name}); the mode may be stiff: try "
                 f"an implicit method such as method='BDF' or 'Radau' (engine='scipy')",
                 {"t_fail": tf, "mode": mname})
     return (Status.BLOW_UP, f"|x| exceeded blow_up={P.blow_up:g} near t={tf:.17g} in mode {mname!r}",
             {"t_fail": tf, "mode": mname})
+
+
+def _length_field(P: Problem, fn: int, mname: str) -> str:
+    """The user function a length code names, as the field of the system."""
+    if fn == rk.FN_RHS:
+        return f"system.modes[{mname!r}].rhs"
+    if fn == rk.FN_CONTROL:
+        return f"system.modes[{mname!r}].control"
+    if fn == rk.FN_OUTPUT:
+        return "system.output"
+    return "system.disturbance"
+
+
+def _expected_length(P: Problem, fn: int, m: int) -> int:
+    """The length the probe at ``(t0, x0)`` found for the function a length code names."""
+    if fn == rk.FN_RHS:
+        return P.system.n_state
+    if fn == rk.FN_CONTROL:
+        return int(P.control_lengths[m]) if m < len(P.control_lengths) else -1
+    if fn == rk.FN_OUTPUT:
+        return P.n_output
+    return P.n_disturbance
 
 
 def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
@@ -1531,7 +1687,7 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     log = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap))
     while True:
         core(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], x0, a["atol"], a["levels"], a["entry"],
-             a["mode_index"], a["has_ctrl"], a["dwell"], te, work, fo, io, log[0], log[1], log[2], log[3], samp_t,
+             a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], te, work, fo, io, log[0], log[1], log[2], log[3], samp_t,
              samp_x, samp_q, x_last, ys, ss)
         if io[I_STATUS] != ST_LOG_FULL:
             return fo, io, log, samp_t, samp_x, samp_q, x_last
@@ -1575,6 +1731,7 @@ def run(P: Problem, method: str = "DOP853"):
     status, message, info = status_message(P, fo, io, a["method_name"])
     if status == Status.NON_FINITE and int(io[I_MSG]) == 1:
         info["x_last"] = np.array(x_last)
+    info["dense_rejections"] = int(io[I_DENSE_REJECT])
     nl = int(io[I_NLOG])
     spec = P.spec
     by_q = _mode_names_by_interval(spec)
@@ -1598,7 +1755,7 @@ def run(P: Problem, method: str = "DOP853"):
     return SimulationResult(
         t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(by_q[qs].tolist()), switches=log,
         metrics=metrics, status=status, message=message, t_span=(P.t0, P.t1), n_steps=int(io[I_STEPS]),
-        n_rhs=int(io[I_RHS]), initial_interval=int(io[I_Q0]), info=info,
+        n_rhs=int(io[I_RHS]), initial_interval=int(io[I_Q0]), info=info, final_interval=int(io[I_QFINAL]),
     )
 
 

@@ -8,7 +8,7 @@ shapes of what the user's functions return at ``(t_0, x_0)``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -35,6 +35,9 @@ DEFAULTS = dict(
     restart_step="previous",
     lazy_dense=True,
 )
+
+INT_LIMIT = 2 ** 62
+"""The largest ``max_switches`` / ``max_steps`` kept as given (larger ones are capped to it: no limit in practice)."""
 
 RESTART_STEPS = ("select", "previous")
 """Values of the ``restart_step`` option: the first step size after a switch (see :class:`Problem`)."""
@@ -75,8 +78,13 @@ class Problem:
     """Numba engine, DOP853: evaluate the three extra dense-output stages only on steps where an
     interpolated value can matter (a guard, a peak, the blow-up level or a sample within reach of
     the interior points on the dense output's cubic Hermite part); ``False`` evaluates them on
-    every step.  The results are the same either way (tests/test_lazy_dense.py); the scipy
-    engine ignores the option (scipy forms its dense output itself)."""
+    every step.  The results are the same either way wherever both paths see the same stages
+    (docs/engines.md); the scipy engine ignores the option (scipy forms its dense output itself)."""
+    breakpoints: np.ndarray = field(default_factory=lambda: _NO_BREAKPOINTS)
+    """The system's declared breakpoints inside ``(t0, t1)``, increasing and distinct (read-only):
+    every integration segment ends at the next one (docs/numerics.md)."""
+    control_lengths: tuple = ()
+    """The length of each mode's control at ``(t0, x0)`` (by mode index; 0 without control)."""
 
 
 def _as_float(v, field):
@@ -103,6 +111,8 @@ def _flag(v, field):
 
 
 def _vector(value, field, n=None):
+    if np.iscomplexobj(value):
+        raise ConfigError(field, "returned complex values; the state, output and control are real")
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -132,7 +142,7 @@ def _probe(value, field, n=None, allow_empty=False, finite=False) -> int:
 
     A tuple of Python floats (what fast user functions return) is checked without numpy.
     """
-    if type(value) is tuple and set(map(type, value)) <= _FLOAT_TYPES:
+    if type(value) is tuple and set(map(type, value)) <= _FLOAT_TYPES:  # (complex is no float type)
         k = len(value)
         if n is not None and k != n:
             raise ConfigError(field, f"must have shape ({n},), got ({k},)")
@@ -197,8 +207,9 @@ def _options(o: dict[str, Any], n: int, t0: float, t1: float) -> tuple:
     atol = validate_tolerance(o["atol"], "atol", n)
     max_step = math.inf if o["max_step"] is None else _positive(o["max_step"], "max_step", allow_inf=True)
     first_step = None if o["first_step"] is None else _positive(o["first_step"], "first_step")
-    max_switches = _int_at_least(o["max_switches"], "max_switches", 0)
-    max_steps = _int_at_least(o["max_steps"], "max_steps", 1)
+    # limits beyond 2**62 are no limit in practice; capped so that they fit the engines' int64 counters
+    max_switches = min(_int_at_least(o["max_switches"], "max_switches", 0), INT_LIMIT)
+    max_steps = min(_int_at_least(o["max_steps"], "max_steps", 1), INT_LIMIT)
     event_points = _int_at_least(o["event_points"], "event_points", 1)
     blow_up = _positive(o["blow_up"], "blow_up", allow_inf=True)
     settle = None if o["settle_level"] is None else _positive(o["settle_level"], "settle_level")
@@ -280,8 +291,11 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
     (rtol, atol, max_step, first_step, max_switches, max_steps, event_points, blow_up, settle, tail_start, te,
      keep_log, restart_step, lazy_dense) = _cached_options(opts, n, t0, t1)
 
-    # probe the user's functions once at (t0, x0)
-    dist = system.disturbance_fn()
+    breakpoints = _breakpoints(system, t0, t1)
+
+    # probe the user's functions once at (t0, x0); a numba-compiled function is probed through its Python
+    # version (Python checks its indices: an rhs reading x[n] fails here, not silently in compiled code)
+    dist = _python_version(system.disturbance_fn())
     try:
         d0 = dist(t0)
     except Exception as exc:
@@ -289,26 +303,28 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
     _probe(d0, "system.disturbance(t0)", allow_empty=system.disturbance is None, finite=True)
     d0 = np.asarray(d0, dtype=float).reshape(-1)
     try:
-        y0 = system.output(x0a)
+        y0 = _python_version(system.output)(x0a)
     except Exception as exc:
         raise ConfigError("system.output", f"raised {type(exc).__name__} at x0: {exc}") from exc
     n_output = _probe(y0, "system.output(x0)", finite=True)
     n_control = 0
+    control_lengths = [0] * len(spec.mode_names)
     used = sorted(set(int(i) for i in spec.mode_index))
     for i in used:
         name = spec.mode_names[i]
         mode = system.modes[name]
         try:
-            dx = mode.rhs(t0, x0a.copy(), d0)
+            dx = _python_version(mode.rhs)(t0, x0a.copy(), d0)
         except Exception as exc:
             raise ConfigError(f"system.modes[{name!r}].rhs", f"raised {type(exc).__name__} at (t0, x0): {exc}") from exc
         _probe(dx, f"system.modes[{name!r}].rhs(t0, x0, d)", n)
         if mode.control is not None:
             try:
-                u = mode.control(t0, x0a.copy())
+                u = _python_version(mode.control)(t0, x0a.copy())
             except Exception as exc:
                 raise ConfigError(f"system.modes[{name!r}].control", f"raised {type(exc).__name__}: {exc}") from exc
-            n_control = max(n_control, _probe(u, f"system.modes[{name!r}].control(t0, x0)"))
+            control_lengths[i] = _probe(u, f"system.modes[{name!r}].control(t0, x0)")
+            n_control = max(n_control, control_lengths[i])
     if spec.kind != 0 and spec.dwell_fn is not None:
         pass  # probed when the supervisor was built
 
@@ -336,7 +352,55 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: di
         keep_log=keep_log,
         restart_step=restart_step,
         lazy_dense=lazy_dense,
+        breakpoints=breakpoints,
+        control_lengths=tuple(control_lengths),
     )
+
+
+def _python_version(fn):
+    """The Python function behind a numba dispatcher (``fn`` itself otherwise)."""
+    py = getattr(fn, "py_func", None)
+    return py if callable(py) and type(fn).__module__.startswith("numba") else fn
+
+
+_NO_BREAKPOINTS = np.zeros(0)
+_NO_BREAKPOINTS.setflags(write=False)
+
+
+def _breakpoints(system: SwitchedSystem, t0: float, t1: float) -> np.ndarray:
+    """The system's declared breakpoints strictly inside ``(t0, t1)``, increasing, distinct, read-only."""
+    bp = system.breakpoints
+    if bp is None:
+        return _NO_BREAKPOINTS
+    if callable(bp):
+        try:
+            bp = bp(t0, t1)
+        except Exception as exc:
+            raise ConfigError("system.breakpoints", f"raised {type(exc).__name__} for the span ({t0}, {t1}): "
+                                                    f"{exc}") from exc
+    a = _times(bp, "system.breakpoints")
+    a = np.unique(a[(a > t0) & (a < t1)])
+    a = np.ascontiguousarray(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _times(value, field) -> np.ndarray:
+    """A 1-D array of finite times (any order), or :class:`ConfigError` naming ``field``."""
+    if isinstance(value, (str, bytes)):
+        raise ConfigError(field, f"must be times (numbers) or a callable (t0, t1) -> times, got {value!r}")
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(field, "must be times (numbers) or a callable (t0, t1) -> times") from None
+    if a.ndim == 0:
+        a = a.reshape(1)
+    if a.ndim != 1:
+        raise ConfigError(field, f"must be a 1-D sequence of times, got shape {a.shape}")
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        raise ConfigError(f"{field}[{bad[0]}]", f"must be finite, got {a[bad[0]]}")
+    return a
 
 
 def _restart_step(v):

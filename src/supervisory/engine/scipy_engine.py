@@ -19,7 +19,7 @@ from scipy import integrate, optimize
 
 from ..errors import ConfigError
 from ..result import Status
-from . import logic
+from . import dense_check, logic
 from .assemble import build_result, switch_log
 from .problem import Problem
 
@@ -46,6 +46,46 @@ class _Stop(Exception):
         self.status = status
         self.message = message
         self.info = info
+
+
+class _UserError(Exception):
+    """A user function raised, or returned a result of another length than at ``(t0, x0)``."""
+
+    def __init__(self, field, t, message, exc=None, **info):
+        self.field = field
+        self.t = t
+        self.message = message
+        self.exc = exc
+        self.info = info
+
+
+def _guarded(fn, field, n_expected, with_t=True):
+    """``fn`` wrapped so that an exception, or a result of another length than ``n_expected``, is a :class:`_UserError`.
+
+    The result comes back as a 1-D float array (a scalar counts as length 1, like the probe).
+    """
+
+    def call(*args):
+        try:
+            r = fn(*args)
+        except (_NonFinite, _Stop, _UserError):
+            raise
+        except Exception as exc:
+            t = args[0] if with_t else math.nan
+            raise _UserError(field, t, f"{field} raised {type(exc).__name__}: {exc}", exc) from exc
+        a = np.asarray(r)
+        if a.dtype.kind not in "fiub":
+            t = args[0] if with_t else math.nan
+            raise _UserError(field, t, f"{field} returned values of type {a.dtype} (real numbers expected)")
+        a = a.astype(float, copy=False).reshape(-1) if a.ndim <= 1 else a
+        if a.ndim != 1 or a.shape[0] != n_expected:
+            t = args[0] if with_t else math.nan
+            raise _UserError(field, t, f"{field} returned {a.shape[0] if a.ndim == 1 else a.shape} values, "
+                                       f"{n_expected} at (t0, x0): a user function must keep the length of its "
+                                       f"result", length=(a.shape[0] if a.ndim == 1 else -1), expected_length=n_expected)
+        return a
+
+    return call
 
 
 def root_in(f, a: float, b: float, fa_sign_ok) -> float:
@@ -84,8 +124,15 @@ def run(P: Problem, method: str = "DOP853"):
     n = sysm.n_state
     names = spec.mode_names
     modes = [sysm.modes[nm] for nm in names]
-    h = sysm.output
-    dist = sysm.disturbance_fn()
+    # the user's functions: an exception or a result of another length ends the run (status user_error)
+    h = _guarded(sysm.output, "system.output", P.n_output, with_t=False)
+    dist = _guarded(sysm.disturbance_fn(), "system.disturbance", P.n_disturbance)
+    rhs_of = {i: _guarded(modes[i].rhs, f"system.modes[{names[i]!r}].rhs", n) for i in set(spec.mode_index.tolist())}
+    ctrl_of = {i: (None if modes[i].control is None else
+                   _guarded(modes[i].control, f"system.modes[{names[i]!r}].control", P.control_lengths[i]))
+               for i in set(spec.mode_index.tolist())}
+    bps = P.breakpoints
+    ib = 0  # the first declared breakpoint after the segment's start
     levels, entry = spec.levels, spec.entry
     kind = spec.kind
     t0, t1 = P.t0, P.t1
@@ -97,18 +144,21 @@ def run(P: Problem, method: str = "DOP853"):
 
     def s_of(x):
         # scaled norm: no underflow for |y| ~ 1e-300, no overflow for |y| ~ 1e300
-        y = np.asarray(h(x), dtype=float)
+        y = h(x)
         if y.shape[0] == 1:
             return abs(float(y[0]))
         return logic.norm2(y)
 
-    def make_fun(mode, tail_on):
-        rhs = mode.rhs
-        ctrl = mode.control
+    def make_fun(mi, tail_on, t_lo, t_hi):
+        # t_lo, t_hi: the user's functions see t clamped one ulp inside a declared breakpoint that bounds
+        # the segment (-inf / inf otherwise: t itself)
+        rhs = rhs_of[mi]
+        ctrl = ctrl_of[mi]
         out = np.empty(n + 3)
 
         def fun(t, z):
             x = z[:n]
+            t = min(max(t, t_lo), t_hi)
             d = dist(t)
             dx = rhs(t, x, d)
             y = h(x)
@@ -129,10 +179,11 @@ def run(P: Problem, method: str = "DOP853"):
 
         return fun
 
-    def u_norm(mode, t, x):
-        if mode.control is None:
+    def u_norm(mi, t, x):
+        ctrl = ctrl_of[mi]
+        if ctrl is None:
             return 0.0
-        u = mode.control(t, x)
+        u = ctrl(t, x)
         return math.sqrt(float(np.dot(u, u)))
 
     # --- state of the hybrid loop -------------------------------------------------
@@ -152,7 +203,7 @@ def run(P: Problem, method: str = "DOP853"):
     n_steps = 0
     n_rhs = 0
     peak_y = s_cur
-    peak_u = u_norm(modes[spec.mode_index[q]], t0, P.x0)
+    peak_u = u_norm(int(spec.mode_index[q]), t0, P.x0)
     L = P.settle_level
     settle_t = (t0 if s_cur < L else None) if L is not None else None
     status, message, info = Status.COMPLETED, "reached the horizon", {}
@@ -160,7 +211,14 @@ def run(P: Problem, method: str = "DOP853"):
 
     def dwell_of(k, s):
         if spec.dwell_fn is not None:
-            return P.supervisor.dwell_time(k, s)
+            try:
+                return P.supervisor.dwell_time(k, s)
+            except ConfigError as exc:  # a dwell time out of range: the run ends, its partial result kept
+                raise _UserError("supervisor.dwell", t_run, f"supervisor.dwell({k}, {s:.17g}) at t={t_run:.17g}: "
+                                 f"{exc.reason}", None, interval=k, s=s) from exc
+            except Exception as exc:
+                raise _UserError("supervisor.dwell", t_run, f"supervisor.dwell raised {type(exc).__name__}: {exc}",
+                                 exc, interval=k, s=s) from exc
         return float(spec.dwell[k])
 
     def arm_after_switch(tnow, s):
@@ -208,15 +266,15 @@ def run(P: Problem, method: str = "DOP853"):
             samp_q.append(q)
             ie += 1
 
-    def track(ts_, ss_, xs_, mode, dense):
+    def track(ts_, ss_, xs_, mi, dense):
         # peaks and settling time over the evaluated samples ts_[0] (known) .. ts_[-1]
         nonlocal peak_y, peak_u, settle_t
         m = max(ss_)
         if m > peak_y:
             peak_y = m
-        if mode.control is not None:
+        if ctrl_of[mi] is not None:
             for j in range(1, len(ts_)):
-                v = u_norm(mode, ts_[j], xs_[j])
+                v = u_norm(mi, ts_[j], xs_[j])
                 if v > peak_u:
                     peak_u = v
         if L is not None:
@@ -247,6 +305,10 @@ def run(P: Problem, method: str = "DOP853"):
     h_prev = math.nan
 
     explicit = cls in (integrate.RK23, integrate.RK45, integrate.DOP853)
+    # DOP853's dense output uses 3 stages no error estimate checks: used only when consistent (dense_check)
+    check_dense = isinstance(cls, type) and issubclass(cls, integrate.DOP853)
+    n_dense_reject = 0
+    dense_rejected = False
     hint = "; the mode may be stiff: try an implicit method such as method='BDF' or 'Radau'" if explicit else ""
 
     try:
@@ -254,7 +316,7 @@ def run(P: Problem, method: str = "DOP853"):
             # a switch exactly at the start of the J_a window opens the window too
             if not tail_on and t >= P.tail_start:
                 tail_on = True
-            mode = modes[spec.mode_index[q]]
+            mi = int(spec.mode_index[q])
             # samples at (or before) the segment start carry the current interval
             while ie < te.shape[0] and te[ie] <= t:
                 samp_t.append(te[ie])
@@ -266,13 +328,24 @@ def run(P: Problem, method: str = "DOP853"):
                 nb = min(nb, P.tail_start)
             if dwell_end > t:
                 nb = min(nb, dwell_end)
-            fun = make_fun(mode, tail_on)
+            # declared breakpoints: the segment ends at the next one; the user's functions see t one ulp
+            # inside a breakpoint that bounds the segment (their one-sided values there)
+            while ib < bps.shape[0] and bps[ib] <= t:
+                ib += 1
+            t_lo = math.nextafter(t, math.inf) if (ib > 0 and bps[ib - 1] == t) else -math.inf
+            t_hi = math.inf
+            if ib < bps.shape[0] and bps[ib] <= nb:
+                nb = float(bps[ib])
+                t_hi = math.nextafter(nb, -math.inf)
+            fun = make_fun(mi, tail_on, t_lo, t_hi)
 
-            def new_solver(ts_, zs_, max_step, fun=fun, nb=nb):
+            def new_solver(ts_, zs_, max_step, fun=fun, nb=nb, first=None):
                 kw = dict(rtol=rtol, atol=atol)
                 if cls is not integrate.LSODA or math.isfinite(max_step):
                     kw["max_step"] = max_step
-                if P.first_step is not None:
+                if first is not None:  # a retry of a step whose dense output was inconsistent
+                    kw["first_step"] = min(first, nb - ts_, max_step)
+                elif P.first_step is not None:
                     kw["first_step"] = min(P.first_step, nb - ts_, max_step)
                 elif max_step < P.max_step:  # a retry: no initial-step probe beyond the failure
                     kw["first_step"] = min(max_step, nb - ts_)
@@ -331,6 +404,15 @@ def run(P: Problem, method: str = "DOP853"):
                 if solver.status == "failed":
                     if math.isfinite(t_bad):  # the step collapsed while closing in on a failure of the mode
                         stop_non_finite(float(solver.t), np.array(solver.y))
+                    if dense_rejected:
+                        raise _Stop(
+                            Status.STEP_SIZE,
+                            f"step size collapsed at t={solver.t:.17g} in mode {names[spec.mode_index[q]]!r} "
+                            f"({method}): the dense output stayed inconsistent with its step (a feature of the "
+                            f"right-hand side narrower than the step?); declare the times of jumps and pulses as "
+                            f"SwitchedSystem(breakpoints=...)",
+                            t_fail=float(solver.t), mode=names[spec.mode_index[q]],
+                        )
                     raise _Stop(
                         Status.STEP_SIZE,
                         f"step size collapsed at t={solver.t:.17g} in mode {names[spec.mode_index[q]]!r} "
@@ -349,6 +431,16 @@ def run(P: Problem, method: str = "DOP853"):
                     note_bad(nf.t)
                     solver = retry(float(ta), np.array(getattr(solver, "y_old", z)))
                     continue
+                if check_dense and not dense_check.dense_consistent_np(
+                        solver.K_extended, dense_check.N_MAIN_DOP853, tb - ta, solver.y_old, solver.y, atol, rtol):
+                    # the extra stages saw what the step's main stages did not (a feature narrower than the
+                    # step, engine/dense_check.py): this interpolant is not used; retried with half the step
+                    n_steps -= 1
+                    n_dense_reject += 1
+                    dense_rejected = True
+                    solver = new_solver(float(ta), np.array(solver.y_old), P.max_step, first=0.5 * (tb - ta))
+                    continue
+                dense_rejected = False
                 h_prev = float(getattr(solver, "h_abs", math.nan))
                 ts = ta + (tb - ta) * frac
                 ts[-1] = tb
@@ -402,7 +494,7 @@ def run(P: Problem, method: str = "DOP853"):
                     record_until(r, dense, inclusive=False)
                     kk = [j for j in range(i) if tl[j] < r]
                     track([tl[j] for j in kk] + [r], [svals[j] for j in kk] + [sr],
-                          [xl[j] for j in kk] + [zr[:n]], mode, dense)
+                          [xl[j] for j in kk] + [zr[:n]], mi, dense)
                     t, z, s_cur = r, zr, sr
                     t_run, z_run = r, zr
                     do_switch(r, target, sr)
@@ -410,7 +502,7 @@ def run(P: Problem, method: str = "DOP853"):
                     break
                 finished = solver.status == "finished"
                 record_until(tb, dense, inclusive=not finished)
-                track(tl, svals, xl, mode, dense)
+                track(tl, svals, xl, mi, dense)
                 t_run, z_run = tb, solver.y.copy()
                 s_prev = svals[-1]
                 if tb > t_bad and solver.status == "running":
@@ -429,6 +521,18 @@ def run(P: Problem, method: str = "DOP853"):
     except _Stop as stop:
         status, message, info = stop.status, stop.message, stop.info
         t, z = t_run, z_run
+    except _UserError as ue:
+        # a user function raised, returned another length, or a dwell time was out of range: the run ends
+        # with its partial result up to the last accepted step (the exception itself in info)
+        status = Status.USER_ERROR
+        when = "" if not math.isfinite(ue.t) else f" at t={ue.t:.17g}"
+        message = f"{ue.message}{when} in mode {names[spec.mode_index[q]]!r}" if "at t=" not in ue.message else (
+            f"{ue.message} in mode {names[spec.mode_index[q]]!r}")
+        info = {"t_fail": float(ue.t) if math.isfinite(ue.t) else float(t_run), "mode": names[spec.mode_index[q]],
+                "function": ue.field, **ue.info}
+        if ue.exc is not None:
+            info["exception"] = ue.exc
+        t, z = t_run, z_run
     # remaining samples at the final time of the run
     while ie < te.shape[0] and te[ie] <= t:
         samp_t.append(te[ie])
@@ -436,11 +540,12 @@ def run(P: Problem, method: str = "DOP853"):
         samp_q.append(q)
         ie += 1
     log = switch_log(spec, log_t, log_f, log_to, log_s)
-    info = {"engine": "scipy", "method": getattr(cls, "__name__", str(cls)), "rtol": P.rtol, "atol": P.atol, **info}
+    info = {"engine": "scipy", "method": getattr(cls, "__name__", str(cls)), "rtol": P.rtol, "atol": P.atol,
+            "dense_rejections": n_dense_reject, **info}
     res = build_result(
         P, samples_t=samp_t, samples_x=samp_x, samples_q=samp_q, log=log, quad=z[n:n + 3], peak_y=peak_y,
         peak_u=peak_u, settle_t=settle_t, t_final=t, status=status, message=message, n_steps=n_steps,
-        n_rhs=n_rhs, q0=q0, info=info, n_switches=n_sw,
+        n_rhs=n_rhs, q0=q0, info=info, n_switches=n_sw, q_final=q,
     )
     if not keep_log:
         res = dataclasses.replace(res, metrics={**res.metrics, "min_gap": float(min_gap)})
