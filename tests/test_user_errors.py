@@ -249,3 +249,18 @@ def test_huge_limits(engine, limit):
     r = sv.simulate(_system(_decay), SUP, [1.0, 0.0], (0.0, 2.0), engine=engine, max_switches=limit,
                     max_steps=limit)
     assert r.ok and r.n_switches == 1
+
+
+def test_raising_numba_function_keeps_partial_result():
+    import numba as nb
+
+    @nb.njit
+    def rhs(t, x, d):
+        if t > 1.0:
+            raise ValueError("late failure")
+        return (-x[0], -x[1])
+
+    r = sv.simulate(_system(rhs, output=lambda x: (x[0], x[1])), SUP, [1.0, 0.3], (0.0, 3.0), engine="numba")
+    assert r.status == sv.Status.USER_ERROR, r.message
+    assert r.info["function"].endswith(".rhs") and r.info["t_fail"] > 1.0
+    assert 0.0 < r.metrics["t_final"] <= 1.0 + 1e-12 and r.t.shape[0] > 0

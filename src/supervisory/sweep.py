@@ -716,10 +716,13 @@ def sweep(
     import os
 
     path = os.path.abspath(store)
+    parent = os.path.dirname(path)
+    if os.path.exists(parent) and not os.path.isdir(parent):
+        raise ConfigError("store", f"cannot create the directory of {store!r}: Not a directory: {parent!r}")
     try:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
+        os.makedirs(parent, exist_ok=True)
     except OSError as exc:
-        raise ConfigError("store", f"cannot create the directory of {store!r} ({exc})") from None
+        raise ConfigError("store", f"cannot create the directory of {store!r} ({exc.strerror or exc})") from None
     code_key, parts, missing = _code_identity(system, sups, params, key)
     lock = _Lock(store, path)
     lock.acquire()

@@ -1203,6 +1203,19 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths):
     L = []
     w = L.append
 
+    def call(var, expr, fn, indent, op0):
+        # generated call of a user function: an exception it raises ends the evaluation (op 0: NaN and the
+        # code of rk.raised_code; other ops: NaN), it never unwinds the compiled loop
+        w(f"{indent}try:")
+        w(f"{indent}    {var} = {expr}")
+        w(f"{indent}except Exception:")
+        if op0:
+            w(f"{indent}    for k in range({n + 3}):")
+            w(f"{indent}        out[k] = math.nan")
+            w(f"{indent}    return {rk.raised_code(fn)!r}")
+        else:
+            w(f"{indent}    return math.nan")
+
     def check(var, key, fn, indent, op0):
         # generated length check of an array result (nothing for a tuple: its length is its type)
         if kinds[key][0] != "array":
@@ -1220,23 +1233,23 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths):
     w("    if op == 0:  # the right-hand side first: the hot path")
     w(f"        x = carray(zp, ({n},))")
     w(f"        out = carray(outp, ({n + 3},))")
-    w("        d = DIST(t)")
+    call("d", "DIST(t)", rk.FN_DISTURBANCE, "        ", True)
     check("d", "DIST", rk.FN_DISTURBANCE, "        ", True)
     w("        uu = 0.0")
     for j, i in enumerate(used):
         w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
-        w(f"            dx = RHS_{i}(t, x, d)")
+        call("dx", f"RHS_{i}(t, x, d)", rk.FN_RHS, "            ", True)
         check("dx", f"RHS_{i}", rk.FN_RHS, "            ", True)
         for k in range(n):
             w(f"            out[{k}] = dx[{k}]")
         if ctrl_of[i]:
-            w(f"            u = CTRL_{i}(t, x)")
+            call("u", f"CTRL_{i}(t, x)", rk.FN_CONTROL, "            ", True)
             check("u", f"CTRL_{i}", rk.FN_CONTROL, "            ", True)
             _sumsq("u", kinds[f"CTRL_{i}"], "uu", w, "            ")
     w("        else:")
     w("            for k in range(%d):" % n)
     w("                out[k] = math.nan")
-    w("        y = OUT(x)")
+    call("y", "OUT(x)", rk.FN_OUTPUT, "        ", True)
     check("y", "OUT", rk.FN_OUTPUT, "        ", True)
     w("        yy = 0.0")
     _sumsq("y", kinds["OUT"], "yy", w, "        ")
@@ -1251,14 +1264,14 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths):
     w(f"        x = carray(zp, ({n},))")
     w(f"        out = carray(outp, ({n + 3},))")
     w("    if op == 1:")
-    w("        y = OUT(x)")
+    call("y", "OUT(x)", rk.FN_OUTPUT, "        ", False)
     check("y", "OUT", rk.FN_OUTPUT, "        ", False)
     _as_floats("y", kinds["OUT"], w, "        ")
     w("        return NORM(y)")
     w("    elif op == 2:")
     for j, i in enumerate([i for i in used if ctrl_of[i]]):
         w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
-        w(f"            u = CTRL_{i}(t, x)")
+        call("u", f"CTRL_{i}(t, x)", rk.FN_CONTROL, "            ", False)
         check("u", f"CTRL_{i}", rk.FN_CONTROL, "            ", False)
         _as_floats("u", kinds[f"CTRL_{i}"], w, "            ")
         w("            return NORM(u)")
@@ -1266,7 +1279,11 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths):
     # op 5: |y| of ``int(t)`` states, the rows of z (row length n + 3), into out[:int(t)]
     w("    elif op == 5:")
     w("        for j in range(int(t)):")
-    w(f"            y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
+    w("            try:")
+    w(f"                y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
+    w("            except Exception:")
+    w("                out[j] = math.nan")
+    w("                continue")
     if kinds["OUT"][0] == "array":
         w(f"            if y.shape[0] != {lengths['OUT']}:")
         w("                out[j] = math.nan")
@@ -1280,7 +1297,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths):
     for j, i in enumerate([i for i in used if ctrl_of[i]]):
         w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
         w("            for j in range(1, int(t)):")
-        w(f"                u = CTRL_{i}(out[j], z[j * {n + 3}:j * {n + 3} + {n}])")
+        call("u", f"CTRL_{i}(out[j], z[j * {n + 3}:j * {n + 3} + {n}])", rk.FN_CONTROL, "                ", False)
         check("u", f"CTRL_{i}", rk.FN_CONTROL, "                ", False)
         _as_floats("u", kinds[f"CTRL_{i}"], w, "                ")
         w("                v = NORM(u)")
@@ -1289,7 +1306,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths):
     w("        return mx")
     # op 4: the output at a sample into outp[:n_output], returns |y|
     w("    elif op == 4:")
-    w("        y = OUT(x)")
+    call("y", "OUT(x)", rk.FN_OUTPUT, "        ", False)
     w(f"        o4 = carray(outp, ({lengths['OUT']},))")
     if kinds["OUT"][0] == "array":
         w(f"        if y.shape[0] != {lengths['OUT']}:")
@@ -1301,7 +1318,11 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths):
     w("            o4[k] = y[k]")
     w("        return NORM(y)")
     w("    else:")
-    w("        return float(DWELL(m, t))" if has_dwell else "        return 0.0")
+    if has_dwell:
+        call("T", "float(DWELL(m, t))", 0, "        ", False)
+        w("        return T")
+    else:
+        w("        return 0.0")
     return "\n".join(L) + "\n"
 
 
@@ -1605,6 +1626,11 @@ def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, d
                     {"t_fail": tf, "function": "supervisor.dwell", "interval": q, "s": sb, "value": v})
         fn, got = rk.decode_length_code(float(fo[F_BADVAL]))
         field = _length_field(P, fn, mname)
+        if got == rk.RAISED:
+            return (Status.USER_ERROR,
+                    f"{field} raised an exception at t={tf:.17g} (mode {mname!r}); numba does not keep the "
+                    f"exception: run engine='scipy' (or the function itself at that time) to see it",
+                    {"t_fail": tf, "mode": mname, "function": field})
         want = _expected_length(P, fn, int(io[I_FAILMODE]))
         return (Status.USER_ERROR,
                 f"{field} returned {got} values at t={tf:.17g} (mode {mname!r}), {want} at (t0, x0): a user "

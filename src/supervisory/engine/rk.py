@@ -68,6 +68,15 @@ def length_code(fn: int, got: int) -> float:
     return -(1.0 + fn + 4.0 * got)
 
 
+RAISED = 2 ** 40
+"""The "length" of a :func:`length_code` that means: the function raised an exception."""
+
+
+def raised_code(fn: int) -> float:
+    """The system function's return when the user function ``fn`` raised (a :func:`length_code`)."""
+    return length_code(fn, RAISED)
+
+
 def decode_length_code(code: float) -> tuple[int, int]:
     """``(fn, got)`` of a :func:`length_code`."""
     v = int(round(-code)) - 1
