@@ -264,3 +264,37 @@ def test_property_short_features(t_on, width, amp, declared, eng, lazy, rtol):
         ref = kick_reference(t_on, width, amp)
         assert len(r.switches) == len(ref), (r.switches.t, ref)
         np.testing.assert_allclose(r.switches.t, ref, rtol=0, atol=1e-4 if rtol > 1e-8 else 1e-7)
+
+
+@pytest.mark.parametrize("engine_name", ["scipy", "numba"])
+def test_declared_breakpoints_in_batches(engine_name):
+    # one system (its breakpoints) for all runs; each run equals its single run, and the closed form
+    t_on, width, amp = 12.3, 0.004, 80.0
+    system = kick_state_system(t_on, width, True)
+    X = np.array([[X0, t_on, width, amp], [X0, t_on, width, 0.0], [X0, t_on, width, 2 * amp]])
+    b = sv.simulate_batch(system, SUP, X, (0.0, T_END), engine=engine_name, **TOL)
+    for r in range(X.shape[0]):
+        one = sv.simulate(system, SUP, X[r], (0.0, T_END), engine=engine_name, keep_log=False, **TOL)
+        assert b.metrics["J_e"][r] == one.metrics["J_e"] and b.n_switches[r] == one.n_switches
+    assert list(b.n_switches) == [len(kick_reference(t_on, width, amp)), 0, len(kick_reference(t_on, width, 2 * amp))]
+
+
+def test_breakpoints_validation():
+    with pytest.raises(sv.ConfigError, match=r"system.breakpoints\[1\]"):
+        sv.SwitchedSystem({"a": sv.Mode(_kslow)}, _out, 4, breakpoints=[1.0, math.nan])
+    with pytest.raises(sv.ConfigError, match="system.breakpoints"):
+        sv.SwitchedSystem({"a": sv.Mode(_kslow)}, _out, 4, breakpoints=[[1.0, 2.0]])
+    with pytest.raises(sv.ConfigError, match="system.breakpoints"):
+        sv.SwitchedSystem({"a": sv.Mode(_kslow)}, _out, 4, breakpoints="soon")
+
+    def bad(t0, t1):
+        raise RuntimeError("no")
+
+    S = sv.SwitchedSystem({"a": sv.Mode(_kslow)}, _out, 4, breakpoints=bad)
+    with pytest.raises(sv.ConfigError, match="system.breakpoints"):
+        sv.simulate(S, sv.FixedMode("a"), [X0, 1.0, 0.1, 1.0], (0.0, 2.0))
+    # a callable gives the times of the run's span; outside ones are ignored
+    S = sv.SwitchedSystem({"a": sv.Mode(_kslow)}, _out, 4, breakpoints=lambda t0, t1: [t0 - 1.0, 0.5, 0.5, t1 + 3.0])
+    r = sv.simulate(S, sv.FixedMode("a"), [X0, 0.5, 0.1, 1.0], (0.0, 2.0), engine="scipy", **TOL)
+    x_end = (X0 * math.exp(-0.2 * 0.5) - 5.0) * math.exp(-0.2 * 0.1) + 5.0  # through the kick of 1 on [0.5, 0.6)
+    assert abs(r.x[-1, 0] - x_end * math.exp(-0.2 * 1.4)) < 1e-7

@@ -264,3 +264,15 @@ def test_raising_numba_function_keeps_partial_result():
     assert r.status == sv.Status.USER_ERROR, r.message
     assert r.info["function"].endswith(".rhs") and r.info["t_fail"] > 1.0
     assert 0.0 < r.metrics["t_final"] <= 1.0 + 1e-12 and r.t.shape[0] > 0
+
+
+def test_raising_numba_function_in_batch():
+    def rhs(t, x, d):
+        if x[1] > 0.5 and t > 1.0:
+            raise ValueError("late failure")
+        return (-x[0], 0.0)
+
+    b = sv.simulate_batch(_system(rhs, output=lambda x: (x[0],)), SUP, [[1.0, 1.0], [1.0, 0.0]], (0.0, 3.0),
+                          engine="numba", workers=2)
+    assert list(b.status) == ["user_error", "completed"]
+    assert 0.0 < b.metrics["t_final"][0] <= 1.0 + 1e-12 and b.metrics["t_final"][1] == 3.0

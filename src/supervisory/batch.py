@@ -337,14 +337,24 @@ def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) ->
             except BaseException as exc:  # pragma: no cover - re-raised below
                 errors.append(exc)
 
-        if nthreads == 1:
-            worker()
-        else:
+        def launch():
+            if nthreads == 1:
+                worker()
+                return
             threads = [threading.Thread(target=worker, daemon=True) for _ in range(nthreads)]
             for th in threads:
                 th.start()
             for th in threads:
                 th.join()
+
+        launch()
+        if errors and not isinstance(errors[0], (KeyboardInterrupt, MemoryError)):
+            # a user function raised inside the compiled loop: the batch again with the guarded system
+            # function, which ends such runs with the status user_error (numba_engine.compile_system)
+            c_addr, jit_addr = ne._addresses(ne.compile_system(P, guarded=True))
+            counter[0] = 0
+            errors.clear()
+            launch()
         if errors:
             raise errors[0]
         st = out_i[:, ne.I_STATUS]

@@ -113,9 +113,12 @@ class SwitchedSystem:
             if isinstance(bp, (str, bytes)):
                 raise ConfigError("system.breakpoints", f"must be times or a callable (t0, t1) -> times, got {bp!r}")
             try:
-                a = np.asarray(bp, dtype=float).reshape(-1)
+                a = np.asarray(bp, dtype=float)
             except (TypeError, ValueError):
                 raise ConfigError("system.breakpoints", "must be times (numbers) or a callable (t0, t1) -> times") from None
+            if a.ndim > 1:
+                raise ConfigError("system.breakpoints", f"must be a 1-D sequence of times, got shape {a.shape}")
+            a = a.reshape(-1)
             bad = np.flatnonzero(~np.isfinite(a))
             if bad.size:
                 raise ConfigError(f"system.breakpoints[{bad[0]}]", f"must be finite, got {a[bad[0]]}")

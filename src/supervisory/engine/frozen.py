@@ -68,6 +68,8 @@ class Snapshot:
                     cur = _MISSING
             else:  # "defaults"
                 cur = getattr(holder, key)
+            if cur is value:  # the very object recorded (arrays are recorded as copies, so never here)
+                continue
             if cur is _MISSING or not _same(value, cur):
                 return False
         return True

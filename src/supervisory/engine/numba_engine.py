@@ -72,7 +72,7 @@ next_sample_level = _logic_jit("next_sample_level")
 norm2 = _logic_jit("norm2", inline=True)
 peak_candidate = _logic_jit("peak_candidate")
 peak_candidates = _logic_jit("peak_candidates", inline=True)
-dense_consistent = rk.cached_jit(inline="always")(dense_check.dense_consistent)
+dense_consistent = _jit(dense_check.dense_consistent)  # a call, not inlined: the kernel stays smaller
 
 KIND_FIXED = logic.KIND_FIXED
 KIND_HYSTERESIS = logic.KIND_HYSTERESIS
@@ -691,13 +691,13 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         # one ulp inside a breakpoint that bounds the segment (their one-sided values there)
         while ib < nbp and bps[ib] <= t:
             ib += 1
-        seg[rk.SEG_TAIL] = 1.0 if tail_on else 0.0
         seg[rk.SEG_TLO] = np.nextafter(t, math.inf) if (ib > 0 and bps[ib - 1] == t) else -math.inf
         seg[rk.SEG_THI] = math.inf
         seg[rk.SEG_CODE] = 0.0
         if ib < nbp and bps[ib] <= nb_:
             nb_ = bps[ib]
             seg[rk.SEG_THI] = np.nextafter(nb_, -math.inf)
+        seg[rk.SEG_CLAMP] = 1.0 if (seg[rk.SEG_TLO] > -math.inf or seg[rk.SEG_THI] < math.inf) else 0.0
         # --- a fresh solver on [t, nb_]; a mode that fails (NaN/Inf) inside a step is restarted from the
         # last finite state with max_step half the distance to the failure (at most 100 restarts per
         # segment), so that the failure time is located, as in the scipy engine
@@ -719,7 +719,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             if need:
                 need = False
                 lz_ncal = 0  # a fresh solver (a segment's start or a restart after a failure): recalibrate
-                ok = rk.eval_aug(sysfn, m, seg, ts, y, f)
+                ok = rk.eval_aug(sysfn, m, tail_on, seg, ts, y, f)
                 n_rhs += 1
                 if ok:
                     if not math.isnan(first_step):
@@ -730,7 +730,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                         # restart_step="previous": the step-size proposal of the last accepted step
                         h_abs = min(h_prev, nb_ - ts, ms)
                     else:
-                        h_abs, ok = rk.select_initial_step(sysfn, m, seg, ts, y, nb_, ms, f, order_e, rtol,
+                        h_abs, ok = rk.select_initial_step(sysfn, m, tail_on, seg, ts, y, nb_, ms, f, order_e, rtol,
                                                            atol, wrk, work2)
                         n_rhs += 1
                         if not ok:
@@ -746,7 +746,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                         break
                     need = True
                     continue
-            code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, seg, kind, ts, y, f, h_abs, nb_, ms, rtol,
+            code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, tail_on, seg, kind, ts, y, f, h_abs, nb_, ms, rtol,
                                                      atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, wrk, gen)
             n_rhs += nev
             if code == rk.STEP_NON_FINITE and seg[rk.SEG_CODE] != 0.0:
@@ -803,7 +803,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 h_prev = h_abs
                 sv[n_ev] = svH[n_ev]  # (the full dense output's value too: both are y_old + (y_new - y_old))
             else:
-                ok, t_stage = rk.dense_prepare(sysfn, m, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk, gen)
+                ok, t_stage = rk.dense_prepare(sysfn, m, tail_on, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk, gen)
                 if kind == rk.KIND_DOP853:
                     n_rhs += S - ns - 1
                 if not ok and seg[rk.SEG_CODE] != 0.0:
@@ -1192,20 +1192,25 @@ def _as_floats(var, vk, w, indent):
         w(f"{indent}{var} = ({items}{',' if vk[1] == 1 else ''})")
 
 
-def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths):
+def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False):
     """The source of the system function ``sysfn(op, m, t, zp, outp)`` (ops in the comments below).
 
     ``lengths``: what the probe at ``(t0, x0)`` found (``"OUT"``, ``"DIST"``, ``"CTRL_<i>"``).  A result
     returned as an array has its length checked on every evaluation (a tuple's is fixed by its type):
     op 0 then fills its output with NaN and returns :func:`supervisory.engine.rk.length_code`, the
     other ops return NaN, so that a result of another length can never be read or written out of bounds.
+    ``guarded``: every user call is wrapped in ``try/except`` (the variant a run falls back to when a user
+    function raised: ~3 % slower, so not the default).
     """
     L = []
     w = L.append
 
     def call(var, expr, fn, indent, op0):
-        # generated call of a user function: an exception it raises ends the evaluation (op 0: NaN and the
-        # code of rk.raised_code; other ops: NaN), it never unwinds the compiled loop
+        # generated call of a user function; guarded: an exception it raises ends the evaluation (op 0: NaN
+        # and the code of rk.raised_code; other ops: NaN), it never unwinds the compiled loop
+        if not guarded:
+            w(f"{indent}{var} = {expr}")
+            return
         w(f"{indent}try:")
         w(f"{indent}    {var} = {expr}")
         w(f"{indent}except Exception:")
@@ -1279,11 +1284,14 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths):
     # op 5: |y| of ``int(t)`` states, the rows of z (row length n + 3), into out[:int(t)]
     w("    elif op == 5:")
     w("        for j in range(int(t)):")
-    w("            try:")
-    w(f"                y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
-    w("            except Exception:")
-    w("                out[j] = math.nan")
-    w("                continue")
+    if guarded:
+        w("            try:")
+        w(f"                y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
+        w("            except Exception:")
+        w("                out[j] = math.nan")
+        w("                continue")
+    else:
+        w(f"            y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
     if kinds["OUT"][0] == "array":
         w(f"            if y.shape[0] != {lengths['OUT']}:")
         w("                out[j] = math.nan")
@@ -1388,8 +1396,13 @@ _KIND_FIELDS = {"OUT": "system.output", "DIST": "system.disturbance", "RHS_": "s
                 "CTRL": "system.modes[..].control"}
 
 
-def compile_system(P: Problem):
-    """The compiled ``sysfn`` of ``P``'s system (cached per set of user functions)."""
+def compile_system(P: Problem, guarded: bool = False):
+    """The compiled ``sysfn`` of ``P``'s system (cached per set of user functions).
+
+    ``guarded``: the variant that catches exceptions of the user's functions (:func:`_gen_source`); a run
+    whose user function raised is run again with it (:func:`run`, ``simulate_batch``), so that it ends with
+    the status ``user_error`` and its partial result.
+    """
     system = P.system
     spec = P.spec
     names = spec.mode_names
@@ -1401,7 +1414,7 @@ def compile_system(P: Problem):
         md = system.modes[names[i]]
         fns += [md.rhs, md.control]
     key = (P.system.n_state, tuple(used), tuple(id(f) for f in fns), P.n_output, P.n_disturbance,
-           tuple(P.control_lengths))
+           tuple(P.control_lengths), bool(guarded))
     with _SYS_LOCK:
         hit = _SYS_CACHE.get(key)
         # reused only while the values numba froze into it (globals, closure cells, defaults) are unchanged
@@ -1440,7 +1453,7 @@ def compile_system(P: Problem):
             if vk[0] == "tuple" and fname_ in lengths and vk[1] != lengths[fname_]:
                 raise ConfigError(_KIND_FIELDS.get(fname_[:4], "system"), f"returns {vk[1]} values in numba, "
                                   f"{lengths[fname_]} in Python at (t0, x0)")
-        src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds, lengths)
+        src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds, lengths, guarded)
         fname = _sysfn_file(src, fns, kinds, rk.ENGINE_STAMP)
         cache = fname is not None
         if fname is None:
@@ -1746,6 +1759,19 @@ def run(P: Problem, method: str = "DOP853"):
     """
     a = prepare_arrays(P, method)
     sysfn = compile_system(P)
+    keep_log = bool(P.keep_log)
+    try:
+        return _run_with(P, a, sysfn)
+    except (ConfigError, KeyboardInterrupt, MemoryError):
+        raise
+    except Exception:
+        # a user function raised inside the compiled loop (numba unwinds it): the same run again with the
+        # guarded system function, which turns the exception into the status user_error at the same point
+        return _run_with(P, a, compile_system(P, guarded=True))
+
+
+def _run_with(P: Problem, a: dict, sysfn) -> SimulationResult:
+    """:func:`run` with a given compiled system function."""
     keep_log = bool(P.keep_log)
     te = np.array(P.t_eval, float) if keep_log else _EMPTY
     nte = te.shape[0]

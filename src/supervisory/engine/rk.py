@@ -57,7 +57,7 @@ STEP_TOO_SMALL = 1
 STEP_NON_FINITE = 2
 
 # the segment descriptor ``seg`` of :func:`eval_aug` (a float array of SEG_SIZE entries)
-SEG_TAIL, SEG_TLO, SEG_THI, SEG_CODE = range(4)
+SEG_TLO, SEG_THI, SEG_CODE, SEG_CLAMP = range(4)
 SEG_SIZE = 4
 # the user function a length code names (:func:`length_code`)
 FN_RHS, FN_CONTROL, FN_OUTPUT, FN_DISTURBANCE = range(4)
@@ -217,27 +217,28 @@ def rms_norm(v):
 
 
 @_jit_inline
-def eval_aug(sysfn, m, seg, t, z, out):
+def eval_aug(sysfn, m, tail, seg, t, z, out):
     """Augmented right-hand side ``(dx, |y|², |u|², tail·|y|²)``; ``False`` if anything is non-finite.
 
-    ``seg`` describes the segment (see :data:`SEG_SIZE`): ``seg[SEG_TAIL]`` whether the ``J_a``
-    window is open; the user's functions are evaluated at ``t`` clamped to
-    ``[seg[SEG_TLO], seg[SEG_THI]]`` (one ulp inside a declared breakpoint that bounds the
-    segment, ``∓inf`` otherwise: then ``t`` itself, to the last bit); a non-zero return of
+    ``tail``: whether the ``J_a`` window is open.  ``seg`` describes the segment (see
+    :data:`SEG_SIZE`): the user's functions are evaluated at ``t`` clamped to
+    ``[seg[SEG_TLO], seg[SEG_THI]]`` when ``seg[SEG_CLAMP]`` is set (one ulp inside a declared
+    breakpoint that bounds the segment, ``∓inf`` on an open side); a non-zero return of
     the system function (a result of the wrong length, :func:`length_code`) is kept in
     ``seg[SEG_CODE]`` and the evaluation fails.
     """
     n = z.shape[0] - 3
     tt = t
-    if tt < seg[SEG_TLO]:
-        tt = seg[SEG_TLO]
-    if tt > seg[SEG_THI]:
-        tt = seg[SEG_THI]
+    if seg[SEG_CLAMP] != 0.0:  # only on a segment bounded by a declared breakpoint
+        if tt < seg[SEG_TLO]:
+            tt = seg[SEG_TLO]
+        if tt > seg[SEG_THI]:
+            tt = seg[SEG_THI]
     r = sysfn(0, m, tt, ptr(z), ptr(out))
     if r != 0.0:
         seg[SEG_CODE] = r
         return False
-    out[n + 2] = out[n] if seg[SEG_TAIL] != 0.0 else 0.0
+    out[n + 2] = out[n] if tail else 0.0
     for i in range(z.shape[0]):
         if not math.isfinite(out[i]):
             return False
@@ -245,7 +246,7 @@ def eval_aug(sysfn, m, seg, t, z, out):
 
 
 @_jit
-def select_initial_step(sysfn, m, seg, t0, y0, t_bound, max_step, f0, order, rtol, atol, work, f1):
+def select_initial_step(sysfn, m, tail, seg, t0, y0, t_bound, max_step, f0, order, rtol, atol, work, f1):
     """scipy's ``select_initial_step`` (Hairer's algorithm); returns ``(h, finite)``."""
     N = y0.shape[0]
     interval_length = abs(t_bound - t0)
@@ -266,7 +267,7 @@ def select_initial_step(sysfn, m, seg, t0, y0, t_bound, max_step, f0, order, rto
     h0 = min(h0, interval_length)
     for i in range(N):
         work[i] = y0[i] + h0 * f0[i]
-    if not eval_aug(sysfn, m, seg, t0 + h0, work, f1):
+    if not eval_aug(sysfn, m, tail, seg, t0 + h0, work, f1):
         return h0, False
     d2 = 0.0
     for i in range(N):
@@ -281,7 +282,7 @@ def select_initial_step(sysfn, m, seg, t0, y0, t_bound, max_step, f0, order, rto
 
 
 @_jit
-def rk_step(sysfn, m, seg, t, y, f, h, A, C, B, ns, K, y_new, work):
+def rk_step(sysfn, m, tail, seg, t, y, f, h, A, C, B, ns, K, y_new, work):
     """One explicit RK step of size ``h`` (stages ``0..ns-1``, then the FSAL stage ``ns``).
 
     Fills ``K[0..ns]`` and ``y_new``; returns ``(finite, t_last_stage)``.  The
@@ -300,7 +301,7 @@ def rk_step(sysfn, m, seg, t, y, f, h, A, C, B, ns, K, y_new, work):
             if a != 0.0:
                 for i in range(nx):
                     work[i] += K[j, i] * a
-        if not eval_aug(sysfn, m, seg, t + C[s] * h, work, K[s]):
+        if not eval_aug(sysfn, m, tail, seg, t + C[s] * h, work, K[s]):
             return False, t + C[s] * h
     for i in range(N):
         y_new[i] = 0.0
@@ -311,7 +312,7 @@ def rk_step(sysfn, m, seg, t, y, f, h, A, C, B, ns, K, y_new, work):
                 y_new[i] += K[j, i] * b
     for i in range(N):
         y_new[i] = y[i] + h * y_new[i]
-    return eval_aug(sysfn, m, seg, t + h, y_new, K[ns]), t + h
+    return eval_aug(sysfn, m, tail, seg, t + h, y_new, K[ns]), t + h
 
 
 @_jit
@@ -360,7 +361,7 @@ def _err_pow(en, e):
 
 
 @_jit_inline
-def step_impl(sysfn, m, seg, kind, t, y, f, h_abs, t_bound, max_step, rtol, atol, error_exponent,
+def step_impl(sysfn, m, tail, seg, kind, t, y, f, h_abs, t_bound, max_step, rtol, atol, error_exponent,
               A, C, B, E0, E1, ns, K, y_new, work, gen=False):
     """scipy's ``RungeKutta._step_impl``: retry until the error norm is below one.
 
@@ -386,9 +387,9 @@ def step_impl(sysfn, m, seg, kind, t, y, f, h_abs, t_bound, max_step, rtol, atol
         h = t_new - t
         h_abs = abs(h)
         if gen:
-            ok, t_bad = dop853_step(sysfn, m, seg, t, y, f, h, K, y_new, work)
+            ok, t_bad = dop853_step(sysfn, m, tail, seg, t, y, f, h, K, y_new, work)
         else:
-            ok, t_bad = rk_step(sysfn, m, seg, t, y, f, h, A, C, B, ns, K, y_new, work)
+            ok, t_bad = rk_step(sysfn, m, tail, seg, t, y, f, h, A, C, B, ns, K, y_new, work)
         nev += ns
         if not ok:
             return STEP_NON_FINITE, t_bad, h_abs, h, nev
@@ -414,7 +415,7 @@ def step_impl(sysfn, m, seg, kind, t, y, f, h_abs, t_bound, max_step, rtol, atol
 
 
 @_jit_inline
-def dense_prepare(sysfn, m, seg, kind, t_old, h, y_old, y_new, K, A, C, Dn, ns, F, work, gen=False):
+def dense_prepare(sysfn, m, tail, seg, kind, t_old, h, y_old, y_new, K, A, C, Dn, ns, F, work, gen=False):
     """Coefficients ``F`` of the step's dense output for the state (DOP853: 3 extra stages are evaluated).
 
     Only the rows of the state components ``0..N-4`` are written (the interior sign
@@ -424,7 +425,7 @@ def dense_prepare(sysfn, m, seg, kind, t_old, h, y_old, y_new, K, A, C, Dn, ns, 
     (:func:`dop853_matches`), use the generated code with literal coefficients.
     """
     if gen:
-        return dop853_dense(sysfn, m, seg, t_old, h, y_old, y_new, K, F, work)
+        return dop853_dense(sysfn, m, tail, seg, t_old, h, y_old, y_new, K, F, work)
     N = y_old.shape[0]
     nx = N - 3
     if kind == KIND_DOP853:
@@ -435,7 +436,7 @@ def dense_prepare(sysfn, m, seg, kind, t_old, h, y_old, y_new, K, A, C, Dn, ns, 
                 for j in range(s):
                     acc += K[j, i] * A[s, j]
                 work[i] = y_old[i] + acc * h
-            if not eval_aug(sysfn, m, seg, t_old + C[s] * h, work, K[s]):
+            if not eval_aug(sysfn, m, tail, seg, t_old + C[s] * h, work, K[s]):
                 return False, t_old + C[s] * h
     dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, 0, nx, False)
     return True, t_old
@@ -540,7 +541,7 @@ def dense_eval(kind, t_old, h, y_old, F, nF, t, out, nout):
 
 
 @_jit_inline
-def dop853_step(sysfn, m, seg, t, y, f, h, K, y_new, work):
+def dop853_step(sysfn, m, tail, seg, t, y, f, h, K, y_new, work):
     """:func:`rk_step` for DOP853 with the tableau as literals (zero coefficients dropped, same operation order)."""
     N = y.shape[0]
     nx = N - 3  # the stage inputs: the state only (the quadrature states are no input of the right-hand side)
@@ -550,21 +551,21 @@ def dop853_step(sysfn, m, seg, t, y, f, h, K, y_new, work):
     for i in range(nx):
         work[i] = y[i] + K[0, i] * a0
     ts = t + 0.05260015195876773 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[1]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[1]):
         return False, ts
     a0 = 0.0197250569845379 * h
     a1 = 0.0591751709536137 * h
     for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[1, i] * a1
     ts = t + 0.0789002279381516 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[2]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[2]):
         return False, ts
     a0 = 0.02958758547680685 * h
     a2 = 0.08876275643042054 * h
     for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[2, i] * a2
     ts = t + 0.1183503419072274 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[3]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[3]):
         return False, ts
     a0 = 0.2413651341592667 * h
     a2 = -0.8845494793282861 * h
@@ -572,7 +573,7 @@ def dop853_step(sysfn, m, seg, t, y, f, h, K, y_new, work):
     for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[2, i] * a2 + K[3, i] * a3
     ts = t + 0.2816496580927726 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[4]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[4]):
         return False, ts
     a0 = 0.037037037037037035 * h
     a3 = 0.17082860872947386 * h
@@ -580,7 +581,7 @@ def dop853_step(sysfn, m, seg, t, y, f, h, K, y_new, work):
     for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4
     ts = t + 0.3333333333333333 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[5]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[5]):
         return False, ts
     a0 = 0.037109375 * h
     a3 = 0.17025221101954405 * h
@@ -589,7 +590,7 @@ def dop853_step(sysfn, m, seg, t, y, f, h, K, y_new, work):
     for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5
     ts = t + 0.25 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[6]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[6]):
         return False, ts
     a0 = 0.03709200011850479 * h
     a3 = 0.17038392571223998 * h
@@ -599,7 +600,7 @@ def dop853_step(sysfn, m, seg, t, y, f, h, K, y_new, work):
     for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5 + K[6, i] * a6
     ts = t + 0.3076923076923077 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[7]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[7]):
         return False, ts
     a0 = 0.6241109587160757 * h
     a3 = -3.3608926294469414 * h
@@ -610,7 +611,7 @@ def dop853_step(sysfn, m, seg, t, y, f, h, K, y_new, work):
     for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5 + K[6, i] * a6 + K[7, i] * a7
     ts = t + 0.6512820512820513 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[8]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[8]):
         return False, ts
     a0 = 0.47766253643826434 * h
     a3 = -2.4881146199716677 * h
@@ -622,7 +623,7 @@ def dop853_step(sysfn, m, seg, t, y, f, h, K, y_new, work):
     for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5 + K[6, i] * a6 + K[7, i] * a7 + K[8, i] * a8
     ts = t + 0.6 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[9]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[9]):
         return False, ts
     a0 = -0.9371424300859873 * h
     a3 = 5.186372428844064 * h
@@ -635,7 +636,7 @@ def dop853_step(sysfn, m, seg, t, y, f, h, K, y_new, work):
     for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5 + K[6, i] * a6 + K[7, i] * a7 + K[8, i] * a8 + K[9, i] * a9
     ts = t + 0.8571428571428571 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[10]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[10]):
         return False, ts
     a0 = 2.273310147516538 * h
     a3 = -10.53449546673725 * h
@@ -649,11 +650,11 @@ def dop853_step(sysfn, m, seg, t, y, f, h, K, y_new, work):
     for i in range(nx):
         work[i] = y[i] + K[0, i] * a0 + K[3, i] * a3 + K[4, i] * a4 + K[5, i] * a5 + K[6, i] * a6 + K[7, i] * a7 + K[8, i] * a8 + K[9, i] * a9 + K[10, i] * a10
     ts = t + 1.0 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[11]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[11]):
         return False, ts
     for i in range(N):
         y_new[i] = y[i] + h * (K[0, i] * 0.054293734116568765 + K[5, i] * 4.450312892752409 + K[6, i] * 1.8915178993145003 + K[7, i] * -5.801203960010585 + K[8, i] * 0.3111643669578199 + K[9, i] * -0.1521609496625161 + K[10, i] * 0.20136540080403034 + K[11, i] * 0.04471061572777259)
-    return eval_aug(sysfn, m, seg, t + h, y_new, K[12]), t + h
+    return eval_aug(sysfn, m, tail, seg, t + h, y_new, K[12]), t + h
 
 
 @_jit_inline
@@ -683,24 +684,24 @@ def dop853_error(K, h, y, y_new, rtol, atol):
 
 
 @_jit_inline
-def dop853_dense(sysfn, m, seg, t_old, h, y_old, y_new, K, F, work):
+def dop853_dense(sysfn, m, tail, seg, t_old, h, y_old, y_new, K, F, work):
     """:func:`dense_prepare` for DOP853 with literal coefficients: the 3 extra stages, then the rows of the state."""
     N = y_old.shape[0]
     nx = N - 3
     for i in range(nx):
         work[i] = y_old[i] + (K[0, i] * 0.056167502283047954 + K[6, i] * 0.25350021021662483 + K[7, i] * -0.2462390374708025 + K[8, i] * -0.12419142326381637 + K[9, i] * 0.15329179827876568 + K[10, i] * 0.00820105229563469 + K[11, i] * 0.007567897660545699 + K[12, i] * -0.008298) * h
     ts = t_old + 0.1 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[13]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[13]):
         return False, ts
     for i in range(nx):
         work[i] = y_old[i] + (K[0, i] * 0.03183464816350214 + K[5, i] * 0.028300909672366776 + K[6, i] * 0.053541988307438566 + K[7, i] * -0.05492374857139099 + K[10, i] * -0.00010834732869724932 + K[11, i] * 0.0003825710908356584 + K[12, i] * -0.00034046500868740456 + K[13, i] * 0.1413124436746325) * h
     ts = t_old + 0.2 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[14]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[14]):
         return False, ts
     for i in range(nx):
         work[i] = y_old[i] + (K[0, i] * -0.42889630158379194 + K[5, i] * -4.697621415361164 + K[6, i] * 7.683421196062599 + K[7, i] * 4.06898981839711 + K[8, i] * 0.3567271874552811 + K[12, i] * -0.0013990241651590145 + K[13, i] * 2.9475147891527724 + K[14, i] * -9.15095847217987) * h
     ts = t_old + 0.7777777777777778 * h
-    if not eval_aug(sysfn, m, seg, ts, work, K[15]):
+    if not eval_aug(sysfn, m, tail, seg, ts, work, K[15]):
         return False, ts
     dop853_rows(h, y_old, y_new, K, F, 0, nx)
     return True, t_old
