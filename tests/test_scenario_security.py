@@ -362,11 +362,19 @@ def test_paths_that_are_not_files(tmp_path, kind):
             "device": "not a regular file"}[kind] in str(e.value)
 
 
-@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0, reason="root reads unreadable files")
-def test_unreadable_file(tmp_path):
+def test_unreadable_file(tmp_path, monkeypatch):
     p = tmp_path / "s.toml"
     p.write_text(CASE)
     p.chmod(0)
+    target = str(p)
+    real_open = os.open
+
+    def fake_open(path, *a, **k):  # root reads anything: refuse this file as a non-root user would be
+        if os.fspath(path) == target:
+            raise PermissionError(13, "Permission denied", target)
+        return real_open(path, *a, **k)
+
+    monkeypatch.setattr(os, "open", fake_open)
     with pytest.raises(sv.ConfigError, match="cannot read"):
         load_scenario(p)
 
