@@ -697,7 +697,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         if ib < nbp and bps[ib] <= nb_:
             nb_ = bps[ib]
             seg[rk.SEG_THI] = np.nextafter(nb_, -math.inf)
-        seg[rk.SEG_CLAMP] = 1.0 if (seg[rk.SEG_TLO] > -math.inf or seg[rk.SEG_THI] < math.inf) else 0.0
+        flags = (rk.FLAG_TAIL if tail_on else 0) | (
+            rk.FLAG_CLAMP if (seg[rk.SEG_TLO] > -math.inf or seg[rk.SEG_THI] < math.inf) else 0)
         # --- a fresh solver on [t, nb_]; a mode that fails (NaN/Inf) inside a step is restarted from the
         # last finite state with max_step half the distance to the failure (at most 100 restarts per
         # segment), so that the failure time is located, as in the scipy engine
@@ -719,7 +720,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             if need:
                 need = False
                 lz_ncal = 0  # a fresh solver (a segment's start or a restart after a failure): recalibrate
-                ok = rk.eval_aug(sysfn, m, tail_on, seg, ts, y, f)
+                ok = rk.eval_aug(sysfn, m, flags, seg, ts, y, f)
                 n_rhs += 1
                 if ok:
                     if not math.isnan(first_step):
@@ -730,7 +731,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                         # restart_step="previous": the step-size proposal of the last accepted step
                         h_abs = min(h_prev, nb_ - ts, ms)
                     else:
-                        h_abs, ok = rk.select_initial_step(sysfn, m, tail_on, seg, ts, y, nb_, ms, f, order_e, rtol,
+                        h_abs, ok = rk.select_initial_step(sysfn, m, flags, seg, ts, y, nb_, ms, f, order_e, rtol,
                                                            atol, wrk, work2)
                         n_rhs += 1
                         if not ok:
@@ -746,7 +747,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                         break
                     need = True
                     continue
-            code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, tail_on, seg, kind, ts, y, f, h_abs, nb_, ms, rtol,
+            code, t_new, h_abs, h, nev = rk.step_impl(sysfn, m, flags, seg, kind, ts, y, f, h_abs, nb_, ms, rtol,
                                                      atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, wrk, gen)
             n_rhs += nev
             if code == rk.STEP_NON_FINITE and seg[rk.SEG_CODE] != 0.0:
@@ -803,7 +804,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 h_prev = h_abs
                 sv[n_ev] = svH[n_ev]  # (the full dense output's value too: both are y_old + (y_new - y_old))
             else:
-                ok, t_stage = rk.dense_prepare(sysfn, m, tail_on, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk, gen)
+                ok, t_stage = rk.dense_prepare(sysfn, m, flags, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk, gen)
                 if kind == rk.KIND_DOP853:
                     n_rhs += S - ns - 1
                 if not ok and seg[rk.SEG_CODE] != 0.0:

@@ -57,8 +57,11 @@ STEP_TOO_SMALL = 1
 STEP_NON_FINITE = 2
 
 # the segment descriptor ``seg`` of :func:`eval_aug` (a float array of SEG_SIZE entries)
-SEG_TLO, SEG_THI, SEG_CODE, SEG_CLAMP = range(4)
-SEG_SIZE = 4
+SEG_TLO, SEG_THI, SEG_CODE = range(3)
+SEG_SIZE = 3
+# the segment's flags (the ``tail`` argument of eval_aug and the functions that pass it on)
+FLAG_TAIL = 1
+FLAG_CLAMP = 2
 # the user function a length code names (:func:`length_code`)
 FN_RHS, FN_CONTROL, FN_OUTPUT, FN_DISTURBANCE = range(4)
 
@@ -220,27 +223,25 @@ def rms_norm(v):
 def eval_aug(sysfn, m, tail, seg, t, z, out):
     """Augmented right-hand side ``(dx, |y|², |u|², tail·|y|²)``; ``False`` if anything is non-finite.
 
-    ``tail``: whether the ``J_a`` window is open.  ``seg`` describes the segment (see
-    :data:`SEG_SIZE`): the user's functions are evaluated at ``t`` clamped to
-    ``[seg[SEG_TLO], seg[SEG_THI]]`` when ``seg[SEG_CLAMP]`` is set (one ulp inside a declared
-    breakpoint that bounds the segment, ``∓inf`` on an open side); a non-zero return of
+    ``tail``: the segment's flags, ``FLAG_TAIL`` (the ``J_a`` window is open) and ``FLAG_CLAMP``: the
+    user's functions are then evaluated at ``t`` clamped to ``[seg[SEG_TLO], seg[SEG_THI]]`` (one
+    ulp inside a declared breakpoint that bounds the segment, ``∓inf`` on an open side).  ``seg``
+    holds those bounds (see :data:`SEG_SIZE`); a non-zero return of
     the system function (a result of the wrong length, :func:`length_code`) is kept in
     ``seg[SEG_CODE]`` and the evaluation fails.
     """
     n = z.shape[0] - 3
     tt = t
-    if seg[SEG_CLAMP] != 0.0:  # only on a segment bounded by a declared breakpoint
+    if tail & FLAG_CLAMP:  # only on a segment bounded by a declared breakpoint
         if tt < seg[SEG_TLO]:
             tt = seg[SEG_TLO]
         if tt > seg[SEG_THI]:
             tt = seg[SEG_THI]
     r = sysfn(0, m, tt, ptr(z), ptr(out))
-    if r != 0.0:
-        seg[SEG_CODE] = r
-        return False
-    out[n + 2] = out[n] if tail else 0.0
+    out[n + 2] = out[n] if tail & FLAG_TAIL else 0.0
     for i in range(z.shape[0]):
         if not math.isfinite(out[i]):
+            seg[SEG_CODE] = r  # a result of the wrong length (the system function wrote NaN) or 0
             return False
     return True
 
