@@ -27,6 +27,24 @@ def finite_float(value, field: str) -> float:
     return v
 
 
+def times(value, field: str) -> np.ndarray:
+    """A 1-D array of finite times (any order; a number is one time), or :class:`ConfigError` naming ``field``."""
+    if isinstance(value, (str, bytes)):
+        raise ConfigError(field, f"must be times (numbers) or a callable (t0, t1) -> times, got {value!r}")
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(field, "must be times (numbers) or a callable (t0, t1) -> times") from None
+    if a.ndim == 0:
+        a = a.reshape(1)
+    if a.ndim != 1:
+        raise ConfigError(field, f"must be a 1-D sequence of times, got shape {a.shape}")
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        raise ConfigError(f"{field}[{bad[0]}]", f"must be finite, got {a[bad[0]]}")
+    return a
+
+
 def initial_states(x0s, n: int | None, field: str = "x0s") -> np.ndarray:
     """``x0s`` as a finite float array of shape ``(R, n)`` with ``R >= 1``, or :class:`ConfigError` naming the field."""
     try:

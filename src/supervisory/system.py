@@ -7,6 +7,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from ._validate import times
 from .errors import ConfigError
 
 __all__ = ["Mode", "SwitchedSystem", "closed_loop"]
@@ -110,19 +111,7 @@ class SwitchedSystem:
             raise ConfigError("system.disturbance", "must be callable disturbance(t) or None")
         bp = self.breakpoints
         if bp is not None and not callable(bp):
-            if isinstance(bp, (str, bytes)):
-                raise ConfigError("system.breakpoints", f"must be times or a callable (t0, t1) -> times, got {bp!r}")
-            try:
-                a = np.asarray(bp, dtype=float)
-            except (TypeError, ValueError):
-                raise ConfigError("system.breakpoints", "must be times (numbers) or a callable (t0, t1) -> times") from None
-            if a.ndim > 1:
-                raise ConfigError("system.breakpoints", f"must be a 1-D sequence of times, got shape {a.shape}")
-            a = a.reshape(-1)
-            bad = np.flatnonzero(~np.isfinite(a))
-            if bad.size:
-                raise ConfigError(f"system.breakpoints[{bad[0]}]", f"must be finite, got {a[bad[0]]}")
-            a = np.unique(a)
+            a = np.unique(times(bp, "system.breakpoints"))
             a.setflags(write=False)
             object.__setattr__(self, "breakpoints", a)
 

@@ -14,6 +14,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .._validate import int_at_least as _int_at_least
+from .._validate import times as _validate_times
 from ..errors import ConfigError
 from ..supervisors import Supervisor, SupervisorSpec
 from ..system import SwitchedSystem
@@ -378,28 +379,10 @@ def _breakpoints(system: SwitchedSystem, t0: float, t1: float) -> np.ndarray:
         except Exception as exc:
             raise ConfigError("system.breakpoints", f"raised {type(exc).__name__} for the span ({t0}, {t1}): "
                                                     f"{exc}") from exc
-    a = _times(bp, "system.breakpoints")
+    a = _validate_times(bp, "system.breakpoints")
     a = np.unique(a[(a > t0) & (a < t1)])
     a = np.ascontiguousarray(a, dtype=float)
     a.setflags(write=False)
-    return a
-
-
-def _times(value, field) -> np.ndarray:
-    """A 1-D array of finite times (any order), or :class:`ConfigError` naming ``field``."""
-    if isinstance(value, (str, bytes)):
-        raise ConfigError(field, f"must be times (numbers) or a callable (t0, t1) -> times, got {value!r}")
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(field, "must be times (numbers) or a callable (t0, t1) -> times") from None
-    if a.ndim == 0:
-        a = a.reshape(1)
-    if a.ndim != 1:
-        raise ConfigError(field, f"must be a 1-D sequence of times, got shape {a.shape}")
-    bad = np.flatnonzero(~np.isfinite(a))
-    if bad.size:
-        raise ConfigError(f"{field}[{bad[0]}]", f"must be finite, got {a[bad[0]]}")
     return a
 
 
