@@ -28,6 +28,11 @@ class LogCheck:
         return self.ok
 
 
+def _num(v) -> str:
+    """A number as a message shows it: ``1.5``, not ``np.float64(1.5)``."""
+    return repr(float(v))
+
+
 def _interval(levels, s):
     return int(np.searchsorted(levels, s, side="right") - 1)
 
@@ -71,7 +76,7 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
     if ts.size:
         if np.any(np.diff(ts) <= 0):
             j = int(np.flatnonzero(np.diff(ts) <= 0)[0])
-            v.append(f"switch times not strictly increasing at j={j + 1}: {ts[j]!r} then {ts[j + 1]!r}")
+            v.append(f"switch times not strictly increasing at j={j + 1}: {_num(ts[j])} then {_num(ts[j + 1])}")
         if ts[0] < t0 - tt(t0) or ts[-1] > t_final + tt(t_final):
             v.append("switch time outside the run")
     if isinstance(supervisor, FixedMode):
@@ -90,10 +95,20 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
     frm = np.asarray(log.from_interval, int)
     to = np.asarray(log.to_interval, int)
     q0 = result.initial_interval
+    if not (frm.shape == to.shape == ts.shape == np.shape(log.s)) or not (
+            np.shape(result.s) == np.shape(result.interval) == result.t.shape):
+        v.append("the log's (or the samples') arrays differ in length")
+        return LogCheck(False, tuple(v))
+    labels = np.asarray(result.interval, int)
+    if labels.size and (labels.min() < 0 or labels.max() > M):
+        k = int(np.flatnonzero((labels < 0) | (labels > M))[0])
+        v.append(f"sample at t={_num(result.t[k])} labelled interval {labels[k]}, outside 0..{M}")
+    if not 0 <= q0 <= M:
+        v.append(f"initial interval {q0} outside 0..{M}")
     if result.t.size and result.t[0] == t0:
         expect = _interval(levels, result.s[0])
         if expect != q0:
-            v.append(f"initial interval {q0} but s(t0)={result.s[0]!r} lies in interval {expect}")
+            v.append(f"initial interval {q0} but s(t0)={_num(result.s[0])} lies in interval {expect}")
     for j in range(ts.size):
         if 0 <= to[j] < M and entry[to[j]] <= levels[to[j]]:
             v.append(f"switch {j}: into interval {to[j]}, whose entry band [Δ, χ) is empty")
@@ -112,17 +127,19 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
         bad = np.flatnonzero(active != result.interval)
         if bad.size:
             k = int(bad[0])
-            v.append(f"sample at t={result.t[k]!r} labelled interval {result.interval[k]}, active was {active[k]}")
+            v.append(f"sample at t={_num(result.t[k])} labelled interval {result.interval[k]}, active was {active[k]}")
 
+    if v and (np.any((to < 0) | (to > M)) or not 0 <= q0 <= M or (labels.size and (labels.min() < 0 or labels.max() > M))):
+        return LogCheck(False, tuple(v))  # intervals that do not exist: the rules below cannot be read
     s_sw = np.asarray(log.s, float)
     if isinstance(supervisor, HysteresisSupervisor):
         for j in range(ts.size):
             if abs(to[j] - frm[j]) != 1:
-                v.append(f"switch {j} at t={ts[j]!r}: non-adjacent {frm[j]} -> {to[j]}")
+                v.append(f"switch {j} at t={_num(ts[j])}: non-adjacent {frm[j]} -> {to[j]}")
                 continue
             level = levels[to[j]] if to[j] > frm[j] else entry[to[j]]
             if abs(s_sw[j] - level) > st(level):
-                v.append(f"switch {j} at t={ts[j]!r}: s={s_sw[j]!r} is not at the guard level {level!r}")
+                v.append(f"switch {j} at t={_num(ts[j])}: s={_num(s_sw[j])} is not at the guard level {_num(level)}")
         for k in range(result.t.size):
             q = int(result.interval[k])
             s = result.s[k]
@@ -130,10 +147,10 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
             up_open = q < M and (q + 1 == M or entry[q + 1] > levels[q + 1])
             down_open = q > 0 and entry[q - 1] > levels[q - 1]
             if up_open and s > levels[q + 1] + st(levels[q + 1]):
-                v.append(f"sample t={result.t[k]!r}: s={s!r} above Δ_{q + 1} while in interval {q}")
+                v.append(f"sample t={_num(result.t[k])}: s={_num(s)} above Δ_{q + 1} while in interval {q}")
                 break
             if down_open and s < entry[q - 1] - st(entry[q - 1]):
-                v.append(f"sample t={result.t[k]!r}: s={s!r} below χ_{q - 1} while in interval {q}")
+                v.append(f"sample t={_num(result.t[k])}: s={_num(s)} below χ_{q - 1} while in interval {q}")
                 break
     elif isinstance(supervisor, DwellTimeSupervisor):
         starts = np.concatenate([[t0], ts])
@@ -148,17 +165,17 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
             dwell_end[j] = starts[j] + supervisor.dwell_time(int(q_start[j]), float(sj))
         for j in range(ts.size):
             if ts[j] < dwell_end[j] - tt(dwell_end[j]):
-                v.append(f"switch {j} at t={ts[j]!r} before the dwell ended at {dwell_end[j]!r}")
+                v.append(f"switch {j} at t={_num(ts[j])} before the dwell ended at {_num(dwell_end[j])}")
             k = to[j]
             lo = levels[k]
             hi = entry[k] if k < M else np.inf
             s = s_sw[j]
             if s < lo - st(lo) or s > hi + st(hi if np.isfinite(hi) else 1.0):
-                v.append(f"switch {j} at t={ts[j]!r}: s={s!r} not in the band [{lo!r}, {hi!r}) of interval {k}")
+                v.append(f"switch {j} at t={_num(ts[j])}: s={_num(s)} not in the band [{_num(lo)}, {_num(hi)}) of interval {k}")
             at_end = abs(ts[j] - dwell_end[j]) <= tt(dwell_end[j])
             on_edge = abs(s - lo) <= st(lo) or (np.isfinite(hi) and abs(s - hi) <= st(hi))
             if not (at_end or on_edge):
-                v.append(f"switch {j} at t={ts[j]!r}: neither at the end of the dwell nor on a band boundary")
+                v.append(f"switch {j} at t={_num(ts[j])}: neither at the end of the dwell nor on a band boundary")
         # after each dwell, no sample strictly inside the band of another interval
         ends = np.concatenate([ts, [np.inf]])
         for k in range(result.t.size):
@@ -174,6 +191,6 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
                 lo = levels[b]
                 hi = entry[b] if b < M else np.inf
                 if lo + st(lo) < s < (hi - st(hi) if np.isfinite(hi) else np.inf):
-                    v.append(f"sample t={t!r}: s={s!r} inside the band of interval {b} after the dwell, no switch")
+                    v.append(f"sample t={_num(t)}: s={_num(s)} inside the band of interval {b} after the dwell, no switch")
                     break
     return LogCheck(not v, tuple(v))
