@@ -340,7 +340,13 @@ def test_assumption2_dwell_conditions():
     assert rep.verdicts[0].ok  # T_0 = 0 is fine (Remark 3)
     assert not rep.verdicts[2].ok and "separated from zero" in rep.verdicts[2].reasons[0]
     rep = B.check_assumption2(part, EXP, lambda q, s: 0.1 + math.log1p(s))  # unbounded on [Δ_M, ∞)
-    assert not rep.verdicts[3].ok and "unbounded" in " ".join(rep.verdicts[3].reasons) or rep.verdicts[3].dwell_sup > 10
+    assert not rep.holds and not rep.verdicts[3].ok
+    assert any("T_3 is unbounded" in r for r in rep.verdicts[3].reasons), rep.verdicts[3].reasons
+    assert rep.verdicts[3].dwell_sup == math.inf
+    assert all(v.ok for v in rep.verdicts[:3])  # bounded on the bounded intervals
+    # a dwell that saturates (bounded on [Δ_M, ∞)) is accepted, with its supremum
+    rep = B.check_assumption2(part, EXP, lambda q, s: 0.1 + min(s, 5.0))
+    assert rep.verdicts[3].ok and rep.verdicts[3].dwell_sup == pytest.approx(5.1)
 
 
 def test_assumption2_gain_one():

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from supervisory import ConfigError, DwellTimeSupervisor, FixedMode, simulate
+from supervisory import ConfigError, DwellTimeSupervisor, FixedMode, Partition, simulate
 from supervisory import bounds as B
 from supervisory.analyze import pendulum_initial_states
 from supervisory.cases import pendulum as pc
@@ -111,18 +111,43 @@ def test_certificate_can_fail(family):
     res = simulate(sys_, FixedMode("slow"), pc.X0, (0.0, 5.0), **SIM)
     c = B.certify(res, wrong, FixedMode("slow"), disturbance=None)
     assert not c.ok and c.violations and c.min_margin < 0
-    # Theorem 1 with too small overshoot gains fails too (|e| of slow peaks at ≈ |e0|)
-    tiny = {m: B.ExponentialKL(1.0, 1.0) for m in pc.GAINS}
-    part = B.partition_from_bounds((0.01, 0.02, 0.04), pc.INTERVAL_MODES,
-                                   {m: B.ExponentialKL(1.5, 1.0) for m in pc.GAINS})
+
+
+def test_theorem1_certificate_fails_on_an_overshoot(family):
+    """An overshoot gain that is too small (1) is caught by the Theorem 1 certificate along a run.
+
+    The run starts at ``|e0| = 30`` in the top interval, whose mode ``fast`` (double pole at -5)
+    overshoots from ``e0 = (30, 0)``: ``e(t) = expm(G t) e0`` peaks near 55 (computed here with
+    scipy's ``expm``, independently of the engines).  With gain 1 the Theorem 1 bound is
+    ``max(2 Δ_M, |e0|) = 30``, so the certificate must fail, with the margin ``30 - max |e|``; the
+    family's true bounds certify the same run.
+    """
+    from scipy.linalg import expm
+    from scipy.optimize import minimize_scalar
+
+    sys_ = pc.pendulum_system(False)
+    part = Partition((0.01,), ("slow", "fast"), entry=0.5)
     sup = DwellTimeSupervisor(part, 0.01)
-    x0 = np.array([0.0, 0.0, 0.0, -30.0])  # e = (0, 30): median/fast peak above |e0|
+    x0 = np.array([0.0, 0.0, -30.0, 0.0])  # e = x - x̂ = (30, 0)
     res = simulate(sys_, sup, x0, (0.0, 5.0), **SIM)
+    assert len(res.switches) == 0 or res.switches.t[0] > 0.5  # the peak happens in the mode `fast`
+    G = pc.error_matrix(*pc.GAINS["fast"])
+    norm_at = lambda t: float(np.linalg.norm(expm(G * t) @ [30.0, 0.0]))  # noqa: E731
+    grid = np.linspace(0.0, 0.5, 501)
+    k = int(np.argmax([norm_at(t) for t in grid]))
+    peak = -minimize_scalar(lambda t: -norm_at(t), bounds=(grid[k - 1], grid[k + 1]), method="bounded",
+                            options=dict(xatol=1e-12)).fun
+    assert peak > 50.0
+    assert res.metrics["peak_y"] == pytest.approx(peak, rel=1e-6)
+    tiny = {m: B.ExponentialKL(1.0, 1.0) for m in pc.GAINS}
     c = B.certify(res, tiny, sup, disturbance=None)
     assert c.kind == "theorem1"
     assert c.bound[0] == pytest.approx(30.0)
-    if res.s.max() > 30.0 + 1e-6:
-        assert not c.ok
+    assert not c.ok and c.violations
+    assert c.min_margin == pytest.approx(30.0 - res.s.max(), rel=1e-12)
+    assert c.min_margin < -20.0
+    good = B.certify(res, family.bounds, sup, disturbance=None)
+    assert good.ok and good.min_margin > 0
 
 
 def test_certify_bad_input(family):

@@ -935,10 +935,15 @@ def _dwell_range(dwell, q: int, lo: float, hi: float, M: int) -> tuple[float, fl
         return dwell.lower[q], dwell.upper[q]
     if callable(dwell):
         top = hi if math.isfinite(hi) else 100.0 * max(lo, 1.0)
-        grid = np.concatenate([np.linspace(lo, top, 65)[:-1], np.geomspace(max(top, 1e-300), 1e6 * max(top, 1.0), 8)
-                               if not math.isfinite(hi) else []])
+        tail = np.geomspace(max(top, 1e-300), 1e12 * max(top, 1.0), 25) if not math.isfinite(hi) else np.zeros(0)
+        grid = np.concatenate([np.linspace(lo, top, 65)[:-1], tail])
         vals = np.array([float(dwell(q, float(s))) for s in grid])
-        return float(np.min(vals)), float(np.max(vals))
+        d_inf, d_sup = float(np.min(vals)), float(np.max(vals))
+        if tail.size and vals[-1] > vals[-2] * (1.0 + 1e-9) and vals[-1] >= d_sup:
+            # on [Δ_M, ∞) a sampled callable still growing at s = 1e12 Δ_M is taken as unbounded
+            # (conservative: a bounded dwell that saturates beyond the grid fails too; docs/analysis.md)
+            d_sup = math.inf
+        return d_inf, d_sup
     if np.ndim(dwell) == 0:
         v = float(dwell)
         return v, v
