@@ -199,6 +199,33 @@ def peak_candidate(t0, t1, t2, s0, s1, s2, level, sign):
     return v <= level + margin
 
 
+def peak_window(tl, sv, cnt, level):
+    """Where the maximum of a step may lie above ``level`` although no evaluated point is: ``(a, b)`` or NaNs.
+
+    ``tl[0..cnt-1]`` are the evaluated times of one step (its start, interior points and end)
+    and ``sv`` the values there; ``level`` is the peak so far, this step's points included.
+    Around the largest point (kept one point inside the ends), the parabola detector of
+    :func:`peak_candidate` decides whether the continuous maximum may exceed ``level``; the engine
+    then maximises on the dense output over the window (the metrics ``peak_y``/``peak_u``
+    are maxima of the continuous signal, docs/numerics.md).  A step of two points is searched
+    whole when its larger end reaches ``level``.
+    """
+    if cnt < 2:
+        return math.nan, math.nan
+    c = 0
+    for j in range(1, cnt):
+        if sv[j] > sv[c]:
+            c = j
+    if cnt == 2:
+        if sv[c] >= level:
+            return tl[0], tl[1]
+        return math.nan, math.nan
+    i = min(max(c, 1), cnt - 2)
+    if peak_candidate(tl[i - 1], tl[i], tl[i + 1], sv[i - 1], sv[i], sv[i + 1], level, 1):
+        return tl[i - 1], tl[i + 1]
+    return math.nan, math.nan
+
+
 def peak_candidates(t0, t1, t2, s0, s1, s2, lo, hi):
     """``(peak_candidate(..., hi, +1), peak_candidate(..., lo, -1))`` with their shared work done once.
 

@@ -72,6 +72,7 @@ next_sample_level = _logic_jit("next_sample_level")
 norm2 = _logic_jit("norm2", inline=True)
 peak_candidate = _logic_jit("peak_candidate")
 peak_candidates = _logic_jit("peak_candidates", inline=True)
+peak_window = _logic_jit("peak_window", inline=True)
 dense_consistent = _jit(dense_check.dense_consistent)  # a call, not inlined: the kernel stays smaller
 
 KIND_FIXED = logic.KIND_FIXED
@@ -97,8 +98,9 @@ NIO = 12
 (FS_T, FS_S, FS_LO, FS_HI, FS_DWELL_END, FS_LAST_SW, FS_MIN_GAP, FS_PEAK_Y, FS_PEAK_U, FS_SETTLE_T, FS_T_RUN,
  FS_H_PREV) = range(NFO, NFO + 12)
 NFO_ALL = NFO + 12
-I_RESUME, IS_Q, IS_TAIL, IS_LO_T, IS_HI_T, IS_NSW, IS_STEPS, IS_RHS, IS_IE, IS_IB = range(NIO, NIO + 10)
-NIO_ALL = NIO + 10
+# (IS_DIR0: the direction of s after the last switch while its first sub-interval is unchecked)
+I_RESUME, IS_Q, IS_TAIL, IS_LO_T, IS_HI_T, IS_NSW, IS_STEPS, IS_RHS, IS_IE, IS_IB, IS_DIR0 = range(NIO, NIO + 11)
+NIO_ALL = NIO + 11
 # scalar options (``opt_f`` / ``opt_i`` of simulate_core)
 OF_T0, OF_T1, OF_RTOL, OF_MAX_STEP, OF_FIRST_STEP, OF_SETTLE, OF_TAIL, OF_BLOW, OF_ERR_EXP = range(9)
 NOF = 9
@@ -131,6 +133,13 @@ _jit_inline = rk.cached_jit(inline="always")
 def _s_at(sysfn, m, kind, ta, h, y_old, F, nF, tt, buf, n):
     rk.dense_eval(kind, ta, h, y_old, F, nF, tt, buf, n)
     return sysfn(1, m, tt, rk.ptr(buf), rk.ptr(buf))
+
+
+@_jit_inline
+def _f_at(sysfn, op, m, kind, ta, h, y_old, F, nF, tt, buf, n):
+    """``s`` (``op = 1``) or ``|u|`` (``op = 2``) of mode ``m`` at ``tt`` on the dense output."""
+    rk.dense_eval(kind, ta, h, y_old, F, nF, tt, buf, n)
+    return sysfn(op, m, tt, rk.ptr(buf), rk.ptr(buf))
 
 
 @_jit
@@ -197,8 +206,11 @@ def _brent(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, level, xa, xb, fa, fb, x
 
 
 @_jit
-def _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, x1, x2, sign, xatol, maxfun):
-    """Max (``sign > 0``) or min of ``s`` on ``[x1, x2]``: scipy's bounded Brent (``minimize_scalar(bounded)``)."""
+def _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, x1, x2, sign, xatol, maxfun, op=1):
+    """Max (``sign > 0``) or min on ``[x1, x2]`` of ``s`` (``op = 1``) or ``|u|`` (``op = 2``) on the dense output.
+
+    scipy's bounded Brent (``minimize_scalar(bounded)``), the same iteration.
+    """
     sqrt_eps = math.sqrt(2.2e-16)
     golden_mean = 0.5 * (3.0 - math.sqrt(5.0))
     a = x1
@@ -209,7 +221,7 @@ def _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, x1, x2, sign, xatol, 
     rat = 0.0
     e = 0.0
     x = xf
-    fx = -sign * _s_at(sysfn, m, kind, ta, h, y_old, F, nF, x, buf, n)
+    fx = -sign * _f_at(sysfn, op, m, kind, ta, h, y_old, F, nF, x, buf, n)
     num = 1
     ffulc = fx
     fnfc = fx
@@ -245,7 +257,7 @@ def _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, x1, x2, sign, xatol, 
             rat = golden_mean * e
         si = np.sign(rat) + (1.0 if rat == 0 else 0.0)
         x = xf + si * max(abs(rat), tol1)
-        fu = -sign * _s_at(sysfn, m, kind, ta, h, y_old, F, nF, x, buf, n)
+        fu = -sign * _f_at(sysfn, op, m, kind, ta, h, y_old, F, nF, x, buf, n)
         num += 1
         if fu <= fx:
             if x >= xf:
@@ -276,7 +288,7 @@ def _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, x1, x2, sign, xatol, 
         tol2 = 2.0 * tol1
         if num >= maxfun:
             break
-    return xf, _s_at(sysfn, m, kind, ta, h, y_old, F, nF, xf, buf, n)
+    return xf, _f_at(sysfn, op, m, kind, ta, h, y_old, F, nF, xf, buf, n)
 
 
 @_jit_inline
@@ -349,14 +361,39 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
 
 @_jit_inline
 def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, cnt, peak_y, peak_u,
-           settle_on, L, settle_t):
-    """Peaks and settling time over the evaluated points ``tl[0..cnt-1]`` (``track`` of the scipy engine)."""
+           settle_on, L, settle_t, uv):
+    """Peaks and settling time over the evaluated points ``tl[0..cnt-1]`` (``track`` of the scipy engine).
+
+    The peaks are maxima of the continuous signals: where one may lie between the points
+    (``logic.peak_window``), it is searched on the dense output (docs/numerics.md, "Peaks").
+    ``uv`` (``cnt`` entries) is scratch space for the values of ``|u|``.
+    """
     for j in range(cnt):
         if sv[j] > peak_y:
             peak_y = sv[j]
+    wa, wb = peak_window(tl, sv, cnt, peak_y)
+    if wa < wb:
+        _tm, sm = _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, wa, wb, 1.0,
+                            4.0 * 2.220446049250313e-16 * max(1.0, abs(wb)), 200, 1)
+        if sm > peak_y:
+            peak_y = sm
     if has_ctrl and cnt > 1:
         # the max over the samples in one sysfn call (op 6): the same peak as one op-2 call per sample
         v = sysfn(6, m, float(cnt), rk.ptr(Xbf), rk.ptr(tl))
+        N = Xbf.shape[0] // tl.shape[0]
+        u0 = sysfn(2, m, tl[0], rk.ptr(y_old), rk.ptr(buf))
+        if v >= peak_u or u0 >= peak_u:
+            # a new peak of |u| in this step or at its start: the values at its points, and the window
+            uv[0] = u0
+            for j in range(1, cnt):
+                uv[j] = sysfn(2, m, tl[j], rk.ptr_at(Xbf, j * N), rk.ptr(buf))
+            level = max(v, peak_u)
+            wa, wb = peak_window(tl, uv, cnt, level)
+            if wa < wb:
+                _tm, um = _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, wa, wb, 1.0,
+                                    4.0 * 2.220446049250313e-16 * max(1.0, abs(wb)), 200, 2)
+                if um > v:
+                    v = um
         if v > peak_u:
             peak_u = v
     if settle_on:
@@ -417,7 +454,8 @@ def _lazy_quiet(svH, Xb, n_ev, n, lo, hi, peak_y, blow, M):
       most ``w / 2`` above ``s1`` (``w = |s1 - s0| + |s2 - s1|``, vertex within the triple)
       and flags only a vertex within ``w`` of a level; so ``max + 1.5 w + 7 M < hi`` (and
       the mirror image for ``lo``) rules it out;
-    * ``|y|`` stays below its peak so far and ``|x|`` below half the blow-up level.
+    * ``|y|`` stays below its peak so far, also between the points (the peak search of
+      ``logic.peak_window`` uses the same detector), and ``|x|`` below half the blow-up level.
     """
     if not math.isfinite(M):
         return False
@@ -439,7 +477,7 @@ def _lazy_quiet(svH, Xb, n_ev, n, lo, hi, peak_y, blow, M):
         s1 = svH[c]
         s2 = svH[c + 1]
         w = 1.5 * (abs(s1 - s0) + abs(s2 - s1)) + 8.0 * M
-        if not (max(s0, s1, s2) + w < hi and min(s0, s1, s2) - w > lo):
+        if not (max(s0, s1, s2) + w < min(hi, peak_y) and min(s0, s1, s2) - w > lo):
             return False
     half = 0.5 * blow
     for j in range(1, n_ev + 1):
@@ -598,6 +636,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         n_rhs = io[IS_RHS]
         ie = io[IS_IE]
         ib = io[IS_IB]
+        dir0 = io[IS_DIR0]
         status = ST_COMPLETED
     else:
         for i in range(work.shape[0]):
@@ -629,6 +668,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         ie = 0
         ib = 0
         h_prev = math.nan
+        dir0 = 0
         peak_y = s_cur
         peak_u = sysfn(2, mode_index[q], t0, rk.ptr(z), rk.ptr(buf)) if has_ctrl[mode_index[q]] else 0.0
         settle_t = math.nan
@@ -669,6 +709,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             io[IS_RHS] = n_rhs
             io[IS_IE] = ie
             io[IS_IB] = ib
+            io[IS_DIR0] = dir0
             io[I_NSW] = nsw
             io[I_STATUS] = ST_LOG_FULL
             return
@@ -783,7 +824,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 tl[j + 1] = ta + (tb - ta) * frac[j]
             tl[n_ev] = tb
             quiet = False
-            if lazy and lz_ncal > 0 and lz_age < LZ_AGE and not settle_on and not (ie < nte and te[ie] <= tb):
+            if lazy and dir0 == 0 and lz_ncal > 0 and lz_age < LZ_AGE and not settle_on and not (ie < nte and te[ie] <= tb):
                 # DOP853's 3 extra dense-output stages only where an interpolated value can matter: the
                 # interior points on the cubic Hermite part of the dense output first (its first 3 rows),
                 # the full dense output only if a guard, a peak, the blow-up level or a sample is within
@@ -798,6 +839,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 if quiet and hc:
                     vu = sysfn(6, m, float(n_ev + 1), rk.ptr(Xbf), rk.ptr(tl))
                     quiet = vu + LZ_SF * lz_ru * h4 + 64.0 * EPS * abs(vu) < peak_u
+                    if quiet:  # (and |u| at the start below its peak: _track searches after a record there)
+                        quiet = sysfn(2, m, ta, rk.ptr(y), rk.ptr(buf)) < peak_u
             finished = t_new - nb_ >= 0
             if quiet:
                 lz_age += 1
@@ -860,6 +903,20 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 # excursions beyond a level that start and end between two samples (a touch with a tiny
                 # overshoot): parabolic detector on each triple of samples before the first sign change,
                 # then the extremum of s on the interpolant decides (as the scipy engine)
+                if dir0 != 0:
+                    # the first step after a switch: s left the switch falling (a lo guard fired) or rising
+                    # (hi); ending the first sub-interval on the other side, it turned inside it, where a
+                    # V-shaped dip of |y| (y through 0) or a sharp peak shows at no point: searched there
+                    sg = dir0
+                    if ((sv[1] > sv[0]) if sg < 0 else (sv[1] < sv[0])) and math.isfinite(lo if sg < 0 else hi):
+                        tm, sm = _extremum(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl[0], tl[1], sg,
+                                           4.0 * EPS * max(1.0, abs(tl[1])), 200)
+                        if (sm < lo) if sg < 0 else (sm > hi):
+                            i = 1
+                            which = sg
+                            a = tl[0]
+                            b = tm
+                    dir0 = 0
                 cmax = i if i > 0 else n_ev
                 for c in range(1, cmax):
                     hit = 0
@@ -937,7 +994,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     sv[pk] = sr
                     _copy(Xb[pk], work2, N)
                     peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, pk + 1,
-                                                      peak_y, peak_u, settle_on, settle, settle_t)
+                                                      peak_y, peak_u, settle_on, settle, settle_t, svH)
                     t = r
                     _copy(z, work2, N)
                     s_cur = sr
@@ -946,6 +1003,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
                         1, target, r, sr, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
                         keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
+                    dir0 = which
                     switched = True
                     break
                 while ie < nte and (te[ie] < tb or ((not finished) and te[ie] == tb)):
@@ -955,7 +1013,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     samp_q[ie] = q
                     ie += 1
                 peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, n_ev + 1,
-                                                  peak_y, peak_u, settle_on, settle, settle_t)
+                                                  peak_y, peak_u, settle_on, settle, settle_t, svH)
                 if lazy and not settle_on and not (ie < nte and te[ie] <= tb + (tb - ta)):
                     # calibrate on this full step (unless a sample lies within the next step's likely
                     # span): the largest gap between the Hermite part and the full dense output at the

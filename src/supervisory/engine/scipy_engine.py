@@ -268,15 +268,30 @@ def run(P: Problem, method: str = "DOP853"):
 
     def track(ts_, ss_, xs_, mi, dense):
         # peaks and settling time over the evaluated samples ts_[0] (known) .. ts_[-1]
+        # (maxima of the continuous signals: searched on the dense output where logic.peak_window says one
+        # may lie between the points; docs/numerics.md, "Peaks")
         nonlocal peak_y, peak_u, settle_t
         m = max(ss_)
         if m > peak_y:
             peak_y = m
-        if ctrl_of[mi] is not None:
-            for j in range(1, len(ts_)):
-                v = u_norm(mi, ts_[j], xs_[j])
-                if v > peak_u:
-                    peak_u = v
+        tarr = np.asarray(ts_, dtype=float)
+        wa, wb = logic.peak_window(tarr, np.asarray(ss_, dtype=float), len(ts_), peak_y)
+        if wa < wb:
+            _tm, sm = extremum(lambda tt: s_of(dense(tt)[:n]), wa, wb, 1.0)
+            if sm > peak_y:
+                peak_y = sm
+        if ctrl_of[mi] is not None and len(ts_) > 1:
+            x_start = xs_[0] if xs_[0] is not None else dense(ts_[0])[:n]
+            uv = np.array([u_norm(mi, ts_[0], x_start)] + [u_norm(mi, ts_[j], xs_[j]) for j in range(1, len(ts_))])
+            v = float(np.max(uv[1:]))
+            if v >= peak_u or uv[0] >= peak_u:
+                wa, wb = logic.peak_window(tarr, uv, len(ts_), max(v, peak_u))
+                if wa < wb:
+                    _tm, um = extremum(lambda tt: u_norm(mi, tt, dense(tt)[:n]), wa, wb, 1.0)
+                    if um > v:
+                        v = um
+            if v > peak_u:
+                peak_u = v
         if L is not None:
             j = logic.next_sample_level(np.asarray(ss_), L)
             if j == len(ss_) - 1:
@@ -311,6 +326,7 @@ def run(P: Problem, method: str = "DOP853"):
     dense_rejected = False
     hint = "; the mode may be stiff: try an implicit method such as method='BDF' or 'Radau'" if explicit else ""
 
+    dir0 = 0  # the direction of s after the last switch while its first sub-interval is unchecked
     try:
         while t < t1:
             # a switch exactly at the start of the J_a window opens the window too
@@ -465,6 +481,17 @@ def run(P: Problem, method: str = "DOP853"):
                 # overshoot): parabolic detector on each triple of samples before the first sign change,
                 # then the extremum of s on the interpolant decides
                 sfun = lambda tt: s_of(dense(tt)[:n])  # noqa: E731
+                if dir0 != 0:
+                    # the first step after a switch: s left it falling (a lo guard fired) or rising (hi); ending
+                    # the first sub-interval on the other side, it turned inside it, where a V-shaped dip of
+                    # |y| (y through 0) or a sharp peak shows at no point: searched there
+                    sg = dir0
+                    if ((svals[1] > svals[0]) if sg < 0 else (svals[1] < svals[0])) and math.isfinite(
+                            lo if sg < 0 else hi):
+                        tm, sm = extremum(sfun, tl[0], tl[1], sg)
+                        if (sm < lo) if sg < 0 else (sm > hi):
+                            i, which, ba, bb = 1, sg, tl[0], tm
+                    dir0 = 0
                 for c in range(1, (i if i > 0 else K)):
                     hit = 0
                     for sg, lev in ((1, hi), (-1, lo)):
@@ -498,6 +525,7 @@ def run(P: Problem, method: str = "DOP853"):
                     t, z, s_cur = r, zr, sr
                     t_run, z_run = r, zr
                     do_switch(r, target, sr)
+                    dir0 = which
                     switched = True
                     break
                 finished = solver.status == "finished"
