@@ -7,7 +7,7 @@
 Items: the Lorenz runs (7)/(8) with and without disturbance on both engines, the pendulum hybrid
 run, a dwell run with a callable dwell, the 1000-run numba batch with 1 and 2 workers, a small
 sweep's dataset, and the JSON of ``supervisory reproduce lorenz --format json`` and
-``supervisory analyze pendulum --format json``.  Each run is hashed over ``t, x, y, s``, the
+``supervisory analyze pendulum --format json`` (without their wall-clock times).  Each run is hashed over ``t, x, y, s``, the
 intervals and modes, the switch log, the metrics in key order, the status, ``n_steps`` and ``n_rhs``.
 Compare digests on one machine only (the last bits of floating point may differ between CPUs).
 """
@@ -18,6 +18,7 @@ import argparse
 import hashlib
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -28,7 +29,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _arr(h, a) -> None:
-    a = np.ascontiguousarray(np.asarray(a))
+    a = np.asarray(a)
+    if a.dtype.kind in "OUS":  # strings: their text (the bytes of an object array are addresses)
+        h.update(str(a.shape).encode() + "\0".join(str(v) for v in a.ravel()).encode())
+        return
+    a = np.ascontiguousarray(a)
     h.update(str(a.dtype).encode() + str(a.shape).encode())
     h.update(a.tobytes())
 
@@ -61,10 +66,22 @@ def batch_digest(b) -> str:
     return h.hexdigest()
 
 
+def _timeless(v):
+    """The JSON without wall-clock times: ``elapsed`` keys dropped, ``13.8 s`` in texts replaced."""
+    if isinstance(v, dict):
+        return {k: _timeless(x) for k, x in v.items() if k != "elapsed"}
+    if isinstance(v, list):
+        return [_timeless(x) for x in v]
+    if isinstance(v, str):
+        return re.sub(r"\b\d+(\.\d+)? s\b", "<time> s", v)
+    return v
+
+
 def _cli_json(args) -> str:
     exe = os.path.join(os.path.dirname(sys.executable), "supervisory")
     p = subprocess.run([exe, *args, "--format", "json"], capture_output=True, text=True, check=True, cwd=ROOT)
-    return hashlib.sha256(p.stdout.encode()).hexdigest()
+    text = json.dumps(_timeless(json.loads(p.stdout)), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def digests(quick: bool = False) -> dict[str, str]:
