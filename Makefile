@@ -3,7 +3,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 MUTATION_STAMP := $(VENV)/.installed-mutation
-# `make mutation MUTANTS='supervisory.partition.*'` re-runs only these mutants (mutmut names or globs)
+# `make mutation MUTANTS='supervisory.core.partition.*'` re-runs only these mutants (mutmut names or globs)
 MUTANTS ?=
 MUTATION_JOBS ?= 2
 

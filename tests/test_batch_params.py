@@ -88,7 +88,7 @@ def test_bad_params_are_config_errors():
 def test_a_bad_later_system_stops_before_any_run(monkeypatch):
     # the second parameter set makes the output non-finite at x0: nothing may run before the error
     calls = []
-    from supervisory import batch as B
+    from supervisory.scale import batch as B
 
     real = B._batch
     monkeypatch.setattr(B, "_batch", lambda *a, **k: calls.append(1) or real(*a, **k))
@@ -114,7 +114,7 @@ def test_a_bad_later_system_stops_before_any_run(monkeypatch):
 
 
 def test_sweep_with_params_equals_the_batches_and_resumes(tmp_path):
-    from supervisory.sweep import sweep
+    from supervisory.scale.sweeps import sweep
 
     sups = {"r=0.95": L.lorenz_supervisors(0.95)["supervisory"], "linear": L.lorenz_supervisors(0.99)["linear"]}
     params = dict(alpha=ALPHA, disturbed=DIST)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from supervisory import ConfigError, DwellTimeSupervisor, Partition, check_switch_log, simulate
-from supervisory import bounds as B
+from supervisory.analysis import bounds as B
 from supervisory.cases import pendulum as pc
-from supervisory.observers import (ackermann_observer, lyapunov_certificate, observer_gains, pendulum_family,
+from supervisory.analysis.observers import (ackermann_observer, lyapunov_certificate, observer_gains, pendulum_family,
                                    solve_lmi9)
 
 # ---------------------------------------------------------------------------------------------

@@ -1,7 +1,7 @@
 """Certificates along simulated pendulum-observer runs (issue 4's numbers).
 
 P_i from the Lyapunov equation of each gain, α_i from the closed-loop eigenvalues
-(``supervisory.observers``, method "shifted"); the Theorem 1 bound is evaluated
+(``supervisory.analysis.observers``, method "shifted"); the Theorem 1 bound is evaluated
 along runs from 200 sampled initial errors, without and with the disturbance.
 """
 
@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from supervisory import ConfigError, DwellTimeSupervisor, FixedMode, Partition, simulate
-from supervisory import bounds as B
-from supervisory.analyze import pendulum_initial_states
+from supervisory.analysis import bounds as B
+from supervisory.paper.report import pendulum_initial_states
 from supervisory.cases import pendulum as pc
-from supervisory.design import certified_levels
-from supervisory.observers import pendulum_family
+from supervisory.analysis.design import certified_levels
+from supervisory.analysis.observers import pendulum_family
 
 N_RUNS = 200
 SIM = dict(rtol=1e-8, atol=1e-10, n_samples=201)

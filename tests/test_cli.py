@@ -2,7 +2,7 @@
 
 The headline commands run in a subprocess through the installed entry point (as
 a user would); formatting details and the forwarding commands are checked in
-process through :func:`supervisory.cli.main`.
+process through :func:`supervisory.app.cli.main`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from supervisory import cli
+from supervisory.app import cli
 from supervisory.cases import lorenz as L
 from supervisory.cases import pendulum as Pd
 
@@ -37,7 +37,7 @@ def _command() -> list[str]:
     if exe.exists():
         return [str(exe)]
     found = shutil.which("supervisory")
-    return [found] if found else [sys.executable, "-m", "supervisory.cli"]
+    return [found] if found else [sys.executable, "-m", "supervisory.app.cli"]
 
 
 def run(*args: str, cwd: Path | None = None, timeout: float = 600) -> subprocess.CompletedProcess:
@@ -171,7 +171,7 @@ def test_pendulum_text_formats(fmt, tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def small_lorenz():
-    from supervisory.reproduce import reproduce_lorenz
+    from supervisory.paper.reproduce import reproduce_lorenz
 
     return reproduce_lorenz(tables=("table1_no_disturbance",), controllers=("cancellation", "no_control"),
                             n_samples=201)
@@ -271,7 +271,7 @@ def test_help_is_fast_and_light():
     assert proc.returncode == 0
     for word in ("reproduce", "analyze", "bench"):
         assert word in proc.stdout
-    code = ("import sys, supervisory.cli; "
+    code = ("import sys, supervisory.app.cli; "
             "print(sorted(m for m in ('scipy', 'matplotlib', 'numba') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
@@ -289,7 +289,7 @@ def test_reproduce_help_lists_options():
 
 def test_analyze_calls_analyze_case_and_render(monkeypatch, capsys):
     calls = {}
-    fake = types.ModuleType("supervisory.analyze")
+    fake = types.ModuleType("supervisory.paper.report")
 
     def analyze_case(case, **options):
         calls["case"] = case
@@ -300,7 +300,7 @@ def test_analyze_calls_analyze_case_and_render(monkeypatch, capsys):
         return json.dumps(report) if fmt == "json" else f"report for {report['case']}"
 
     fake.analyze_case, fake.render = analyze_case, render
-    monkeypatch.setitem(sys.modules, "supervisory.analyze", fake)
+    monkeypatch.setitem(sys.modules, "supervisory.paper.report", fake)
     assert cli.main(["analyze", "pendulum", "--format", "json"]) == 0
     assert json.loads(capsys.readouterr().out) == {"case": "pendulum", "ok": True}
     assert calls == {"case": "pendulum", "fmt": "json"}
@@ -313,13 +313,13 @@ def test_analyze_calls_analyze_case_and_render(monkeypatch, capsys):
 def test_analyze_config_error_is_one_line(monkeypatch, capsys):
     from supervisory import ConfigError
 
-    fake = types.ModuleType("supervisory.analyze")
+    fake = types.ModuleType("supervisory.paper.report")
 
     def analyze_case(case, **options):
         raise ConfigError("analysis.levels[1]", "bad level")
 
     fake.analyze_case, fake.render = analyze_case, lambda r, f: ""
-    monkeypatch.setitem(sys.modules, "supervisory.analyze", fake)
+    monkeypatch.setitem(sys.modules, "supervisory.paper.report", fake)
     assert cli.main(["analyze", "lorenz"]) == 2
     err = capsys.readouterr().err
     assert err == "error: analysis.levels[1]: bad level\n"
@@ -327,14 +327,14 @@ def test_analyze_config_error_is_one_line(monkeypatch, capsys):
 
 def test_bench_forwards_arguments(monkeypatch):
     seen = {}
-    fake = types.ModuleType("supervisory.bench")
+    fake = types.ModuleType("supervisory.app.bench")
 
     def main(argv):
         seen["argv"] = argv
         return 3
 
     fake.main = main
-    monkeypatch.setitem(sys.modules, "supervisory.bench", fake)
+    monkeypatch.setitem(sys.modules, "supervisory.app.bench", fake)
     assert cli.main(["bench", "--quick", "-n", "5", "lorenz", "--help", "--debug"]) == 3
     assert seen["argv"] == ["--quick", "-n", "5", "lorenz", "--help", "--debug"]
     assert cli.main(["bench"]) == 3
@@ -342,13 +342,13 @@ def test_bench_forwards_arguments(monkeypatch):
 
 
 def test_internal_error_is_one_line_exit_1(monkeypatch, capsys):
-    fake = types.ModuleType("supervisory.bench")
+    fake = types.ModuleType("supervisory.app.bench")
 
     def main(argv):
         raise RuntimeError("boom\nsecond line")
 
     fake.main = main
-    monkeypatch.setitem(sys.modules, "supervisory.bench", fake)
+    monkeypatch.setitem(sys.modules, "supervisory.app.bench", fake)
     assert cli.main(["bench"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "RuntimeError: boom second line" in err and "--debug" in err
@@ -540,7 +540,7 @@ def test_bench_argparse_patch_is_scoped(monkeypatch):
     import argparse
 
     original = argparse.ArgumentParser.error
-    fake = types.ModuleType("supervisory.bench")
+    fake = types.ModuleType("supervisory.app.bench")
 
     def main(argv):
         other = argparse.ArgumentParser(prog="other")
@@ -551,6 +551,6 @@ def test_bench_argparse_patch_is_scoped(monkeypatch):
         return 0
 
     fake.main = main
-    monkeypatch.setitem(sys.modules, "supervisory.bench", fake)
+    monkeypatch.setitem(sys.modules, "supervisory.app.bench", fake)
     assert cli.main(["bench", "--bogus"]) == 2
     assert argparse.ArgumentParser.error is original

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from supervisory import ConfigError
-from supervisory import bounds as B
-from supervisory.analyze import analyze_case, render
+from supervisory.analysis import bounds as B
+from supervisory.paper.report import analyze_case, render
 from supervisory.cases import pendulum as pc
-from supervisory.design import certified_levels, design_partition, evaluate_cost, optimal_switching_level
-from supervisory.empirical import envelope_from_samples, fit_exponential_envelope
-from supervisory.observers import pendulum_family
+from supervisory.analysis.design import certified_levels, design_partition, evaluate_cost, optimal_switching_level
+from supervisory.analysis.empirical import envelope_from_samples, fit_exponential_envelope
+from supervisory.analysis.observers import pendulum_family
 
 # ---------------------------------------------------------------------------------------------
 # eq. (deltaep)

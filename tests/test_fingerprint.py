@@ -1,4 +1,4 @@
-"""``supervisory.fingerprint``: a digest of everything that determines a function's numbers (issue 11, D2).
+"""``supervisory.core.fingerprint``: a digest of everything that determines a function's numbers (issue 11, D2).
 
 Each test changes one thing a function depends on (code, nested code, a closure value, a
 global's value, a default, a called function's global, a numba function's Python code, a
@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import supervisory as sv
-from supervisory.fingerprint import (Unfingerprintable, fingerprint, function_fingerprint, supervisor_fingerprint,
+from supervisory.core.fingerprint import (Unfingerprintable, fingerprint, function_fingerprint, supervisor_fingerprint,
                                      system_fingerprint)
 
 
@@ -212,7 +212,7 @@ def test_supervisor_fingerprint_covers_the_partition_and_the_dwell_callable():
     assert supervisor_fingerprint(sv.DwellTimeSupervisor(part, dwell(0.5))) != \
         supervisor_fingerprint(sv.DwellTimeSupervisor(part, dwell(0.7)))
     assert supervisor_fingerprint(sv.FixedMode("a")) != supervisor_fingerprint(sv.FixedMode("b"))
-    from supervisory import bounds as B
+    from supervisory.analysis import bounds as B
 
     exp = {"a": B.ExponentialKL(1.5, 0.7), "b": B.ExponentialKL(2.0, 2.0), "c": B.ExponentialKL(1.2, 0.3)}
     p2 = B.partition_from_bounds((0.1, 0.5, 3.0), ("a", "b", "a", "c"), exp)
@@ -238,7 +238,7 @@ _SCRIPT = '''
 import sys, threading
 import numpy as np
 import supervisory as sv
-from supervisory.fingerprint import function_fingerprint, system_fingerprint, supervisor_fingerprint
+from supervisory.core.fingerprint import function_fingerprint, system_fingerprint, supervisor_fingerprint
 from supervisory.cases import lorenz as L
 
 TABLE = {"b", "a", "c", "d"}

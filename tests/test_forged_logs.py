@@ -1,4 +1,4 @@
-"""Forged logs for every rule of ``check_switch_log`` (the solution-domain checker, ``supervisory.check``).
+"""Forged logs for every rule of ``check_switch_log`` (the solution-domain checker, ``supervisory.core.check``).
 
 The checker is the invariant of many engine tests, so each of its rules must be able to fail.  The
 results here are written by hand, without any engine: a valid run of each supervisor built from a
@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import supervisory as sv
-from supervisory.result import SimulationResult, Status, SwitchLog
+from supervisory.core.result import SimulationResult, Status, SwitchLog
 
 LEVELS = [1.0, 2.0]
 ENTRY = [0.5, 1.5]

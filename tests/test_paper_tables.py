@@ -35,8 +35,8 @@ import numpy as np
 import pytest
 
 from supervisory.cases import lorenz as L
-from supervisory.reproduce import ENSEMBLE_SIZE, reproduce_lorenz
-from supervisory.sensitivity import perturbation_ensemble
+from supervisory.paper.reproduce import ENSEMBLE_SIZE, reproduce_lorenz
+from supervisory.scale.sensitivity import perturbation_ensemble
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "reference" / "paper_tables.json"

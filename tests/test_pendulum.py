@@ -1,4 +1,4 @@
-"""The pendulum hybrid observer (Section 5.1, Fig. 2) through :func:`supervisory.reproduce.reproduce_pendulum`.
+"""The pendulum hybrid observer (Section 5.1, Fig. 2) through :func:`supervisory.paper.reproduce.reproduce_pendulum`.
 
 Requirements: the hybrid observer's peak ``|e|`` is no larger than 1.1× the slow
 observer's, it settles below 0.05 no later than 1.3× the fast observer, and its
@@ -14,7 +14,7 @@ import pytest
 
 from supervisory import ConfigError, check_switch_log
 from supervisory.cases import pendulum as Pd
-from supervisory.reproduce import reproduce_pendulum
+from supervisory.paper.reproduce import reproduce_pendulum
 
 
 @pytest.fixture(scope="module")
@@ -114,7 +114,7 @@ def test_json_form(paper):
 
 
 def test_figures_written(paper, tmp_path):
-    from supervisory.plotting import write_pendulum_figures
+    from supervisory.io.plotting import write_pendulum_figures
 
     paths = write_pendulum_figures(paper, tmp_path)
     assert {p.name for p in paths} == {"fig2_pendulum.png", "hybrid_switching.png"}

@@ -14,8 +14,8 @@ import pytest
 import supervisory as sv
 from supervisory.cases import lorenz as L
 from supervisory.cases import pendulum as P
-from supervisory.scenario import build_scenario, load_scenario, run_scenario
-from supervisory.sweep import sweep
+from supervisory.io.scenario import build_scenario, load_scenario, run_scenario
+from supervisory.scale.sweeps import sweep
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -177,7 +177,7 @@ def test_factory_errors_name_the_key(factory, params, field):
 
 
 def test_cli_run_json_and_errors(tmp_path, capsys):
-    from supervisory import cli
+    from supervisory.app import cli
 
     f = tmp_path / "s.toml"
     f.write_text(LORENZ)

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 import supervisory as sv
-from supervisory.scenario import MAX_NESTING, MAX_SCENARIO_BYTES, build_scenario, load_scenario, run_scenario
+from supervisory.io.scenario import MAX_NESTING, MAX_SCENARIO_BYTES, build_scenario, load_scenario, run_scenario
 
 # a one-state system with modes a, b, c under a hysteresis supervisor: the rest of a factory scenario
 REST = """
@@ -437,7 +437,7 @@ def test_case_systems_need_no_trust():
 
 def _cli(*args, env=None, cwd=None):
     exe = Path(sys.executable).with_name("supervisory")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "supervisory.cli"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "supervisory.app.cli"]
     return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=300, cwd=cwd,
                           env={**os.environ, **(env or {})})
 

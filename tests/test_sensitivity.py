@@ -1,4 +1,4 @@
-"""supervisory.sensitivity: perturbation ensembles (ill-conditioning of a metric)."""
+"""supervisory.scale.sensitivity: perturbation ensembles (ill-conditioning of a metric)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import supervisory as sv
-from supervisory.sensitivity import DEFAULT_EPS, perturbation_ensemble, perturbed_states
+from supervisory.scale.sensitivity import DEFAULT_EPS, perturbation_ensemble, perturbed_states
 
 
 def test_perturbed_states_row0_is_x0_and_size_is_eps():

@@ -11,7 +11,7 @@ import pytest
 
 import supervisory as sv
 from supervisory.cases import lorenz as L
-from supervisory.sweep import sweep
+from supervisory.scale.sweeps import sweep
 
 KW = dict(rtol=1e-9, atol=1e-12)
 T_SPAN = (0.0, 3.0)
@@ -265,7 +265,7 @@ def test_a_factory_is_fingerprinted_with_the_globals_it_reads(tmp_path):
     other = many.copy()
     other[600] += 1e-9
     X1 = np.tile(SMALL_X[0], (1200, 1))
-    from supervisory.sweep import _data_key
+    from supervisory.scale.sweeps import _data_key
 
     assert _data_key(_factory, SMALL_SUP, X1, (0, 1), "scipy", "DOP853", {}, {"k": many}) != \
         _data_key(_factory, SMALL_SUP, X1, (0, 1), "scipy", "DOP853", {}, {"k": other})
@@ -339,7 +339,7 @@ def test_force_resumes_other_functions_with_a_warning_but_not_other_data(tmp_pat
 def test_cli_sweep_json_matches_the_library(capsys):
     import json
 
-    from supervisory import cli
+    from supervisory.app import cli
 
     code = cli.main(["sweep", "lorenz", "--runs", "6", "--ratios", "0.95,0.99", "--horizon", "2", "--seed", "3",
                      "--chunk", "4", "--format", "json"])
@@ -366,7 +366,7 @@ def test_cli_sweep_json_matches_the_library(capsys):
     ["sweep", "lorenz", "--format", "yaml"],
 ])
 def test_cli_sweep_bad_input_exit_2_one_line(argv, capsys):
-    from supervisory import cli
+    from supervisory.app import cli
 
     assert cli.main(argv) == 2
     err = capsys.readouterr().err

@@ -31,7 +31,7 @@ COLUMNS = ("killed", "survived", "no tests", "timeout")
 
 
 def _function_of(key: str) -> str:
-    """``supervisory.partition.xǁPartitionǁ__init____mutmut_6`` → ``Partition.__init__``."""
+    """``supervisory.core.partition.xǁPartitionǁ__init____mutmut_6`` → ``Partition.__init__``."""
     name = key.rpartition("__mutmut_")[0].rpartition(".")[2]
     if name.startswith("xǁ"):
         return ".".join(p for p in name[2:].split("ǁ") if p)

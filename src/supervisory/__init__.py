@@ -7,13 +7,13 @@ supervisory control", with exact event-driven simulation.
 
 from __future__ import annotations
 
-from .check import LogCheck, check_switch_log
+from .core.check import LogCheck, check_switch_log
 from .errors import ConfigError, SimulationError, SupervisoryError
-from .partition import Partition
-from .result import SimulationResult, Status, SwitchLog
-from .simulate import simulate
-from .supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor, Supervisor
-from .system import Mode, SwitchedSystem, closed_loop
+from .core.partition import Partition
+from .core.result import SimulationResult, Status, SwitchLog
+from .simulation import simulate
+from .core.supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor, Supervisor
+from .core.system import Mode, SwitchedSystem, closed_loop
 
 __version__ = "0.1.0"
 
@@ -41,20 +41,20 @@ __all__ = [
 
 
 _LAZY = {
-    "simulate_batch": "batch",
-    "BatchResult": "batch",
-    "sweep": "sweep",
-    "SweepResult": "sweep",
-    **{n: "scenario" for n in ("Scenario", "load_scenario", "build_scenario", "run_scenario")},
-    **{n: "bounds" for n in (
+    "simulate_batch": "scale.batch",
+    "BatchResult": "scale.batch",
+    "sweep": "scale.sweeps",
+    "SweepResult": "scale.sweeps",
+    **{n: "io.scenario" for n in ("Scenario", "load_scenario", "build_scenario", "run_scenario")},
+    **{n: "analysis.bounds" for n in (
         "KLBound", "ExponentialKL", "Gain", "LinearGain", "PowerGain", "SNorm", "lure_gain",
         "partition_from_bounds", "DwellTimeFunction", "check_assumption2", "theorem1_bound", "theorem2_bound",
         "corollary1_time", "corollary3_time", "certify", "certify_sampled")},
-    **{n: "observers" for n in ("lyapunov_certificate", "solve_lmi9", "lure_family", "pendulum_family")},
-    "fit_exponential_envelope": "empirical",
-    **{n: "sensitivity" for n in ("perturbation_ensemble", "perturbed_states", "Ensemble", "MetricSpread")},
-    **{n: "design" for n in ("optimal_switching_level", "certified_levels", "design_partition")},
-    **{n: "analyze" for n in ("analyze_case", "render")},
+    **{n: "analysis.observers" for n in ("lyapunov_certificate", "solve_lmi9", "lure_family", "pendulum_family")},
+    "fit_exponential_envelope": "analysis.empirical",
+    **{n: "scale.sensitivity" for n in ("perturbation_ensemble", "perturbed_states", "Ensemble", "MetricSpread")},
+    **{n: "analysis.design" for n in ("optimal_switching_level", "certified_levels", "design_partition")},
+    **{n: "paper.report" for n in ("analyze_case", "render")},
 }
 
 __all__ += sorted(n for n in _LAZY if n not in __all__)

@@ -22,9 +22,9 @@ import math
 import numpy as np
 
 from ..errors import ConfigError
-from ..partition import Partition
-from ..supervisors import FixedMode, HysteresisSupervisor
-from ..system import Mode, SwitchedSystem
+from ..core.partition import Partition
+from ..core.supervisors import FixedMode, HysteresisSupervisor
+from ..core.system import Mode, SwitchedSystem
 
 __all__ = [
     "PARAMS",

@@ -25,9 +25,9 @@ import math
 
 import numpy as np
 
-from ..partition import Partition
-from ..supervisors import DwellTimeSupervisor, FixedMode
-from ..system import Mode, SwitchedSystem
+from ..core.partition import Partition
+from ..core.supervisors import DwellTimeSupervisor, FixedMode
+from ..core.system import Mode, SwitchedSystem
 
 __all__ = [
     "GAINS",

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..result import SimulationResult, Status, SwitchLog
+from ..core.result import SimulationResult, Status, SwitchLog
 from . import logic
 from .problem import Problem
 

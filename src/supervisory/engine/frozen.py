@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fingerprint import global_names
+from ..core.fingerprint import global_names
 
 _MISSING = object()
 

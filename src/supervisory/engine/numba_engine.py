@@ -34,10 +34,10 @@ import numpy as np
 from numba import types
 
 from ..errors import ConfigError
-from ..result import Status
+from ..core.result import Status
 from . import dense_check, frozen, logic
 from . import rk
-from ..result import SimulationResult, SwitchLog
+from ..core.result import SimulationResult, SwitchLog
 from .assemble import metrics_from
 from .problem import Problem
 from .tableaux import get_tableau

@@ -16,8 +16,8 @@ import numpy as np
 from .._validate import int_at_least as _int_at_least
 from .._validate import times as _validate_times
 from ..errors import ConfigError
-from ..supervisors import Supervisor, SupervisorSpec
-from ..system import SwitchedSystem
+from ..core.supervisors import Supervisor, SupervisorSpec
+from ..core.system import SwitchedSystem
 
 DEFAULTS = dict(
     rtol=1e-8,

@@ -18,7 +18,7 @@ import numpy as np
 from scipy import integrate, optimize
 
 from ..errors import ConfigError
-from ..result import Status
+from ..core.result import Status
 from . import dense_check, logic
 from .assemble import build_result, switch_log
 from .problem import Problem

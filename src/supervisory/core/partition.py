@@ -7,8 +7,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ._validate import finite_float as _finite_float
-from .errors import ConfigError
+from .._validate import finite_float as _finite_float
+from ..errors import ConfigError
 
 __all__ = ["Partition"]
 

@@ -148,7 +148,7 @@ class SimulationResult:
 
         matplotlib is imported here only.  Returns the axes.
         """
-        from .plotting import plot_result
+        from ..io.plotting import plot_result
 
         return plot_result(self, ax=ax, what=what, levels=levels)
 

@@ -30,7 +30,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .bounds import ExponentialKL
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = ["EnvelopeFit", "fit_exponential_envelope", "envelope_from_samples"]
 
@@ -77,7 +77,7 @@ class EnvelopeFit:
     curve: tuple[np.ndarray, np.ndarray] = field(repr=False)
 
     def bound(self) -> ExponentialKL:
-        """The envelope as an :class:`~supervisory.bounds.ExponentialKL`."""
+        """The envelope as an :class:`~supervisory.analysis.bounds.ExponentialKL`."""
         return ExponentialKL(max(self.gain, 1.0), self.rate, name=f"{self.mode} (fit)")
 
     def summary(self) -> dict[str, Any]:
@@ -171,8 +171,8 @@ def fit_exponential_envelope(system, mode: str, x0s, t_span, *, criterion: str =
     **sim_options
         Passed to :func:`~supervisory.simulate` (``rtol``, ``atol``, ``n_samples``, ``t_eval``).
     """
-    from .simulate import simulate
-    from .supervisors import FixedMode
+    from ..simulation import simulate
+    from ..core.supervisors import FixedMode
 
     sim_options.setdefault("n_samples", 401)
     times, norms = [], []

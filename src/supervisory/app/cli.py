@@ -26,7 +26,7 @@ import typer
 
 __all__ = ["app", "main", "DEFAULT_ENGINE", "CASES", "FORMATS"]
 
-from .reproduce import DEFAULT_ENGINE  # the one place the default engine is set
+from ..paper.reproduce import DEFAULT_ENGINE  # the one place the default engine is set
 
 CASES = ("lorenz", "pendulum")
 FORMATS = ("table", "json", "csv", "markdown")
@@ -191,7 +191,7 @@ _TABLE_TITLE = {"table1_no_disturbance": "Table 1 — no disturbance",
 
 
 def _lorenz_notes(rep) -> list[str]:
-    from .cases.lorenz import DEFAULT_ENTRY_RATIO, LEVELS
+    from ..cases.lorenz import DEFAULT_ENTRY_RATIO, LEVELS
 
     default = "the default" if rep.entry_ratio == DEFAULT_ENTRY_RATIO else f"default {DEFAULT_ENTRY_RATIO:g}"
     nsw = rep.n_switches()
@@ -333,7 +333,7 @@ def _sweep_rich(sweep, console) -> None:
     for row in sweep.rows:
         console.print(f"• r = {row.entry_ratio:g}: mean |deviation| {100 * row.mean_deviation:.1f}%, "
                       f"max {100 * row.max_deviation:.1f}%", markup=False)
-    from .cases.lorenz import DEFAULT_ENTRY_RATIO
+    from ..cases.lorenz import DEFAULT_ENTRY_RATIO
 
     console.print(f"• Closest to the paper (mean |deviation|): r = {sweep.best.entry_ratio:g}. The paper does not "
                   f"give χ; the default is r = {DEFAULT_ENTRY_RATIO:g} (docs/lorenz.md).", markup=False)
@@ -454,7 +454,7 @@ def reproduce(
     out_dir = Path("out") / case if out is None else out
     if figures:
         _writable_dir(out_dir, "--out")
-    from . import reproduce as R
+    from ..paper import reproduce as R
 
     console = _console()
     written: list[Path] = []
@@ -464,7 +464,7 @@ def reproduce(
                                          atol=atol, progress=progress,
                                          ensemble=R.ENSEMBLE_SIZE if ensemble is None else ensemble)
         if figures:
-            from .plotting import write_sweep_figure
+            from ..io.plotting import write_sweep_figure
 
             written.append(write_sweep_figure(sweep, out_dir))
         if fmt == "json":
@@ -481,7 +481,7 @@ def reproduce(
                                      progress=progress,
                                      ensemble=R.ENSEMBLE_SIZE if ensemble is None else ensemble)
         if figures:
-            from .plotting import write_lorenz_figures
+            from ..io.plotting import write_lorenz_figures
 
             written = write_lorenz_figures(rep, out_dir)
         if fmt == "json":
@@ -497,7 +497,7 @@ def reproduce(
             rep = R.reproduce_pendulum(entry_ratio, disturbed=disturbance, engine=engine, rtol=rtol, atol=atol,
                                        progress=progress)
         if figures:
-            from .plotting import write_pendulum_figures
+            from ..io.plotting import write_pendulum_figures
 
             written = write_pendulum_figures(rep, out_dir)
         if fmt == "json":
@@ -520,7 +520,7 @@ def analyze(
     """Stability and performance analysis of a case study (bounds, dwell times, partition checks)."""
     case = _choice(case, ("pendulum", "lorenz"), "CASE")
     fmt = _choice(fmt, ANALYZE_FORMATS, "--format")
-    A = _optional_module("supervisory.analyze", "analyze")
+    A = _optional_module("supervisory.paper.report", "analyze")
 
     report = A.analyze_case(case)
     text = A.render(report, fmt)
@@ -650,8 +650,8 @@ def sweep(
     _scheduler(scheduler)
     import numpy as np
 
-    from .cases import lorenz as L
-    from .sweep import sweep as run_sweep
+    from ..cases import lorenz as L
+    from ..scale.sweeps import sweep as run_sweep
 
     sups = {f"r={r:g}": L.lorenz_supervisors(r)["supervisory"] for r in rs}
     if fixed:
@@ -692,7 +692,7 @@ def run(
     _scheduler(scheduler)
     from rich.markup import escape
 
-    from .scenario import build_scenario, load_scenario, run_scenario
+    from ..io.scenario import build_scenario, load_scenario, run_scenario
 
     scn = load_scenario(file)
     if scheduler and scn.sweep is None:
@@ -745,7 +745,7 @@ def bench(
     ctx: typer.Context,
 ) -> None:
     """Run the benchmarks; all arguments are passed on to the benchmark runner (try `bench --help`)."""
-    B = _optional_module("supervisory.bench", "bench")
+    B = _optional_module("supervisory.app.bench", "bench")
 
     with _argparse_one_line("supervisory bench"):
         code = B.main(list(ctx.args))
@@ -843,7 +843,7 @@ def main(argv: List[str] | None = None) -> int:
         err.write(f"error: {_one_line(exc)}\n")
         return 2
     except Exception as exc:  # noqa: BLE001 - the CLI never shows a traceback unless --debug
-        from .errors import SupervisoryError
+        from ..errors import SupervisoryError
 
         if debug:
             traceback.print_exc()

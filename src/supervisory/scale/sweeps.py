@@ -17,7 +17,7 @@ exactly the numbers of :func:`supervisory.simulate` from that initial state.
   called again with the same store runs only the chunks not yet done, and those whose
   values no longer match their checksum.  A store written by a different sweep (other
   initial states, supervisors, horizon, options, or functions: their fingerprints,
-  :mod:`supervisory.fingerprint`) is refused.  The store is created atomically (in a
+  :mod:`supervisory.core.fingerprint`) is refused.  The store is created atomically (in a
   temporary sibling directory, then renamed) and has one writer at a time (the lock
   file ``<store>.lock``).
 
@@ -37,18 +37,18 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._validate import initial_states, int_at_least
+from .._validate import initial_states, int_at_least
 from .batch import METRIC_NAMES, _workers, check_engine, parameter_groups
-from .errors import ConfigError
-from .fingerprint import Unfingerprintable, fingerprint, function_fingerprint, supervisor_fingerprint, system_fingerprint
-from .result import STATUS_NAMES
-from .supervisors import Supervisor
-from .system import SwitchedSystem
+from ..errors import ConfigError
+from ..core.fingerprint import Unfingerprintable, fingerprint, function_fingerprint, supervisor_fingerprint, system_fingerprint
+from ..core.result import STATUS_NAMES
+from ..core.supervisors import Supervisor
+from ..core.system import SwitchedSystem
 
 __all__ = ["SweepResult", "StoreLocked", "sweep", "INT_FIELDS"]
 
 INT_FIELDS = ("n_switches", "status_code", "n_steps", "n_rhs", "initial_interval", "final_interval")
-"""Integer per-run fields kept by a sweep (besides the float metrics of :data:`supervisory.batch.METRIC_NAMES`)."""
+"""Integer per-run fields kept by a sweep (besides the float metrics of :data:`supervisory.scale.batch.METRIC_NAMES`)."""
 
 @dataclass(frozen=True)
 class SweepResult:
@@ -96,7 +96,7 @@ class SweepResult:
 
         Returns the axes.
         """
-        from .plotting import plot_sweep
+        from ..io.plotting import plot_sweep
 
         return plot_sweep(self, metric, ax=ax, bins=bins, log=log)
 
@@ -637,7 +637,7 @@ def sweep(
     resume : True, False or "force"
         What to do with an existing ``store``.  ``True`` (default): resume it if it holds this
         sweep, i.e. the same initial states, options, supervisors and the same fingerprints of
-        the functions (:mod:`supervisory.fingerprint`), or the same ``key``; refuse it otherwise.
+        the functions (:mod:`supervisory.core.fingerprint`), or the same ``key``; refuse it otherwise.
         ``False``: refuse an existing store.  ``"force"``: resume it even when the functions
         differ or have no fingerprint; the initial states, horizon, options, names and chunk
         size are still checked.  Whether the stored numbers are still right is then the
@@ -668,7 +668,7 @@ def sweep(
     StoreLocked
         (a ``ConfigError``) another process is writing ``store``.
     """
-    from .engine.problem import prepare
+    from ..engine.problem import prepare
 
     sups = _supervisor_map(supervisor)
     if params is None:

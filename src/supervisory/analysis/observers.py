@@ -4,7 +4,7 @@ For ``x' = A(y) x + φ(y) + B d``, ``y = C x`` and the observer
 ``z' = A(y) z + φ(y) + K(y) (y - C z)``, the error ``e = x - z`` obeys
 ``e' = G(y) e + B d`` with ``G = A - K C``.  If ``G(y)ᵀ P + P G(y) ≤ -α P``
 (LMI 9) for an SPD ``P``, the error is SIIOS with the Section 5.1 estimates
-(:meth:`supervisory.bounds.KLBound.from_lyapunov`, :func:`supervisory.bounds.lure_gain`).
+(:meth:`supervisory.analysis.bounds.KLBound.from_lyapunov`, :func:`supervisory.analysis.bounds.lure_gain`).
 
 How ``α`` is chosen (:func:`lyapunov_certificate`)
 --------------------------------------------------
@@ -36,7 +36,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .bounds import ExponentialKL, Gain, KLBound, SNorm, lure_gain
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = [
     "observer_gains",
@@ -310,9 +310,9 @@ class LureFamily:
     certificates
         Mode name → :class:`LyapunovCertificate`.
     bounds
-        Mode name → :class:`~supervisory.bounds.ExponentialKL` (``sqrt(2κ(P_i)) s e^{-α_i t/4}``).
+        Mode name → :class:`~supervisory.analysis.bounds.ExponentialKL` (``sqrt(2κ(P_i)) s e^{-α_i t/4}``).
     gamma, norm
-        The common gain and the norm ``S`` it acts on (:func:`~supervisory.bounds.lure_gain`).
+        The common gain and the norm ``S`` it acts on (:func:`~supervisory.analysis.bounds.lure_gain`).
     B
         Disturbance input matrix.
     """
@@ -347,7 +347,7 @@ def lure_family(Gs: Mapping[str, np.ndarray], B, *, method: str = "shifted", fra
     method, fraction, Q
         See :func:`lyapunov_certificate`.
     norm
-        ``"l2"`` (the paper's γ) or ``"sup"``, see :func:`~supervisory.bounds.lure_gain`.
+        ``"l2"`` (the paper's γ) or ``"sup"``, see :func:`~supervisory.analysis.bounds.lure_gain`.
     """
     certs = {name: lyapunov_certificate(G, method=method, fraction=fraction, Q=Q) for name, G in Gs.items()}
     for name, c in certs.items():
@@ -360,7 +360,7 @@ def lure_family(Gs: Mapping[str, np.ndarray], B, *, method: str = "shifted", fra
 
 def pendulum_family(*, method: str = "shifted", fraction: float = 0.5, Q=None, norm: str = "l2") -> LureFamily:
     """:func:`lure_family` for the pendulum observer case (``supervisory.cases.pendulum``)."""
-    from .cases.pendulum import GAINS, error_matrix
+    from ..cases.pendulum import GAINS, error_matrix
 
     Gs = {name: error_matrix(k1, k2) for name, (k1, k2) in GAINS.items()}
     return lure_family(Gs, np.array([[0.0], [1.0]]), method=method, fraction=fraction, Q=Q, norm=norm)

@@ -22,7 +22,7 @@ from typing import Callable, Sequence, Union
 
 import numpy as np
 
-from .errors import ConfigError
+from ..errors import ConfigError
 from .partition import Partition
 
 __all__ = ["HysteresisSupervisor", "DwellTimeSupervisor", "FixedMode", "Supervisor", "SupervisorSpec"]
@@ -126,7 +126,7 @@ class DwellTimeSupervisor(Supervisor):
         A constant ``T > 0``; a list ``[T_0, …, T_M]`` (``T_0 = 0`` allowed,
         Remark 3); or a callable ``T(q, s)`` (the dwell after a switch into
         interval ``q`` at output norm ``s``), e.g. a
-        :class:`supervisory.bounds.DwellTimeFunction`.
+        :class:`supervisory.analysis.bounds.DwellTimeFunction`.
     """
 
     partition: Partition

@@ -23,9 +23,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._validate import int_at_least
-from .errors import ConfigError
-from .system import SwitchedSystem
+from .._validate import int_at_least
+from ..errors import ConfigError
+from ..core.system import SwitchedSystem
 
 __all__ = ["DEFAULT_EPS", "DEFAULT_SEED", "perturbed_states", "MetricSpread", "Ensemble",
            "perturbation_ensemble"]

@@ -7,8 +7,8 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from ._validate import times
-from .errors import ConfigError
+from .._validate import times
+from ..errors import ConfigError
 
 __all__ = ["Mode", "SwitchedSystem", "closed_loop"]
 

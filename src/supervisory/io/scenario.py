@@ -55,7 +55,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, ValidationError, field_validator, \
     model_validator
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = ["Scenario", "BuiltScenario", "load_scenario", "build_scenario", "run_scenario", "MAX_SCENARIO_BYTES",
            "MAX_NESTING"]
@@ -319,10 +319,10 @@ class BuiltScenario:
 
 def _case_defaults(case: str):
     if case == "lorenz":
-        from .cases import lorenz as C
+        from ..cases import lorenz as C
 
         return C, C.initial_state("ic7"), C.DEFAULT_ENTRY_RATIO
-    from .cases import pendulum as C
+    from ..cases import pendulum as C
 
     return C, C.X0, C.DEFAULT_ENTRY_RATIO
 
@@ -366,7 +366,7 @@ def _check_factory_signature(sig, params: dict, keys: dict, label: str) -> None:
     """``params`` bind to ``sig`` by name, without calling anything (``ConfigError`` naming the key)."""
     import inspect
 
-    from .system import SwitchedSystem
+    from ..core.system import SwitchedSystem
 
     P = inspect.Parameter
     ret = sig.return_annotation
@@ -400,7 +400,7 @@ def _factory_system(sec: SystemSection):
     import importlib
     import inspect
 
-    from .system import SwitchedSystem
+    from ..core.system import SwitchedSystem
 
     mod_name, fn_name = sec.factory.split(":")
     label = f"factory {sec.factory!r}"
@@ -491,8 +491,8 @@ def _system(sec: SystemSection, trust: bool):
 
 
 def _supervisor(sec: SupervisorSection, case: str | None, entry_ratio=None):
-    from .partition import Partition
-    from .supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor
+    from ..core.partition import Partition
+    from ..core.supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor
 
     try:
         if sec.kind == "fixed":
@@ -517,7 +517,7 @@ def _supervisor(sec: SupervisorSection, case: str | None, entry_ratio=None):
             return HysteresisSupervisor(part)
         if sec.dwell is None:
             if case == "pendulum":
-                from .cases import pendulum as P
+                from ..cases import pendulum as P
 
                 return DwellTimeSupervisor(part, P.T_MIN)
             raise ConfigError("scenario.supervisor.dwell", "kind 'dwell' needs 'dwell' (a constant or a list)")
@@ -551,7 +551,7 @@ def _scenario_key(field: str, options: dict) -> str:
 
 def _check_method(engine: str, method: str) -> None:
     if engine == "numba":
-        from .engine.tableaux import get_tableau
+        from ..engine.tableaux import get_tableau
 
         try:
             get_tableau(method)
@@ -559,7 +559,7 @@ def _check_method(engine: str, method: str) -> None:
             raise ConfigError("scenario.run.method", f"unknown numba method {method!r}; choose 'DOP853' or 'DOPRI5' "
                                                      "(alias 'RK45'), or engine = 'scipy'") from None
     else:
-        from .engine.scipy_engine import METHODS
+        from ..engine.scipy_engine import METHODS
 
         if method not in METHODS:
             raise ConfigError("scenario.run.method", f"unknown scipy method {method!r}; choose one of "
@@ -576,7 +576,7 @@ def _static(scn: Scenario):
     """Validate everything that does not need the system: ``(supervisors, x0, x0s, options)``."""
     import numpy as np
 
-    from .engine.problem import DEFAULTS, _options
+    from ..engine.problem import DEFAULTS, _options
 
     case = scn.system.case
     sw = scn.sweep
@@ -684,7 +684,7 @@ def build_scenario(scn: Union[Scenario, str, Path, dict], *, trust: bool = False
         raise ConfigError("scenario.run.x0", f"must have {n} entries, got {x0.shape[0]}")
     if x0s is not None and x0s.shape[1] != n:
         raise ConfigError("scenario.sweep.low", f"must have {n} entries, got {x0s.shape[1]}")
-    from .engine.problem import prepare
+    from ..engine.problem import prepare
 
     sw = scn.sweep
     for sup in sups.values():
@@ -705,16 +705,16 @@ def run_scenario(scn: Union[Scenario, BuiltScenario, str, Path, dict], client=No
     already built scenario was trusted, or not, when it was built).
 
     Returns a :class:`~supervisory.SimulationResult` (no ``[sweep]`` section) or a
-    :class:`~supervisory.sweep.SweepResult`.
+    :class:`~supervisory.scale.sweeps.SweepResult`.
     """
     b = scn if isinstance(scn, BuiltScenario) else build_scenario(scn, trust=trust)
     s = b.scenario
     if s.sweep is None:
-        from .simulate import simulate
+        from ..simulation import simulate
 
         (sup,) = b.supervisors.values()
         return simulate(b.system, sup, b.x0, b.t_span, engine=s.run.engine, method=s.run.method, **b.options)
-    from .sweep import sweep
+    from ..scale.sweeps import sweep
 
     return sweep(b.system, b.supervisors, b.x0s, b.t_span, chunk=s.sweep.chunk, store=s.sweep.store,
                  client=client, engine=s.run.engine, method=s.run.method, progress=progress, **b.options)

@@ -42,9 +42,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ._validate import finite_float
-from .errors import ConfigError
-from .partition import Partition
+from .._validate import finite_float
+from ..errors import ConfigError
+from ..core.partition import Partition
 
 __all__ = [
     "KLBound",
@@ -1289,7 +1289,7 @@ def certify(result, bounds: Mapping[str, KLBound], supervisor, *, disturbance,
     -------
     Certificate
     """
-    from .supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor
+    from ..core.supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor
 
     d = _disturbance_fn(disturbance)
     if d is not None and (gamma is None or norm is None):
@@ -1409,7 +1409,7 @@ def certify_sampled(system, supervisor, bounds: Mapping[str, KLBound], x0s, t_sp
     The system's own disturbance is used.  ``sim_options`` go to
     :func:`~supervisory.simulate` (e.g. ``rtol``, ``n_samples``, ``t_eval``).
     """
-    from .simulate import simulate
+    from ..simulation import simulate
 
     n_viol = 0
     min_m, min_rel, worst = math.inf, math.inf, -1

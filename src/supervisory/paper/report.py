@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = ["analyze_case", "render", "pendulum_initial_states", "CASES", "FORMATS"]
 
@@ -92,12 +92,12 @@ def pendulum_initial_states(n: int, *, seed: int = 0, radius: tuple[float, float
 
 
 def _pendulum(options: dict) -> dict:
-    from . import bounds as B
-    from .cases import pendulum as pc
-    from .design import certified_levels, design_partition, evaluate_cost
-    from .observers import pendulum_family, solve_lmi9
-    from .simulate import simulate
-    from .supervisors import DwellTimeSupervisor, FixedMode
+    from ..analysis import bounds as B
+    from ..cases import pendulum as pc
+    from ..analysis.design import certified_levels, design_partition, evaluate_cost
+    from ..analysis.observers import pendulum_family, solve_lmi9
+    from ..simulation import simulate
+    from ..core.supervisors import DwellTimeSupervisor, FixedMode
 
     known = dict(method="shifted", fraction=0.5, norm="l2", n_runs=200, seed=0, t_final=pc.T_FINAL,
                  rtol=1e-8, atol=1e-10, n_samples=401, design=True, design_evaluations=80, design_runs=6,
@@ -144,7 +144,7 @@ def _pendulum(options: dict) -> dict:
     # empirical envelopes
     env = {}
     if o["envelope"]:
-        from .empirical import fit_exponential_envelope
+        from ..analysis.empirical import fit_exponential_envelope
 
         sys0 = pc.pendulum_system(False)
         ang = np.linspace(0, 2 * np.pi, 24, endpoint=False)
@@ -327,11 +327,11 @@ def _pendulum(options: dict) -> dict:
 
 
 def _lorenz(options: dict) -> dict:
-    from . import bounds as B
-    from .cases import lorenz as lc
-    from .observers import lyapunov_certificate
-    from .simulate import simulate
-    from .supervisors import FixedMode
+    from ..analysis import bounds as B
+    from ..cases import lorenz as lc
+    from ..analysis.observers import lyapunov_certificate
+    from ..simulation import simulate
+    from ..core.supervisors import FixedMode
 
     known = dict(t_final=lc.T_FINAL, rtol=1e-10, atol=1e-12, n_samples=601, quick=False)
     unknown = set(options) - set(known)

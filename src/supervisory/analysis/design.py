@@ -22,8 +22,8 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from .bounds import KLBound
-from .errors import ConfigError
-from .partition import Partition
+from ..errors import ConfigError
+from ..core.partition import Partition
 
 __all__ = [
     "SwitchingLevel",
@@ -85,7 +85,7 @@ def optimal_switching_level(upper: KLBound, lower: KLBound, s: float, eps: float
     eps
         The convergence tolerance ``0 < eps``.
     method
-        ``"auto"`` (closed form for two :class:`~supervisory.bounds.ExponentialKL`),
+        ``"auto"`` (closed form for two :class:`~supervisory.analysis.bounds.ExponentialKL`),
         ``"closed"`` or ``"numeric"`` (log-grid search refined by bounded scalar
         minimisation).
 
@@ -293,7 +293,7 @@ class DesignResult:
 
 
 def _make_supervisor(kind: str, partition: Partition, dwell):
-    from .supervisors import DwellTimeSupervisor, HysteresisSupervisor
+    from ..core.supervisors import DwellTimeSupervisor, HysteresisSupervisor
 
     if kind == "dwell":
         return DwellTimeSupervisor(partition, dwell)
@@ -356,7 +356,7 @@ def design_partition(system, modes: Sequence[str], x0s, t_span, *, initial_level
     """
     from scipy.optimize import minimize
 
-    from .simulate import simulate
+    from ..simulation import simulate
 
     x0s = [np.asarray(x, float) for x in x0s]
     if not x0s:

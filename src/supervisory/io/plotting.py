@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, Any, Sequence
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .reproduce import EntrySweep, LorenzReproduction, PendulumReproduction
-    from .result import SimulationResult
+    from ..paper.reproduce import EntrySweep, LorenzReproduction, PendulumReproduction
+    from ..core.result import SimulationResult
 
 __all__ = [
     "new_figure",
@@ -81,7 +81,7 @@ def plot_result(result: "SimulationResult", ax=None, what: str = "s", levels: Se
     -------
     matplotlib.axes.Axes
     """
-    from .errors import ConfigError
+    from ..errors import ConfigError
 
     if what not in ("s", "x"):
         raise ConfigError("what", f"must be 's' or 'x', got {what!r}")
@@ -171,7 +171,7 @@ def lorenz_controller_figure(rep: "LorenzReproduction", controller: str,
 
 def lorenz_error_figure(rep: "LorenzReproduction", table: str):
     """Synchronization error norm ``|e(t)|`` per controller, with the levels Δ, for both initial conditions."""
-    from .cases.lorenz import LEVELS
+    from ..cases.lorenz import LEVELS
 
     fig = new_figure((12.0, 4.2))
     for k, ic in enumerate(("ic7", "ic8")):
@@ -289,7 +289,7 @@ def pendulum_figure(rep: "PendulumReproduction"):
 
 def write_pendulum_figures(rep: "PendulumReproduction", out: str | Path) -> list[Path]:
     """Write ``fig2_pendulum.png`` and ``hybrid_switching.png`` (|e(t)| with levels and switches)."""
-    from .cases.pendulum import LEVELS
+    from ..cases.pendulum import LEVELS
 
     out = Path(out)
     paths = [_save(pendulum_figure(rep), out / "fig2_pendulum.png")]
@@ -304,7 +304,7 @@ def write_pendulum_figures(rep: "PendulumReproduction", out: str | Path) -> list
 
 
 def plot_sweep(res, metric: str = "J_e", ax=None, bins: int = 40, log: bool = True):
-    """Histograms of one per-run metric of a :class:`~supervisory.sweep.SweepResult`, one per supervisor.
+    """Histograms of one per-run metric of a :class:`~supervisory.scale.sweeps.SweepResult`, one per supervisor.
 
     Completed runs with a finite positive value only (``log=True``: log-spaced bins over
     their range).  Returns the axes.
@@ -315,7 +315,7 @@ def plot_sweep(res, metric: str = "J_e", ax=None, bins: int = 40, log: bool = Tr
         ax = new_figure().add_subplot(1, 1, 1)
     ds = res.dataset
     if metric not in ds:
-        from .errors import ConfigError
+        from ..errors import ConfigError
 
         raise ConfigError("metric", f"unknown metric {metric!r}; choose one of "
                                     f"{[v for v in ds.data_vars if ds[v].dims == ('supervisor', 'run')]}")

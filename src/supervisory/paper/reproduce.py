@@ -6,7 +6,7 @@ with the paper; :func:`lorenz_entry_sweep` shows how the supervisory rows
 depend on the entry ratio (the paper does not give the entry levels χ);
 :func:`reproduce_pendulum` runs the fixed and hybrid observers of Section 5.1.
 Results are frozen dataclasses holding the numbers *and* the simulation
-results needed for the figures (:mod:`supervisory.plotting`).
+results needed for the figures (:mod:`supervisory.io.plotting`).
 """
 
 from __future__ import annotations
@@ -15,15 +15,14 @@ import json
 import math
 from dataclasses import dataclass, field
 from importlib import resources
-from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ._validate import int_at_least
-from .errors import ConfigError
-from .result import SimulationResult
-from .system import SwitchedSystem
+from .._validate import int_at_least
+from ..errors import ConfigError
+from ..core.result import SimulationResult
+from ..core.system import SwitchedSystem
 
 __all__ = [
     "DEFAULT_ENGINE",
@@ -45,7 +44,6 @@ __all__ = [
     "ObserverRow",
     "PendulumReproduction",
     "load_paper_tables",
-    "paper_tables_path",
     "relative_deviation",
     "within_paper",
     "control_norm",
@@ -69,7 +67,7 @@ SWITCHING = frozenset({"supervisory"})
 DEFAULT_SWEEP_RATIOS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995, 0.999)
 #: The switching rows are ill-conditioned: moving x0 by a few ulps moves Table 1's supervisory J_a
 #: by several per cent (the supervisor chatters on Δ_1).  Their cells report the median over an
-#: ensemble of this many runs from x0 and ulp-level perturbations of it (:mod:`supervisory.sensitivity`),
+#: ensemble of this many runs from x0 and ulp-level perturbations of it (:mod:`supervisory.scale.sensitivity`),
 #: which is well defined and converges with the tolerance; the nominal run's value is kept as well.
 ENSEMBLE_SIZE = 64
 #: The ensembles run on the compiled batch engine (64 runs cost about as much as one scipy run).
@@ -81,26 +79,11 @@ _EPS = float(np.finfo(float).eps)
 # ----------------------------------------------------------------------------- paper data
 
 
-def paper_tables_path() -> Path | None:
-    """Where the paper's tables are read from.
-
-    The shared reference ``<repo>/../shared/reference/paper_tables.json`` when it
-    exists (the CI checkout has ``shared/`` next to the repository), else ``None``
-    (the packaged copy ``supervisory/data/paper_tables.json`` is used).
-    """
-    here = Path(__file__).resolve()
-    for parent in here.parents:
-        cand = parent.parent / "shared" / "reference" / "paper_tables.json"
-        if (parent / "pyproject.toml").exists() and cand.exists():
-            return cand
-    return None
-
-
 def load_paper_tables() -> dict[str, Any]:
-    """The paper's Tables 1–2 (``paper_tables.json``): shared reference first, packaged copy second."""
-    path = paper_tables_path()
-    if path is not None:
-        return json.loads(path.read_text(encoding="utf-8"))
+    """The paper's Tables 1–2, from the packaged ``supervisory/data/paper_tables.json``.
+
+    (tests/test_paper_tables.py checks that the packaged copy is the shared reference.)
+    """
     text = resources.files("supervisory").joinpath("data/paper_tables.json").read_text(encoding="utf-8")
     return json.loads(text)
 
@@ -148,7 +131,7 @@ def _tighter(rtol: float, atol: float, factor: float, engine: str = "scipy") -> 
 
 
 def _check_engine(engine: str) -> str:
-    from .simulate import ENGINES
+    from ..simulation import ENGINES
 
     if engine not in ENGINES:
         raise ConfigError("engine", f"unknown engine {engine!r}; choose one of {list(ENGINES)}")
@@ -249,7 +232,7 @@ class LorenzReproduction:
     convergence
         When measured: the tolerances of the rerun and, per cell, the relative change.
     ensembles
-        ``(table, controller, ic)`` → :class:`supervisory.sensitivity.Ensemble` for
+        ``(table, controller, ic)`` → :class:`supervisory.scale.sensitivity.Ensemble` for
         the cells reported as ensemble medians (the switching rows).
     """
 
@@ -344,7 +327,7 @@ class LorenzReproduction:
 
 def _lorenz_cases(entry_ratio, tables, controllers):
     """``(table, controller, ic, system, supervisor, x0)`` for every requested run."""
-    from .cases import lorenz as L
+    from ..cases import lorenz as L
 
     sups = L.lorenz_supervisors(entry_ratio)
     for table in tables:
@@ -356,8 +339,8 @@ def _lorenz_cases(entry_ratio, tables, controllers):
 
 def _lorenz_runs(entry_ratio, engine, method, rtol, atol, n_samples, tables, controllers, max_switches,
                  progress=None):
-    from .cases import lorenz as L
-    from .simulate import simulate
+    from ..cases import lorenz as L
+    from ..simulation import simulate
 
     runs: dict[tuple[str, str, str], LorenzRun] = {}
     for table, ctrl, ic, system, sup, x0 in _lorenz_cases(entry_ratio, tables, controllers):
@@ -371,8 +354,8 @@ def _lorenz_runs(entry_ratio, engine, method, rtol, atol, n_samples, tables, con
 
 def _lorenz_ensembles(entry_ratio, engine, method, rtol, atol, n, tables, controllers, max_switches,
                       progress=None):
-    from .cases import lorenz as L
-    from .sensitivity import perturbation_ensemble
+    from ..cases import lorenz as L
+    from ..scale.sensitivity import perturbation_ensemble
 
     out = {}
     for table, ctrl, ic, system, sup, x0 in _lorenz_cases(entry_ratio, tables, controllers):
@@ -432,7 +415,7 @@ def reproduce_lorenz(
     ensemble
         Size of the perturbation ensemble behind each cell of the switching
         (supervisory) rows; those cells report its median (``0`` or ``1``: report
-        the nominal run instead).  See :mod:`supervisory.sensitivity`.
+        the nominal run instead).  See :mod:`supervisory.scale.sensitivity`.
     ensemble_engine
         Engine of the ensembles (default the compiled batch engine, whatever
         ``engine`` is).
@@ -448,7 +431,7 @@ def reproduce_lorenz(
     ConfigError
         Invalid entry ratio, engine, tolerances or subsets (before any run).
     """
-    from .cases import lorenz as L
+    from ..cases import lorenz as L
 
     r = L.DEFAULT_ENTRY_RATIO if entry_ratio is None else entry_ratio
     L.lorenz_partition(r)  # validates the ratio before anything runs
@@ -609,7 +592,7 @@ def lorenz_entry_sweep(
     -------
     EntrySweep
     """
-    from .cases import lorenz as L
+    from ..cases import lorenz as L
 
     ratios = [float(r) for r in ratios]
     if not ratios:
@@ -767,8 +750,8 @@ def reproduce_pendulum(
     -------
     PendulumReproduction
     """
-    from .cases import pendulum as Pd
-    from .simulate import simulate
+    from ..cases import pendulum as Pd
+    from ..simulation import simulate
 
     r = float(Pd.DEFAULT_ENTRY_RATIO if entry_ratio is None else entry_ratio)
     dw = Pd.T_MIN if dwell is None else dwell

@@ -5,9 +5,9 @@ from __future__ import annotations
 from typing import Any
 
 from .errors import ConfigError
-from .result import SimulationResult
-from .supervisors import Supervisor
-from .system import SwitchedSystem
+from .core.result import SimulationResult
+from .core.supervisors import Supervisor
+from .core.system import SwitchedSystem
 
 __all__ = ["simulate", "ENGINES"]
 

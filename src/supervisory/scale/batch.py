@@ -16,11 +16,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._validate import initial_states
-from .errors import ConfigError
-from .result import STATUS_NAMES
-from .supervisors import Supervisor
-from .system import SwitchedSystem
+from .._validate import initial_states
+from ..errors import ConfigError
+from ..core.result import STATUS_NAMES
+from ..core.supervisors import Supervisor
+from ..core.system import SwitchedSystem
 
 __all__ = ["BatchResult", "simulate_batch", "METRIC_NAMES", "parameter_groups"]
 
@@ -216,13 +216,13 @@ def parameter_groups(factory, params, x0s) -> tuple[dict[str, list], np.ndarray,
 
 def _check(system, supervisor, x0, t_span, engine, method, workers, options) -> None:
     """Everything :func:`_batch` validates, and the numba compile, without running (raises :class:`ConfigError`)."""
-    from .engine.problem import prepare
+    from ..engine.problem import prepare
 
     check_engine(engine)
     _workers(workers)
     P = prepare(system, supervisor, x0, t_span, {**options, "keep_log": False, "n_samples": 0})
     if engine == "numba":
-        from .engine import numba_engine as ne
+        from ..engine import numba_engine as ne
 
         ne.prepare_arrays(P, method)
         ne.compile_system(P)
@@ -276,7 +276,7 @@ def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) ->
     """One system: every row of ``x0s`` (the body of :func:`simulate_batch`)."""
     import time
 
-    from .engine.problem import prepare
+    from ..engine.problem import prepare
 
     X = initial_states(x0s, system.n_state if isinstance(system, SwitchedSystem) else None)
     check_engine(engine)
@@ -286,7 +286,7 @@ def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) ->
     R = X.shape[0]
     t_start = time.perf_counter()
     if engine == "scipy":
-        from .engine import scipy_engine
+        from ..engine import scipy_engine
         from dataclasses import replace
 
         names = STATUS_NAMES
@@ -309,7 +309,7 @@ def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) ->
             qf[r] = res.final_interval
         info = {"engine": "scipy", "method": str(method), "workers": 1}
     else:
-        from .engine import numba_engine as ne
+        from ..engine import numba_engine as ne
 
         a = ne.prepare_arrays(P, method)
         sysfn = ne.compile_system(P)

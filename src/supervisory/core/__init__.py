@@ -1,0 +1,1 @@
+"""The core vocabulary: switched systems, partitions, supervisors, results, the log checker."""

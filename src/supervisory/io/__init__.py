@@ -1,0 +1,1 @@
+"""Files and pictures: scenario files, generic plots."""

@@ -1,0 +1,1 @@
+"""The paper's case studies reproduced: tables, analysis reports."""
