@@ -23,8 +23,8 @@ import pytest
 
 import supervisory as sv
 from supervisory.errors import ConfigError
-from supervisory.result import SimulationResult, Status, SwitchLog
-from supervisory.supervisors import KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS
+from supervisory.core.result import SimulationResult, Status, SwitchLog
+from supervisory.core.supervisors import KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS
 
 
 def _rhs(t, x, d):
