@@ -99,16 +99,6 @@ def dwell_guards(levels, entry, q, s):
     return lo, lo_t, hi, hi_t
 
 
-def crossed_lo(s, lo):
-    """``True`` when ``s`` is strictly below ``lo`` (the ``lo`` guard has fired)."""
-    return s < lo
-
-
-def crossed_hi(s, hi):
-    """``True`` when ``s`` is strictly above ``hi`` (the ``hi`` guard has fired)."""
-    return s > hi
-
-
 def first_crossing(s_values, lo, hi):
     """First index ``i >= 1`` at which a guard fires in a sequence of samples.
 
