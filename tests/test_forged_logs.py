@@ -357,3 +357,43 @@ def test_intervals_that_do_not_exist(sup):
     flagged(replace(res, initial_interval=-1), sup, "initial interval -1 outside 0..2")
     rows = (HYST_LOG if sup is HYST else DWELL_LOG)[:2] + [(3.0, 2, 9, 1.5)]
     flagged(hyst_result(rows=rows) if sup is HYST else dwell_result(rows=rows), sup, "to=9 outside 0..2")
+
+
+# --- the tolerances: relative ``tol·max(1, |v|)`` on times and levels ---------------------------------
+
+
+TOL = 1e-7
+
+
+@pytest.mark.parametrize("factor, ok", [(0.8, True), (1.2, False)])
+def test_level_tolerance_is_relative_to_max_1_level(factor, ok):
+    """A down-switch at ``χ_1 = 1.5`` may miss the level by ``tol·1.5`` and no more (not ``tol·2``, not ``tol``)."""
+    rows = HYST_LOG[:2] + [(3.0, 2, 1, 1.5 + factor * TOL * 1.5)]
+    assert sv.check_switch_log(hyst_result(rows=rows), HYST, tol=TOL).ok is ok
+
+
+@pytest.mark.parametrize("factor, ok", [(0.8, True), (1.2, False)])
+def test_time_tolerance_is_relative_to_max_1_t(factor, ok):
+    """A switch may come ``tol·max(1, t)`` before the dwell ends (``t = 1.5``) and no earlier."""
+    t_sw = 1.5 - factor * TOL * 1.5
+    rows = [DWELL_LOG[0], (t_sw, 1, 2, 2.2), DWELL_LOG[2]]
+    assert sv.check_switch_log(dwell_result(rows=rows), DWELL, tol=TOL).ok is ok
+
+
+@pytest.mark.parametrize("factor, ok", [(0.8, True), (1.2, False)])
+def test_time_tolerance_at_a_large_time(factor, ok):
+    """At ``t ≈ 12`` the time tolerance is ``12 tol`` (relative, not ``tol / t``)."""
+    t = np.linspace(10.0, 14.0, 33)
+    s = 0.8 + 0.2 * (t - 10.0)  # s reaches Δ_1 = 1 at t = 11: switch 0 -> 1 there (on the band's edge)
+    s = np.where(t >= 11.0, 1.0 + 0.1 * (t - 11.0), s)  # then stays in band 1 (own band)
+    dwell_end = 10.0 + DWELL_T
+    rows = [(11.0, 0, 1, 1.0)]
+    res = result(t, s, rows, 0, t_span=(10.0, 14.0))
+    assert sv.check_switch_log(res, DWELL, tol=TOL).ok
+    # a second switch back to 0 just before the dwell of 1 ends at 11.5: legal within 11.5 tol only
+    t_sw = 11.0 + DWELL_T - factor * TOL * 11.5
+    s2 = np.where(t >= t_sw, 0.3, s)
+    res = result(t, s2, rows + [(t_sw, 1, 0, 0.3)], 0, t_span=(10.0, 14.0))
+    flagged_now = any("before the dwell ended" in v for v in sv.check_switch_log(res, DWELL, tol=TOL).violations)
+    assert flagged_now is (not ok)
+    assert dwell_end < 11.0
