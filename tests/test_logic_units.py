@@ -113,6 +113,9 @@ def test_peak_window():
     assert logic.peak_window(t, s, 5, 2.0) == (2.0, 4.0)
     # only the first cnt points count
     assert nan2(logic.peak_window(t, np.array([0.1, 0.5, 1.0, 5.0, 0.0]), 3, 1.0))
+    # a tie at the top: the first of the equal points is the maximum (kills `>` → `>=` in the argmax)
+    s = np.array([1.0, 2.0, 2.0, 1.0, 0.0])
+    assert logic.peak_window(t, s, 5, 2.0) == (0.0, 2.0)
     # a hump well below the peak so far is no candidate
     assert nan2(logic.peak_window(t, np.array([0.0, 1.5, 1.9, 1.5, 0.0]), 5, 10.0))
 
