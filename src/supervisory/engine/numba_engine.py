@@ -360,6 +360,19 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
 
 
 @_jit_inline
+def _window_max(sysfn, op, m, kind, ta, h, y_old, F, nF, buf, n, tl, vals, cnt, level):
+    """``level`` or, where ``logic.peak_window`` says the signal (``op`` 1: ``s``, 2: ``|u|``) may exceed it
+    between the points ``vals``, the larger of ``level`` and its maximum there on the dense output."""
+    wa, wb = peak_window(tl, vals, cnt, level)
+    if wa < wb:
+        _tm, vm = _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, wa, wb, 1.0,
+                            4.0 * EPS * max(1.0, abs(wb)), 200, op)
+        if vm > level:
+            return vm
+    return level
+
+
+@_jit_inline
 def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, cnt, peak_y, peak_u,
            settle_on, L, settle_t, uv):
     """Peaks and settling time over the evaluated points ``tl[0..cnt-1]`` (``track`` of the scipy engine).
@@ -371,12 +384,7 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
     for j in range(cnt):
         if sv[j] > peak_y:
             peak_y = sv[j]
-    wa, wb = peak_window(tl, sv, cnt, peak_y)
-    if wa < wb:
-        _tm, sm = _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, wa, wb, 1.0,
-                            4.0 * 2.220446049250313e-16 * max(1.0, abs(wb)), 200, 1)
-        if sm > peak_y:
-            peak_y = sm
+    peak_y = _window_max(sysfn, 1, m, kind, ta, h, y_old, F, nF, buf, n, tl, sv, cnt, peak_y)
     if has_ctrl and cnt > 1:
         # the max over the samples in one sysfn call (op 6): the same peak as one op-2 call per sample
         v = sysfn(6, m, float(cnt), rk.ptr(Xbf), rk.ptr(tl))
@@ -387,13 +395,7 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
             uv[0] = u0
             for j in range(1, cnt):
                 uv[j] = sysfn(2, m, tl[j], rk.ptr_at(Xbf, j * N), rk.ptr(buf))
-            level = max(v, peak_u)
-            wa, wb = peak_window(tl, uv, cnt, level)
-            if wa < wb:
-                _tm, um = _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, wa, wb, 1.0,
-                                    4.0 * 2.220446049250313e-16 * max(1.0, abs(wb)), 200, 2)
-                if um > v:
-                    v = um
+            v = _window_max(sysfn, 2, m, kind, ta, h, y_old, F, nF, buf, n, tl, uv, cnt, max(v, peak_u))
         if v > peak_u:
             peak_u = v
     if settle_on:

@@ -275,21 +275,23 @@ def run(P: Problem, method: str = "DOP853"):
         if m > peak_y:
             peak_y = m
         tarr = np.asarray(ts_, dtype=float)
-        wa, wb = logic.peak_window(tarr, np.asarray(ss_, dtype=float), len(ts_), peak_y)
-        if wa < wb:
-            _tm, sm = extremum(lambda tt: s_of(dense(tt)[:n]), wa, wb, 1.0)
-            if sm > peak_y:
-                peak_y = sm
+
+        def window_max(vals, level, fs):
+            # level, or the larger maximum of fs where logic.peak_window says one may lie between the points
+            wa, wb = logic.peak_window(tarr, vals, len(ts_), level)
+            if wa < wb:
+                _tm, vm = extremum(fs, wa, wb, 1.0)
+                if vm > level:
+                    return vm
+            return level
+
+        peak_y = window_max(np.asarray(ss_, dtype=float), peak_y, lambda tt: s_of(dense(tt)[:n]))
         if ctrl_of[mi] is not None and len(ts_) > 1:
             x_start = xs_[0] if xs_[0] is not None else dense(ts_[0])[:n]
             uv = np.array([u_norm(mi, ts_[0], x_start)] + [u_norm(mi, ts_[j], xs_[j]) for j in range(1, len(ts_))])
             v = float(np.max(uv[1:]))
             if v >= peak_u or uv[0] >= peak_u:
-                wa, wb = logic.peak_window(tarr, uv, len(ts_), max(v, peak_u))
-                if wa < wb:
-                    _tm, um = extremum(lambda tt: u_norm(mi, tt, dense(tt)[:n]), wa, wb, 1.0)
-                    if um > v:
-                        v = um
+                v = window_max(uv, max(v, peak_u), lambda tt: u_norm(mi, tt, dense(tt)[:n]))
             if v > peak_u:
                 peak_u = v
         if L is not None:
