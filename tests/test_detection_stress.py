@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import supervisory as sv
-from supervisory.engine.problem import DEFAULTS
+from supervisory.engine.options import DEFAULTS
 
 T = 20.0
 CHI = 1.0 - 1e-5

@@ -49,7 +49,7 @@ CONTROLLERS = FIXED + ("supervisory",)
 FUNCTIONALS = ("J_e", "J_a", "J_u")
 ICS = ("ic7", "ic8")
 EPS = np.finfo(float).eps
-ENGINES = ["scipy"] + (["numba"] if importlib.util.find_spec("supervisory.engine.numba_engine") else [])
+ENGINES = ["scipy"] + (["numba"] if importlib.util.find_spec("numba") else [])
 
 
 def tight_tolerances(engine: str) -> tuple[float, float]:

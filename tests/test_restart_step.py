@@ -65,23 +65,23 @@ def test_bad_restart_step():
 def test_log_resume_is_exact():
     # a run whose log fills up stops between two segments and resumes with a larger log: the very
     # numbers of a run with room enough from the start
-    from supervisory.engine import numba_engine as ne
+    from supervisory.engine.numba import driver, layout
     from supervisory.engine.problem import prepare
 
     system = L.lorenz_system(False)
     sup = L.lorenz_supervisors(0.99)["supervisory"]
-    P = prepare(system, sup, L.initial_state("ic7"), (0.0, 5.0), dict(rtol=1e-9, atol=1e-12))
-    a = ne.prepare_arrays(P, "DOP853")
-    sysfn = ne.compile_system(P)
-    te = np.array(P.t_eval)
+    P = prepare(system, sup, L.initial_state("ic7"), (0.0, 5.0), dict(rtol=1e-9, atol=1e-12), engine="numba")
+    a = driver.prepare_arrays(P)
+    sysfn = driver.compile_system(P)
+    te = np.array(P.options.t_eval)
     outs = []
     for cap in (4, 100_000):
         ys, ss = np.empty((te.shape[0], 3)), np.empty(te.shape[0])
-        fo, io, log, st, sx, sq, _ = ne.run_core(P, a, sysfn, np.array(P.x0), te, ys, ss, log_cap=cap)
-        nl = int(io[ne.I_NLOG])
-        outs.append((fo[:ne.NFO], io[:ne.NIO], [v[:nl] for v in log], st, sx, sq, ys, ss))
+        fo, io, log, st, sx, sq, _ = driver.run_core(P, a, sysfn, np.array(P.x0), te, ys, ss, log_cap=cap)
+        nl = int(io[layout.I_NLOG])
+        outs.append((fo[:layout.NFO], io[:layout.NIO], [v[:nl] for v in log], st, sx, sq, ys, ss))
     (f1, i1, l1, *s1), (f2, i2, l2, *s2) = outs
-    assert i1[ne.I_NSW] > 100  # the small log was grown several times
+    assert i1[layout.I_NSW] > 100  # the small log was grown several times
     np.testing.assert_array_equal(f1, f2)
     np.testing.assert_array_equal(i1, i2)
     for u, v in zip(l1 + s1, l2 + s2):

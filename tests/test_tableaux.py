@@ -65,9 +65,9 @@ def _fixed_step_error(tab, nsteps):
     """Global error of fixed steps of the compiled kernel on x' = -x + sin t (exact solution known)."""
     import numba as nb
 
-    from supervisory.engine import rk
+    from supervisory.engine.numba import kernel, primitives
 
-    @nb.njit(rk.SYSFN_SIG)
+    @nb.njit(primitives.SYSFN_SIG)
     def sysfn(op, m, t, z, out):
         out[0] = -z[0] + math.sin(t)
         out[1] = 0.0
@@ -80,8 +80,8 @@ def _fixed_step_error(tab, nsteps):
     y = np.zeros(N)
     y[0] = 1.0
     f = np.zeros(N)
-    seg = np.array([-math.inf, math.inf, 0.0])  # no breakpoints (rk.SEG_*)
-    rk.eval_aug(sysfn, 0, 0, seg, 0.0, y, f)
+    seg = np.array([-math.inf, math.inf, 0.0])  # no breakpoints (primitives.SEG_*)
+    primitives.eval_aug(sysfn, 0, 0, seg, 0.0, y, f)
     yn, work = np.zeros(N), np.zeros(N)
     F = np.zeros((7 if tab.dense_kind == T.DENSE_DOP853 else Dn.shape[1], N))
     T1 = 2.0
@@ -91,9 +91,9 @@ def _fixed_step_error(tab, nsteps):
     exact = lambda t: 1.5 * math.exp(-t) + 0.5 * (math.sin(t) - math.cos(t))  # noqa: E731
     out = np.zeros(N)
     for _ in range(nsteps):
-        rk.rk_step(sysfn, 0, 0, seg, t, y, f, h, A, C, B, tab.n_stages, K, yn, work)
-        rk.dense_prepare(sysfn, 0, 0, seg, tab.dense_kind, t, h, y, yn, K, A, C, Dn, tab.n_stages, F, work)
-        rk.dense_eval(tab.dense_kind, t, h, y, F, F.shape[0], t + 0.37 * h, out, 1)
+        kernel.rk_step(sysfn, 0, 0, seg, t, y, f, h, A, C, B, tab.n_stages, K, yn, work)
+        kernel.dense_prepare(sysfn, 0, 0, seg, tab.dense_kind, t, h, y, yn, K, A, C, Dn, tab.n_stages, F, work)
+        kernel.dense_eval(tab.dense_kind, t, h, y, F, F.shape[0], t + 0.37 * h, out, 1)
         mid_err = max(mid_err, abs(out[0] - exact(t + 0.37 * h)))
         y[:] = yn
         f[:] = K[tab.n_stages]

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from .errors import ConfigError
 from .core.result import SimulationResult
 from .core.supervisors import Supervisor
 from .core.system import SwitchedSystem
+from .engine.options import ENGINES
 
 __all__ = ["simulate", "ENGINES"]
 
-ENGINES = ("scipy", "numba")
 
 
 def simulate(
@@ -84,15 +83,8 @@ def simulate(
     ConfigError
         For any invalid input, before integration starts.
     """
+    from .engine import engine_module
     from .engine.problem import prepare
 
-    if engine not in ENGINES:
-        raise ConfigError("engine", f"unknown engine {engine!r}; choose one of {list(ENGINES)}")
-    P = prepare(system, supervisor, x0, t_span, options)
-    if engine == "scipy":
-        from .engine import scipy_engine
-
-        return scipy_engine.run(P, method)
-    from .engine import numba_engine
-
-    return numba_engine.run(P, method)
+    P = prepare(system, supervisor, x0, t_span, options, engine=engine, method=method)
+    return engine_module(engine).run(P)

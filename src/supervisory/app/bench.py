@@ -128,7 +128,7 @@ from supervisory.cases import lorenz as L
 r = sv.simulate(L.lorenz_system(False), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic7"), (0, 30),
                 engine="numba", rtol=1e-9, atol=1e-12)
 t1 = time.perf_counter()
-from supervisory.engine import numba_engine as ne
+from supervisory.engine import numba as ne
 print(t1 - t0, r.metrics["n_switches"], ne.COMPILE_STATS.get("system", 0.0), ne.COMPILE_STATS.get("kernel_core", 0.0))
 """
 
@@ -153,7 +153,7 @@ def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int =
 
     kw = dict(rtol=RTOL, atol=ATOL)
     sup = L.lorenz_supervisors(ENTRY)["supervisory"]
-    from supervisory.engine.problem import DEFAULTS
+    from supervisory.engine.options import DEFAULTS
 
     out: dict[str, Any] = {"settings": dict(rtol=RTOL, atol=ATOL, T=T_FINAL, entry_ratio=ENTRY, repeats=repeats,
                                             batch_size=batch_size, cores=os.cpu_count(), seed=seed,

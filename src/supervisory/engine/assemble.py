@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any, Mapping
 
 import numpy as np
 
-from ..core.result import SimulationResult, Status, SwitchLog
+from ..core.result import STATUS_NAMES, SimulationResult, Status, SwitchLog
 from . import logic
 from .problem import Problem
 
@@ -26,10 +28,14 @@ def switch_log(spec, t, frm, to, s) -> SwitchLog:
     )
 
 
+def _windows(P: Problem) -> tuple[float, float]:
+    """``(T, tail)``: the lengths that normalise ``J_e``, ``J_u`` and ``J_a`` (eq. (2) and Section 5.2)."""
+    return P.t1 - P.t0, P.t1 - P.options.tail_start
+
+
 def metrics_from(P: Problem, quad, peak_y, peak_u, switch_t, settle_t, t_final, n_switches=None) -> dict:
     """The metrics dict from the quadrature states ``(∫|y|², ∫|u|², ∫_tail |y|²)``."""
-    T = P.t1 - P.t0
-    tail = P.t1 - P.tail_start
+    T, tail = _windows(P)
     st = np.asarray(switch_t, dtype=float)
     gap = float(np.min(np.diff(st))) if st.shape[0] >= 2 else math.inf
     m = {
@@ -42,9 +48,71 @@ def metrics_from(P: Problem, quad, peak_y, peak_u, switch_t, settle_t, t_final, 
         "min_gap": gap,
         "t_final": float(t_final),
     }
-    if P.settle_level is not None:
+    if P.options.settle_level is not None:
         m["settle_time"] = math.inf if settle_t is None else float(settle_t)
     return m
+
+
+METRIC_NAMES = ("J_e", "J_a", "J_u", "peak_y", "peak_u", "min_gap", "t_final")
+"""The per-run metrics of a batch (and ``settle_time`` when a settle level was given)."""
+
+
+@dataclass(frozen=True)
+class BatchColumns:
+    """What an engine's ``run_batch`` returns: per-run columns (run index first), read-only.
+
+    ``metrics`` holds :data:`METRIC_NAMES` (and ``settle_time``); ``status_code`` indexes
+    :data:`supervisory.core.result.STATUS_NAMES`; ``info`` the engine, method and workers.
+    """
+
+    metrics: Mapping[str, np.ndarray]
+    n_switches: np.ndarray
+    status_code: np.ndarray
+    n_steps: np.ndarray
+    n_rhs: np.ndarray
+    initial_interval: np.ndarray
+    final_interval: np.ndarray
+    info: Mapping[str, Any]
+
+
+def batch_metrics(P: Problem, int_y2, int_u2, int_tail_y2, peak_y, peak_u, min_gap, t_final, settle) -> dict:
+    """The metric columns of a batch from per-run arrays: the divisions of :func:`metrics_from`, elementwise.
+
+    ``settle`` holds NaN where ``|y|`` never settled (``inf`` in the result), and is ignored
+    without a settle level.
+    """
+    T, tail = _windows(P)
+    mets = {
+        "J_e": int_y2 / T,
+        "J_a": int_tail_y2 / tail,
+        "J_u": int_u2 / T,
+        "peak_y": np.array(peak_y, dtype=float),
+        "peak_u": np.array(peak_u, dtype=float),
+        "min_gap": np.array(min_gap, dtype=float),
+        "t_final": np.array(t_final, dtype=float),
+    }
+    if P.options.settle_level is not None:
+        st = np.array(settle, dtype=float)
+        st[np.isnan(st)] = math.inf
+        mets["settle_time"] = st
+    return mets
+
+
+def columns_from_results(P: Problem, results, info: dict) -> BatchColumns:
+    """:class:`BatchColumns` of runs done one by one (their metrics as they are, status codes by name)."""
+    R = len(results)
+    names = list(METRIC_NAMES) + (["settle_time"] if P.options.settle_level is not None else [])
+    mets = {k: np.array([r.metrics[k] for r in results], dtype=float).reshape(R) for k in names}
+    return BatchColumns(
+        metrics=mets,
+        n_switches=np.array([int(r.metrics["n_switches"]) for r in results], np.int64).reshape(R),
+        status_code=np.array([STATUS_NAMES.index(r.status.value) for r in results], np.int64).reshape(R),
+        n_steps=np.array([r.n_steps for r in results], np.int64).reshape(R),
+        n_rhs=np.array([r.n_rhs for r in results], np.int64).reshape(R),
+        initial_interval=np.array([r.initial_interval for r in results], np.int64).reshape(R),
+        final_interval=np.array([r.final_interval for r in results], np.int64).reshape(R),
+        info=info,
+    )
 
 
 def _output_row(P: Problem, x) -> np.ndarray:

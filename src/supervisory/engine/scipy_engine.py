@@ -17,10 +17,10 @@ import math
 import numpy as np
 from scipy import integrate, optimize
 
+from ..core.result import SimulationResult, Status
 from ..errors import ConfigError
-from ..core.result import Status
 from . import dense_check, logic
-from .assemble import build_result, switch_log
+from .assemble import BatchColumns, build_result, columns_from_results, switch_log
 from .problem import Problem
 
 EPS = np.finfo(float).eps
@@ -109,15 +109,25 @@ def root_in(f, a: float, b: float, fa_sign_ok) -> float:
     return r
 
 
-def run(P: Problem, method: str = "DOP853"):
+def solver_class(method):
+    """The ``OdeSolver`` class of a scipy method name (or the class itself), else ``ConfigError("method")``."""
     if isinstance(method, str):
         if method not in METHODS:
             raise ConfigError("method", f"unknown scipy method {method!r}; choose one of {sorted(METHODS)}")
-        cls = METHODS[method]
-    elif isinstance(method, type) and issubclass(method, integrate.OdeSolver):
-        cls = method
-    else:
-        raise ConfigError("method", f"must be a method name or an OdeSolver class, got {method!r}")
+        return METHODS[method]
+    if isinstance(method, type) and issubclass(method, integrate.OdeSolver):
+        return method
+    raise ConfigError("method", f"must be a method name or an OdeSolver class, got {method!r}")
+
+
+def check(P: Problem) -> None:
+    """Nothing beyond :func:`supervisory.engine.problem.prepare`: the scipy engine compiles nothing."""
+
+
+def run(P: Problem) -> SimulationResult:
+    """Simulate the validated problem ``P`` (:func:`supervisory.engine.problem.prepare`) with scipy's solvers."""
+    method = P.options.method
+    cls = solver_class(method)
 
     sysm = P.system
     spec = P.spec
@@ -136,11 +146,11 @@ def run(P: Problem, method: str = "DOP853"):
     levels, entry = spec.levels, spec.entry
     kind = spec.kind
     t0, t1 = P.t0, P.t1
-    K = P.event_points
+    K = P.options.event_points
     frac = np.arange(1, K + 1) / K
-    atol = np.concatenate([np.broadcast_to(np.asarray(P.atol, float), (n,)), np.full(3, np.min(P.atol))])
-    rtol = float(np.min(P.rtol))
-    blow = P.blow_up
+    atol = np.concatenate([np.broadcast_to(np.asarray(P.options.atol, float), (n,)), np.full(3, np.min(P.options.atol))])
+    rtol = float(np.min(P.options.rtol))
+    blow = P.options.blow_up
 
     def s_of(x):
         # scaled norm: no underflow for |y| ~ 1e-300, no overflow for |y| ~ 1e300
@@ -192,19 +202,19 @@ def run(P: Problem, method: str = "DOP853"):
     s_cur = s_of(P.x0)
     q = 0 if kind == logic.KIND_FIXED else logic.interval_of(levels, s_cur)
     q0 = q
-    tail_on = t >= P.tail_start
+    tail_on = t >= P.options.tail_start
     lo, lo_t, hi, hi_t = -math.inf, logic.NO_TARGET, math.inf, logic.NO_TARGET
     dwell_end = math.inf
-    keep_log = bool(getattr(P, "keep_log", True))
+    keep_log = P.options.keep_log
     log_t, log_f, log_to, log_s = [], [], [], []
     samp_t, samp_x, samp_q = [], [], []
-    te = P.t_eval if keep_log else np.zeros(0)  # only metrics are kept: no samples either
+    te = P.options.t_eval if keep_log else np.zeros(0)  # only metrics are kept: no samples either
     ie = 0
     n_steps = 0
     n_rhs = 0
     peak_y = s_cur
     peak_u = u_norm(int(spec.mode_index[q]), t0, P.x0)
-    L = P.settle_level
+    L = P.options.settle_level
     settle_t = (t0 if s_cur < L else None) if L is not None else None
     status, message, info = Status.COMPLETED, "reached the horizon", {}
     t_run, z_run = t, z.copy()
@@ -235,8 +245,8 @@ def run(P: Problem, method: str = "DOP853"):
 
     def do_switch(tnow, k, s):
         nonlocal q, n_sw, last_sw, min_gap
-        if n_sw >= P.max_switches:
-            raise _Stop(Status.MAX_SWITCHES, f"switch limit max_switches={P.max_switches} reached at t={tnow:.17g}")
+        if n_sw >= P.options.max_switches:
+            raise _Stop(Status.MAX_SWITCHES, f"switch limit max_switches={P.options.max_switches} reached at t={tnow:.17g}")
         if keep_log:
             log_t.append(tnow)
             log_f.append(q)
@@ -318,7 +328,7 @@ def run(P: Problem, method: str = "DOP853"):
         return tm, fs(tm)
 
     # the step-size proposal of the last accepted step (restart_step="previous"; NaN before the first)
-    restart_prev = getattr(P, "restart_step", "select") == "previous"
+    restart_prev = P.options.restart_step == "previous"
     h_prev = math.nan
 
     explicit = cls in (integrate.RK23, integrate.RK45, integrate.DOP853)
@@ -332,7 +342,7 @@ def run(P: Problem, method: str = "DOP853"):
     try:
         while t < t1:
             # a switch exactly at the start of the J_a window opens the window too
-            if not tail_on and t >= P.tail_start:
+            if not tail_on and t >= P.options.tail_start:
                 tail_on = True
             mi = int(spec.mode_index[q])
             # samples at (or before) the segment start carry the current interval
@@ -342,8 +352,8 @@ def run(P: Problem, method: str = "DOP853"):
                 samp_q.append(q)
                 ie += 1
             nb = t1
-            if not tail_on and P.tail_start > t:
-                nb = min(nb, P.tail_start)
+            if not tail_on and P.options.tail_start > t:
+                nb = min(nb, P.options.tail_start)
             if dwell_end > t:
                 nb = min(nb, dwell_end)
             # declared breakpoints: the segment ends at the next one; the user's functions see t one ulp
@@ -363,9 +373,9 @@ def run(P: Problem, method: str = "DOP853"):
                     kw["max_step"] = max_step
                 if first is not None:  # a retry of a step whose dense output was inconsistent
                     kw["first_step"] = min(first, nb - ts_, max_step)
-                elif P.first_step is not None:
-                    kw["first_step"] = min(P.first_step, nb - ts_, max_step)
-                elif max_step < P.max_step:  # a retry: no initial-step probe beyond the failure
+                elif P.options.first_step is not None:
+                    kw["first_step"] = min(P.options.first_step, nb - ts_, max_step)
+                elif max_step < P.options.max_step:  # a retry: no initial-step probe beyond the failure
                     kw["first_step"] = min(max_step, nb - ts_)
                 elif restart_prev and h_prev > 0.0:
                     # restart_step="previous": the step-size proposal of the last accepted step
@@ -394,7 +404,7 @@ def run(P: Problem, method: str = "DOP853"):
                     if n_retry > 100 or not gap > 1e-12 * max(1.0, abs(t_ok)):
                         stop_non_finite(t_ok, z_ok)
                     try:
-                        return new_solver(t_ok, z_ok, min(P.max_step, 0.5 * gap))
+                        return new_solver(t_ok, z_ok, min(P.options.max_step, 0.5 * gap))
                     except _NonFinite as nf2:
                         note_bad(nf2.t)
 
@@ -403,7 +413,7 @@ def run(P: Problem, method: str = "DOP853"):
                 t_bad = min(t_bad, float(tb_))
 
             try:
-                solver = new_solver(t, z, P.max_step)
+                solver = new_solver(t, z, P.options.max_step)
             except _NonFinite as nf:
                 note_bad(nf.t)
                 solver = retry(t, z.copy())
@@ -438,8 +448,8 @@ def run(P: Problem, method: str = "DOP853"):
                         t_fail=float(solver.t), mode=names[spec.mode_index[q]],
                     )
                 n_steps += 1
-                if n_steps > P.max_steps:
-                    raise _Stop(Status.STEP_SIZE, f"step limit max_steps={P.max_steps} reached at t={solver.t:.17g} "
+                if n_steps > P.options.max_steps:
+                    raise _Stop(Status.STEP_SIZE, f"step limit max_steps={P.options.max_steps} reached at t={solver.t:.17g} "
                                 f"in mode {names[spec.mode_index[q]]!r} ({method}){hint}",
                                 t_fail=float(solver.t), mode=names[spec.mode_index[q]])
                 ta, tb = solver.t_old, solver.t
@@ -456,7 +466,7 @@ def run(P: Problem, method: str = "DOP853"):
                     n_steps -= 1
                     n_dense_reject += 1
                     dense_rejected = True
-                    solver = new_solver(float(ta), np.array(solver.y_old), P.max_step, first=0.5 * (tb - ta))
+                    solver = new_solver(float(ta), np.array(solver.y_old), P.options.max_step, first=0.5 * (tb - ta))
                     continue
                 dense_rejected = False
                 h_prev = float(getattr(solver, "h_abs", math.nan))
@@ -538,13 +548,13 @@ def run(P: Problem, method: str = "DOP853"):
                 if tb > t_bad and solver.status == "running":
                     # past a transient failure: back to the normal step limit
                     t_bad, n_retry = math.inf, 0
-                    solver = new_solver(float(tb), solver.y.copy(), P.max_step)
+                    solver = new_solver(float(tb), solver.y.copy(), P.options.max_step)
             if switched:
                 continue
             t = nb
             z = solver.y.copy()
             s_cur = s_prev
-            if P.tail_start <= t and not tail_on:
+            if P.options.tail_start <= t and not tail_on:
                 tail_on = True
             if dwell_end <= t:
                 end_of_dwell(t, s_cur)
@@ -570,7 +580,7 @@ def run(P: Problem, method: str = "DOP853"):
         samp_q.append(q)
         ie += 1
     log = switch_log(spec, log_t, log_f, log_to, log_s)
-    info = {"engine": "scipy", "method": getattr(cls, "__name__", str(cls)), "rtol": P.rtol, "atol": P.atol,
+    info = {"engine": "scipy", "method": getattr(cls, "__name__", str(cls)), "rtol": P.options.rtol, "atol": P.options.atol,
             "dense_rejections": n_dense_reject, **info}
     res = build_result(
         P, samples_t=samp_t, samples_x=samp_x, samples_q=samp_q, log=log, quad=z[n:n + 3], peak_y=peak_y,
@@ -580,3 +590,12 @@ def run(P: Problem, method: str = "DOP853"):
     if not keep_log:
         res = dataclasses.replace(res, metrics={**res.metrics, "min_gap": float(min_gap)})
     return res
+
+
+def run_batch(P: Problem, x0s: np.ndarray, workers: int = 1) -> BatchColumns:
+    """The runs of ``P`` from every row of ``x0s``, one by one with :func:`run` (``workers`` is ignored: one core).
+
+    ``P``'s own ``x0`` is not run.  Slow; for checks against the compiled engine.
+    """
+    results = [run(dataclasses.replace(P, x0=np.array(x, dtype=float))) for x in np.asarray(x0s, dtype=float)]
+    return columns_from_results(P, results, {"engine": "scipy", "method": str(P.options.method), "workers": 1})

@@ -576,7 +576,8 @@ def _static(scn: Scenario):
     """Validate everything that does not need the system: ``(supervisors, x0, x0s, options)``."""
     import numpy as np
 
-    from ..engine.problem import DEFAULTS, _options
+    from ..engine.options import DEFAULTS
+    from ..engine.options import options as validated_options
 
     case = scn.system.case
     sw = scn.sweep
@@ -627,7 +628,7 @@ def _static(scn: Scenario):
             raise ConfigError(f"scenario.run.options.{k}", f"must fit in a 64-bit integer, got {v}")
     checked = {**options, **({"keep_log": False, "n_samples": 0} if sw is not None else {})}
     try:
-        _options({**DEFAULTS, **checked}, x0.shape[0], t0, t1)
+        validated_options(checked, x0.shape[0], t0, t1)
     except ConfigError as exc:
         raise ConfigError(_scenario_key(exc.field, options), exc.reason) from None
 
@@ -690,7 +691,8 @@ def build_scenario(scn: Union[Scenario, str, Path, dict], *, trust: bool = False
     for sup in sups.values():
         try:
             prepare(system, sup, x0, scn.run.t_span, {**options, **({"keep_log": False, "n_samples": 0}
-                                                                      if sw is not None else {})})
+                                                                      if sw is not None else {})},
+                    engine=scn.run.engine, method=scn.run.method)
         except ConfigError as exc:
             raise ConfigError(_scenario_key(exc.field, options), exc.reason) from None
     return BuiltScenario(scenario=scn, system=system, supervisors=sups, x0=x0, x0s=x0s,

@@ -8,9 +8,7 @@ that call the compiled kernel with the GIL released; ``workers=1`` runs on one c
 
 from __future__ import annotations
 
-import math
 import os
-import threading
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -21,10 +19,11 @@ from ..errors import ConfigError
 from ..core.result import STATUS_NAMES
 from ..core.supervisors import Supervisor
 from ..core.system import SwitchedSystem
+from ..engine.assemble import METRIC_NAMES
+from ..engine.options import check_engine
 
 __all__ = ["BatchResult", "simulate_batch", "METRIC_NAMES", "parameter_groups"]
 
-METRIC_NAMES = ("J_e", "J_a", "J_u", "peak_y", "peak_u", "min_gap", "t_final")
 
 
 @dataclass(frozen=True)
@@ -90,12 +89,6 @@ class BatchResult:
         for k, v in self.params.items():  # the parameters label the runs
             coords[k if k not in data and k != "run" else f"param_{k}"] = ("run", np.asarray(v))
         return xr.Dataset(data, coords=coords, attrs=attrs)
-
-
-def check_engine(engine) -> None:
-    """``ConfigError("engine")`` unless ``engine`` is ``"numba"`` or ``"scipy"``."""
-    if engine not in ("numba", "scipy"):
-        raise ConfigError("engine", f"unknown engine {engine!r}; choose 'numba' or 'scipy'")
 
 
 def _workers(workers) -> int:
@@ -216,16 +209,14 @@ def parameter_groups(factory, params, x0s) -> tuple[dict[str, list], np.ndarray,
 
 def _check(system, supervisor, x0, t_span, engine, method, workers, options) -> None:
     """Everything :func:`_batch` validates, and the numba compile, without running (raises :class:`ConfigError`)."""
+    from ..engine import engine_module
     from ..engine.problem import prepare
 
     check_engine(engine)
     _workers(workers)
-    P = prepare(system, supervisor, x0, t_span, {**options, "keep_log": False, "n_samples": 0})
-    if engine == "numba":
-        from ..engine import numba_engine as ne
-
-        ne.prepare_arrays(P, method)
-        ne.compile_system(P)
+    P = prepare(system, supervisor, x0, t_span, {**options, "keep_log": False, "n_samples": 0}, engine=engine,
+                method=method)
+    engine_module(engine).check(P)
 
 
 def _param_columns(params) -> dict[str, list]:
@@ -276,117 +267,25 @@ def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) ->
     """One system: every row of ``x0s`` (the body of :func:`simulate_batch`)."""
     import time
 
+    from ..engine import engine_module
     from ..engine.problem import prepare
 
     X = initial_states(x0s, system.n_state if isinstance(system, SwitchedSystem) else None)
     check_engine(engine)
     nw = _workers(workers)
-    opts = {**options, "keep_log": False, "n_samples": 0}
-    P = prepare(system, supervisor, X[0], t_span, opts)
-    R = X.shape[0]
+    P = prepare(system, supervisor, X[0], t_span, {**options, "keep_log": False, "n_samples": 0}, engine=engine,
+                method=method)
     t_start = time.perf_counter()
-    if engine == "scipy":
-        from ..engine import scipy_engine
-        from dataclasses import replace
-
-        names = STATUS_NAMES
-        mets = {k: np.empty(R) for k in METRIC_NAMES}
-        if P.settle_level is not None:
-            mets["settle_time"] = np.empty(R)
-        nsw = np.empty(R, np.int64)
-        code = np.empty(R, np.int64)
-        nst = np.empty(R, np.int64)
-        nrhs = np.empty(R, np.int64)
-        q0 = np.empty(R, np.int64)
-        qf = np.full(R, -1, np.int64)
-        for r in range(R):
-            res = scipy_engine.run(replace(P, x0=X[r].copy()), method)
-            for k in mets:
-                mets[k][r] = res.metrics[k]
-            nsw[r] = int(res.metrics["n_switches"])
-            code[r] = names.index(res.status.value)
-            nst[r], nrhs[r], q0[r] = res.n_steps, res.n_rhs, res.initial_interval
-            qf[r] = res.final_interval
-        info = {"engine": "scipy", "method": str(method), "workers": 1}
-    else:
-        from ..engine import numba_engine as ne
-
-        a = ne.prepare_arrays(P, method)
-        sysfn = ne.compile_system(P)
-        c_addr, jit_addr = ne._addresses(sysfn)
-        # one compiled call per thread: batch_core takes the next run from a shared atomic counter
-        # until none is left (dynamic balance, no Python between runs); every run is the very
-        # simulate_core call of a single run, so a batch gives bit-for-bit the numbers of the runs
-        # one by one.  The kernel releases the GIL.
-        kern = ne._entry("batch")
-        A, C, B, E0, E1, Dn = a["tab"]
-        Xc = np.ascontiguousarray(X)
-        out_f = np.zeros((R, ne.NFO))
-        out_i = np.zeros((R, ne.NIO), np.int64)
-        counter = np.zeros(1, np.int64)
-        nwork = ne.work_size(a, X.shape[1])
-        nthreads = max(1, min(nw, R))
-        errors: list[BaseException] = []
-
-        def worker():
-            try:
-                fo, io, x_last = ne.new_outputs(X.shape[1])
-                kern(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], Xc, a["atol"], a["levels"],
-                     a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], counter, out_f, out_i,
-                     np.empty(nwork), fo, io, x_last)
-            except BaseException as exc:  # pragma: no cover - re-raised below
-                errors.append(exc)
-
-        def launch():
-            if nthreads == 1:
-                worker()
-                return
-            threads = [threading.Thread(target=worker, daemon=True) for _ in range(nthreads)]
-            for th in threads:
-                th.start()
-            for th in threads:
-                th.join()
-
-        launch()
-        if errors and not isinstance(errors[0], (KeyboardInterrupt, MemoryError)):
-            # a user function raised inside the compiled loop: the batch again with the guarded system
-            # function, which ends such runs with the status user_error (numba_engine.compile_system)
-            c_addr, jit_addr = ne._addresses(ne.compile_system(P, guarded=True))
-            counter[0] = 0
-            errors.clear()
-            launch()
-        if errors:
-            raise errors[0]
-        st = out_i[:, ne.I_STATUS]
-        T = P.t1 - P.t0
-        tail = P.t1 - P.tail_start
-        mets = {
-            "J_e": out_f[:, ne.F_J0] / T,
-            "J_a": out_f[:, ne.F_J2] / tail,
-            "J_u": out_f[:, ne.F_J1] / T,
-            "peak_y": out_f[:, ne.F_PEAK_Y].copy(),
-            "peak_u": out_f[:, ne.F_PEAK_U].copy(),
-            "min_gap": out_f[:, ne.F_MINGAP].copy(),
-            "t_final": out_f[:, ne.F_TFINAL].copy(),
-        }
-        if P.settle_level is not None:
-            s = out_f[:, ne.F_SETTLE].copy()
-            s[np.isnan(s)] = math.inf
-            mets["settle_time"] = s
-        nsw = out_i[:, ne.I_NSW].copy()
-        code = st.copy()
-        nst = out_i[:, ne.I_STEPS].copy()
-        nrhs = out_i[:, ne.I_RHS].copy()
-        q0 = out_i[:, ne.I_Q0].copy()
-        qf = out_i[:, ne.I_QFINAL].copy()
-        names = ne.STATUS_NAMES
-        info = {"engine": "numba", "method": a["method_name"], "workers": nw}
+    cols = engine_module(engine).run_batch(P, X, nw)
     wall = time.perf_counter() - t_start
-    for v in mets.values():
+    for v in cols.metrics.values():
         v.setflags(write=False)
-    status = np.array([names[c] for c in code], dtype=object)
+    status = np.array([STATUS_NAMES[c] for c in cols.status_code], dtype=object)
+    R = X.shape[0]
     return BatchResult(
-        x0=X.copy(), metrics=mets, n_switches=nsw, status=status, status_code=code, n_steps=nst, n_rhs=nrhs,
-        initial_interval=q0, final_interval=qf, t_span=(P.t0, P.t1), status_names=tuple(names),
-        info={**info, "rtol": float(np.min(P.rtol)), "atol": float(np.min(P.atol)), "wall_s": wall, "runs": R},
+        x0=X.copy(), metrics=dict(cols.metrics), n_switches=cols.n_switches, status=status,
+        status_code=cols.status_code, n_steps=cols.n_steps, n_rhs=cols.n_rhs, initial_interval=cols.initial_interval,
+        final_interval=cols.final_interval, t_span=(P.t0, P.t1), status_names=STATUS_NAMES,
+        info={**cols.info, "rtol": float(np.min(P.options.rtol)), "atol": float(np.min(P.options.atol)),
+              "wall_s": wall, "runs": R},
     )

@@ -700,7 +700,8 @@ def sweep(
     # validate everything once, per supervisor, before any work (the same checks as a run)
     for sysg in systems:
         for name, sup in sups.items():
-            prepare(sysg, sup, X[0], t_span, {**options, "keep_log": False, "n_samples": 0})
+            prepare(sysg, sup, X[0], t_span, {**options, "keep_log": False, "n_samples": 0}, engine=engine,
+                    method=method)
     if workers is not None:
         _workers(workers)
     t_span = (float(t_span[0]), float(t_span[1]))

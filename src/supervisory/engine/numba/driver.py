@@ -1,0 +1,458 @@
+"""The compiled engine's driver: validated problem → kernel arrays → :func:`run` / :func:`run_batch` → results."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Any
+
+import numpy as np
+from numba import types
+
+from ...core.result import SimulationResult, Status, SwitchLog
+from ...errors import ConfigError
+from ..assemble import BatchColumns, batch_metrics, metrics_from
+from ..problem import Problem
+from ..tableaux import get_tableau
+from .layout import (
+    F_BADS,
+    F_BADVAL,
+    F_INT_TAIL_Y2,
+    F_INT_U2,
+    F_INT_Y2,
+    F_MINGAP,
+    F_PEAK_U,
+    F_PEAK_Y,
+    F_SETTLE,
+    F_TFAIL,
+    F_TFINAL,
+    F_TLAST,
+    I_BADQ,
+    I_DENSE_REJECT,
+    I_FAILMODE,
+    I_MSG,
+    I_NLOG,
+    I_NSAMP,
+    I_NSW,
+    I_Q0,
+    I_QFINAL,
+    I_RESUME,
+    I_RHS,
+    I_STATUS,
+    I_STEPS,
+    NFO,
+    NIO,
+    NOF,
+    NOI,
+    OF_BLOW,
+    OF_ERR_EXP,
+    OF_FIRST_STEP,
+    OF_MAX_STEP,
+    OF_RTOL,
+    OF_SETTLE,
+    OF_T0,
+    OF_T1,
+    OF_TAIL,
+    OI_KEEP_LOG,
+    OI_KIND,
+    OI_LAZY,
+    OI_MAX_STEPS,
+    OI_MAX_SWITCHES,
+    OI_NEV,
+    OI_NS,
+    OI_ORDER_E,
+    OI_RESTART,
+    OI_SUP_KIND,
+    RESTART_CODES,
+    ST_COMPLETED,
+    ST_LOG_FULL,
+    ST_MAX_SWITCHES,
+    ST_NON_FINITE,
+    ST_STEP_SIZE,
+    ST_USER_ERROR,
+    UE_DWELL,
+    new_outputs,
+    work_size,
+)
+from .loop import batch_core, simulate_core
+from .primitives import FN_CONTROL, FN_OUTPUT, FN_RHS, RAISED, decode_length_code
+from .sysfn import COMPILE_STATS, _addresses, compile_system
+
+_TAB_CACHE: dict = {}
+_SPEC_CACHE: dict = {}
+
+
+def _tableau_arrays(method):
+    """``(name, kind, ns, error_order, (A, C, B, E0, E1, Dn))`` of a method (built once per method)."""
+    hit = _TAB_CACHE.get(method) if isinstance(method, str) else None
+    if hit is None:
+        tb = get_tableau(method)  # a name of options.NUMBA_METHODS (checked in prepare)
+        arrs = tuple(np.ascontiguousarray(a, dtype=float) for a in tb.kernel_arrays())
+        hit = (tb.name, int(tb.dense_kind), int(tb.n_stages), int(tb.error_order), arrs)
+        _TAB_CACHE[method] = hit
+    return hit
+
+
+def _spec_arrays(P: Problem):
+    """``(levels, entry, mode_index, has_ctrl, dwell)`` of ``P``'s supervisor and system (cached per spec)."""
+    spec = P.spec
+    hit = _SPEC_CACHE.get(id(spec))
+    if hit is not None and hit[0] is spec and hit[1] is P.system:
+        return hit[2]
+    names = spec.mode_names
+    arrs = (np.array(spec.levels, float), np.array(spec.entry, float), np.array(spec.mode_index, np.int64),
+            np.array([P.system.modes[nm].control is not None for nm in names], dtype=np.bool_),
+            np.array(spec.dwell, float))
+    if len(_SPEC_CACHE) > 256:
+        _SPEC_CACHE.clear()
+    _SPEC_CACHE[id(spec)] = (spec, P.system, arrs)
+    return arrs
+
+
+def prepare_arrays(P: Problem) -> dict:
+    """The numeric arguments of :func:`simulate_core` for ``P`` (everything but ``sysfn``, ``x0``, the outputs)."""
+    name, kind, ns, order_e, tab = _tableau_arrays(P.options.method)
+    n = P.system.n_state
+    at = P.options.atol
+    if isinstance(at, float):
+        atol = np.full(n + 3, at)
+    else:
+        atol = np.concatenate([np.asarray(at, float), np.full(3, np.min(at))])
+    rt = P.options.rtol if isinstance(P.options.rtol, float) else float(np.min(P.options.rtol))
+    opt_f = np.empty(NOF)
+    opt_f[OF_T0] = P.t0
+    opt_f[OF_T1] = P.t1
+    opt_f[OF_RTOL] = rt
+    opt_f[OF_MAX_STEP] = P.options.max_step
+    opt_f[OF_FIRST_STEP] = math.nan if P.options.first_step is None else P.options.first_step
+    opt_f[OF_SETTLE] = math.nan if P.options.settle_level is None else P.options.settle_level
+    opt_f[OF_TAIL] = P.options.tail_start
+    opt_f[OF_BLOW] = P.options.blow_up
+    opt_f[OF_ERR_EXP] = -1.0 / (order_e + 1)
+    opt_i = np.empty(NOI, np.int64)
+    opt_i[OI_KIND] = kind
+    opt_i[OI_NS] = ns
+    opt_i[OI_ORDER_E] = order_e
+    opt_i[OI_MAX_SWITCHES] = P.options.max_switches
+    opt_i[OI_MAX_STEPS] = P.options.max_steps
+    opt_i[OI_NEV] = P.options.event_points
+    opt_i[OI_SUP_KIND] = P.spec.kind
+    opt_i[OI_KEEP_LOG] = 1 if P.options.keep_log else 0
+    opt_i[OI_RESTART] = RESTART_CODES[P.options.restart_step]
+    opt_i[OI_LAZY] = 1 if P.options.lazy_dense else 0
+    levels, entry, mode_index, has_ctrl, dwell = _spec_arrays(P)
+    return dict(tab=tab, opt_f=opt_f, opt_i=opt_i, atol=atol, levels=levels, entry=entry, mode_index=mode_index,
+                has_ctrl=has_ctrl, dwell=dwell, bps=np.array(P.breakpoints, float), method_name=name, kind=kind, ns=ns,
+                n_ev=int(P.options.event_points))
+
+
+_I8 = types.int64
+_A1 = types.float64[::1]
+_A2 = types.float64[:, ::1]
+_AI = types.int64[::1]
+_TAB = (_A2, _A1, _A1, _A1, _A1, _A2)
+_PROB = (_A1, _AI, _A1, _A1, _A1, _A1, _AI, types.boolean[::1], _A1, _A1)  # opt_f, opt_i, x0, atol, ..., dwell, bps
+CORE_SIG = (_I8, _I8) + _TAB + _PROB + (_A1, _A1, _A1, _AI, _A1, _AI, _AI, _A1, _A1, _A2, _AI, _A1, _A2, _A1)
+BATCH_SIG = ((_I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, types.int64[:, ::1], _A1, _A1, _AI, _A1))
+
+_entry_lock = threading.Lock()
+_entries: dict[str, Any] = {}
+
+
+def _entry(name):
+    """The cached, explicitly typed entry points (``"core"``: :func:`simulate_core`, ``"batch"``: :func:`batch_core`)."""
+    e = _entries.get(name)
+    if e is None:
+        if name == "batch":
+            _entry("core")  # batch_core calls the very overload of simulate_core compiled for single runs
+        with _entry_lock:
+            e = _entries.get(name)
+            if e is None:
+                t_start = time.perf_counter()
+                fn, sig = {"core": (simulate_core, CORE_SIG), "batch": (batch_core, BATCH_SIG)}[name]
+                fn.compile(sig)
+                fn.disable_compile()
+                e = fn
+                COMPILE_STATS[f"kernel_{name}"] = time.perf_counter() - t_start
+                _entries[name] = e
+    return e
+
+
+def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, dict]:
+    """Status, message and failure info of one run from the kernel's outputs (the scipy engine's wording)."""
+    st = int(io[I_STATUS])
+    names = P.spec.mode_names
+    mname = names[int(io[I_FAILMODE])] if 0 <= int(io[I_FAILMODE]) < len(names) else "?"
+    msg = int(io[I_MSG])
+    tf = float(fo[F_TFAIL])
+    if st == ST_USER_ERROR:
+        if msg == UE_DWELL:
+            q = int(io[I_BADQ])
+            sb = float(fo[F_BADS])
+            v = float(fo[F_BADVAL])
+            return (Status.USER_ERROR,
+                    f"supervisor.dwell({q}, {sb:.17g}) returned {v!r} at t={tf:.17g}: a dwell time must be finite "
+                    f"and > 0 (only T_0 may be 0, Remark 3)",
+                    {"t_fail": tf, "function": "supervisor.dwell", "interval": q, "s": sb, "value": v})
+        fn, got = decode_length_code(float(fo[F_BADVAL]))
+        field = _length_field(P, fn, mname)
+        if got == RAISED:
+            return (Status.USER_ERROR,
+                    f"{field} raised an exception at t={tf:.17g} (mode {mname!r}); numba does not keep the "
+                    f"exception: run engine='scipy' (or the function itself at that time) to see it",
+                    {"t_fail": tf, "mode": mname, "function": field})
+        want = _expected_length(P, fn, int(io[I_FAILMODE]))
+        return (Status.USER_ERROR,
+                f"{field} returned {got} values at t={tf:.17g} (mode {mname!r}), {want} at (t0, x0): a user "
+                f"function must keep the length of its result", {"t_fail": tf, "mode": mname, "function": field,
+                                                                 "length": got, "expected_length": want})
+    if st == ST_COMPLETED:
+        return Status.COMPLETED, "reached the horizon", {}
+    if st == ST_MAX_SWITCHES:
+        return (Status.MAX_SWITCHES,
+                f"switch limit max_switches={P.options.max_switches} reached at t={float(fo[F_TFINAL]):.17g}", {})
+    if st == ST_NON_FINITE:
+        if msg == 0:
+            return (Status.NON_FINITE, f"mode {mname!r} returned a non-finite value at t={tf:.17g}",
+                    {"t_fail": tf, "mode": mname})
+        if msg == 1:
+            return (Status.NON_FINITE,
+                    f"mode {mname!r} returned a non-finite value at t={tf:.17g}; last finite state at "
+                    f"t={float(fo[F_TLAST]):.17g}",
+                    {"t_fail": tf, "mode": mname, "t_last": float(fo[F_TLAST])})
+        return (Status.NON_FINITE, f"the output is non-finite near t={tf:.17g}", {"t_fail": tf, "mode": mname})
+    if st == ST_STEP_SIZE:
+        if msg == 1:
+            return (Status.STEP_SIZE, f"step limit max_steps={P.options.max_steps} reached at t={tf:.17g} in mode "
+                    f"{mname!r} ({method_name}); the mode may be stiff: try an implicit method such as "
+                    f"method='BDF' or 'Radau' (engine='scipy')", {"t_fail": tf, "mode": mname})
+        if msg == 2:
+            return (Status.STEP_SIZE,
+                    f"step size collapsed at t={tf:.17g} in mode {mname!r} ({method_name}): the dense output stayed "
+                    f"inconsistent with its step (a feature of the right-hand side narrower than the step?); declare "
+                    f"the times of jumps and pulses as SwitchedSystem(breakpoints=...)",
+                    {"t_fail": tf, "mode": mname})
+        return (Status.STEP_SIZE,
+                f"step size collapsed at t={tf:.17g} in mode {mname!r} ({method_name}); the mode may be stiff: try "
+                f"an implicit method such as method='BDF' or 'Radau' (engine='scipy')",
+                {"t_fail": tf, "mode": mname})
+    return (Status.BLOW_UP, f"|x| exceeded blow_up={P.options.blow_up:g} near t={tf:.17g} in mode {mname!r}",
+            {"t_fail": tf, "mode": mname})
+
+
+def _length_field(P: Problem, fn: int, mname: str) -> str:
+    """The user function a length code names, as the field of the system."""
+    if fn == FN_RHS:
+        return f"system.modes[{mname!r}].rhs"
+    if fn == FN_CONTROL:
+        return f"system.modes[{mname!r}].control"
+    if fn == FN_OUTPUT:
+        return "system.output"
+    return "system.disturbance"
+
+
+def _expected_length(P: Problem, fn: int, m: int) -> int:
+    """The length the probe at ``(t0, x0)`` found for the function a length code names."""
+    if fn == FN_RHS:
+        return P.system.n_state
+    if fn == FN_CONTROL:
+        return int(P.control_lengths[m]) if m < len(P.control_lengths) else -1
+    if fn == FN_OUTPUT:
+        return P.n_output
+    return P.n_disturbance
+
+
+def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
+    """Call :func:`simulate_core` once for ``P`` (growing the log and resuming when it fills up).
+
+    ``a`` from :func:`prepare_arrays` (whether the log is kept is one of its options).
+    Returns ``(fo, io, log, samp_t, samp_x, samp_q, x_last)`` with ``log = (t, from, to, s)``.
+    """
+    keep_log = bool(a["opt_i"][OI_KEEP_LOG])
+    n = x0.shape[0]
+    core = _entry("core")
+    c_addr, jit_addr = _addresses(sysfn)
+    A, C, B, E0, E1, Dn = a["tab"]
+    fo, io, x_last = new_outputs(n)
+    work = np.empty(work_size(a, n))
+    nte = te.shape[0]
+    samp_t = np.empty(nte)
+    samp_x = np.empty((nte, n))
+    samp_q = np.empty(nte, np.int64)
+    cap = max(4, min(int(P.options.max_switches) + 4, log_cap)) if keep_log else 0
+    log = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap))
+    while True:
+        core(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], x0, a["atol"], a["levels"], a["entry"],
+             a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], te, work, fo, io, log[0], log[1], log[2], log[3], samp_t,
+             samp_x, samp_q, x_last, ys, ss)
+        if io[I_STATUS] != ST_LOG_FULL:
+            return fo, io, log, samp_t, samp_x, samp_q, x_last
+        # the log is full: twice the room, the entries so far copied, and the run resumes where it stopped
+        nl = int(io[I_NSW])
+        cap = max(64, 2 * cap)
+        grown = tuple(np.empty(cap, arr.dtype) for arr in log)
+        for g, old in zip(grown, log):
+            g[:nl] = old[:nl]
+        log = grown
+        io[I_RESUME] = 1
+
+
+def check(P: Problem) -> None:
+    """Everything :func:`run` validates, and the compile of the user's functions, without running.
+
+    Raises
+    ------
+    ConfigError
+        A user function numba cannot compile (the message names the function, e.g.
+        ``system.modes['fast'].rhs``, and suggests ``engine="scipy"``).
+    """
+    prepare_arrays(P)
+    compile_system(P)
+
+
+def run(P: Problem) -> SimulationResult:
+    """Simulate the validated problem ``P`` with the compiled engine; returns a :class:`SimulationResult`.
+
+    Parameters
+    ----------
+    P : Problem
+        From :func:`supervisory.engine.problem.prepare` with ``engine="numba"`` (its method
+        ``"DOP853"`` or ``"DOPRI5"``; ``"RK45"`` is an alias of ``"DOPRI5"``).
+
+    Raises
+    ------
+    ConfigError
+        A user function numba cannot compile (see :func:`check`).
+    """
+    a = prepare_arrays(P)
+    sysfn = compile_system(P)
+    try:
+        return _run_with(P, a, sysfn)
+    except (ConfigError, KeyboardInterrupt, MemoryError):
+        raise
+    except Exception:
+        # a user function raised inside the compiled loop (numba unwinds it): the same run again with the
+        # guarded system function, which turns the exception into the status user_error at the same point
+        return _run_with(P, a, compile_system(P, guarded=True))
+
+
+def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
+    """The runs of ``P`` from every row of ``x0s`` (metrics only), on ``workers`` threads.
+
+    One compiled call per thread: :func:`batch_core` takes the next run from a shared atomic
+    counter until none is left (dynamic balance, no Python between runs); every run is the very
+    :func:`simulate_core` call of a single run, so a batch gives bit for bit the numbers of the
+    runs one by one.  The kernel releases the GIL.  ``P``'s own ``x0`` is not run.
+    """
+    a = prepare_arrays(P)
+    sysfn = compile_system(P)
+    c_addr, jit_addr = _addresses(sysfn)
+    kern = _entry("batch")
+    A, C, B, E0, E1, Dn = a["tab"]
+    X = np.ascontiguousarray(x0s, dtype=float)
+    R, n = X.shape
+    out_f = np.zeros((R, NFO))
+    out_i = np.zeros((R, NIO), np.int64)
+    counter = np.zeros(1, np.int64)
+    nwork = work_size(a, n)
+    nthreads = max(1, min(workers, R))
+    errors: list[BaseException] = []
+
+    def worker():
+        try:
+            fo, io, x_last = new_outputs(n)
+            kern(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], X, a["atol"], a["levels"],
+                 a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], counter, out_f, out_i,
+                 np.empty(nwork), fo, io, x_last)
+        except BaseException as exc:  # pragma: no cover - re-raised below
+            errors.append(exc)
+
+    def launch():
+        if nthreads == 1:
+            worker()
+            return
+        threads = [threading.Thread(target=worker, daemon=True) for _ in range(nthreads)]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+
+    launch()
+    if errors and not isinstance(errors[0], (KeyboardInterrupt, MemoryError)):
+        # a user function raised inside the compiled loop: the batch again with the guarded system
+        # function, which ends such runs with the status user_error (sysfn.compile_system)
+        c_addr, jit_addr = _addresses(compile_system(P, guarded=True))
+        counter[0] = 0
+        errors.clear()
+        launch()
+    if errors:
+        raise errors[0]
+    mets = batch_metrics(P, out_f[:, F_INT_Y2], out_f[:, F_INT_U2], out_f[:, F_INT_TAIL_Y2], out_f[:, F_PEAK_Y],
+                         out_f[:, F_PEAK_U], out_f[:, F_MINGAP], out_f[:, F_TFINAL], out_f[:, F_SETTLE])
+    return BatchColumns(
+        metrics=mets, n_switches=out_i[:, I_NSW].copy(), status_code=out_i[:, I_STATUS].copy(),
+        n_steps=out_i[:, I_STEPS].copy(), n_rhs=out_i[:, I_RHS].copy(), initial_interval=out_i[:, I_Q0].copy(),
+        final_interval=out_i[:, I_QFINAL].copy(),
+        info={"engine": "numba", "method": a["method_name"], "workers": int(workers)},
+    )
+
+
+def _run_with(P: Problem, a: dict, sysfn) -> SimulationResult:
+    """:func:`run` with a given compiled system function."""
+    keep_log = bool(P.options.keep_log)
+    te = np.array(P.options.t_eval, float) if keep_log else _EMPTY
+    nte = te.shape[0]
+    ys_all = np.empty((nte, P.n_output))
+    ss_all = np.empty(nte)
+    x0 = np.array(P.x0, float)
+    fo, io, (log_t, log_f, log_to, log_s), samp_t, samp_x, samp_q, x_last = run_core(
+        P, a, sysfn, x0, te, ys_all, ss_all)
+    status, message, info = status_message(P, fo, io, a["method_name"])
+    if status == Status.NON_FINITE and int(io[I_MSG]) == 1:
+        info["x_last"] = np.array(x_last)
+    info["dense_rejections"] = int(io[I_DENSE_REJECT])
+    nl = int(io[I_NLOG])
+    spec = P.spec
+    by_q = _mode_names_by_interval(spec)
+    frm, to = log_f[:nl].copy(), log_to[:nl].copy()
+    # switch_log's own name lookup costs ~0.1 µs a switch (0.6 ms for the 2,500 switches of case (7))
+    log = SwitchLog(t=log_t[:nl].copy(), from_interval=frm, to_interval=to, s=log_s[:nl].copy(),
+                    from_mode=tuple(by_q[frm].tolist()), to_mode=tuple(by_q[to].tolist()))
+    ns_ = int(io[I_NSAMP])
+    info = {"engine": "numba", "method": a["method_name"], "rtol": P.options.rtol, "atol": P.options.atol, **info}
+    settle = float(fo[F_SETTLE])
+    # the sampled outputs and their norms come from the compiled output function (sysfn op 4)
+    if ns_ == nte:
+        ts, xs, qs, ys, ss = samp_t, samp_x, samp_q, ys_all, ss_all
+    else:
+        ts, xs, qs = samp_t[:ns_].copy(), samp_x[:ns_].copy(), samp_q[:ns_].copy()
+        ys, ss = ys_all[:ns_].copy(), ss_all[:ns_].copy()
+    metrics = metrics_from(P, fo[F_INT_Y2:F_INT_TAIL_Y2 + 1], float(fo[F_PEAK_Y]), float(fo[F_PEAK_U]), log.t,
+                           None if math.isnan(settle) else settle, float(fo[F_TFINAL]), int(io[I_NSW]))
+    if not keep_log:
+        metrics["min_gap"] = float(fo[F_MINGAP])
+    return SimulationResult(
+        t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(by_q[qs].tolist()), switches=log,
+        metrics=metrics, status=status, message=message, t_span=(P.t0, P.t1), n_steps=int(io[I_STEPS]),
+        n_rhs=int(io[I_RHS]), initial_interval=int(io[I_Q0]), info=info, final_interval=int(io[I_QFINAL]),
+    )
+
+
+_EMPTY = np.zeros(0)  # (never written: no samples)
+
+
+_NAMES_CACHE: dict = {}
+
+
+def _mode_names_by_interval(spec):
+    """The mode name of each interval as an object array (``by_q[q]``; cached per spec)."""
+    hit = _NAMES_CACHE.get(id(spec))
+    if hit is not None and hit[0] is spec:
+        return hit[1]
+    names = spec.mode_names
+    by_q = np.array([names[k] for k in spec.mode_index] + [None], dtype=object)[:-1]  # (never a 2-D str array)
+    if len(_NAMES_CACHE) > 256:
+        _NAMES_CACHE.clear()
+    _NAMES_CACHE[id(spec)] = (spec, by_q)
+    return by_q

@@ -1,0 +1,285 @@
+"""The compiled engine's building blocks: the system-function signature, intrinsics, jit decorators, the supervisor rules.
+
+* :data:`SYSFN_SIG`: the user side is one first-class function value of a fixed signature::
+
+      sysfn(op, m, t, z, out) -> float
+
+  ``op = 0`` writes ``dx`` of mode ``m`` into ``out[:n]`` and ``|y|²``, ``|u|²`` into
+  ``out[n]``, ``out[n + 1]``; ``op = 1`` returns ``|y(z[:n])|``; ``op = 2`` returns ``|u|`` of
+  mode ``m``; ``op = 3`` returns the dwell time ``T_m(t)`` (``t`` carries ``s``); ``op = 4``
+  writes the output into ``out`` and returns its norm.  Because the kernels only see this
+  signature they compile once and are cached on disk (``cache=True``); only the small
+  user-side ``sysfn`` (:mod:`.sysfn`) compiles in a new process.
+* :func:`cached_jit` and :data:`ENGINE_STAMP`: every cached engine function is stamped with a
+  hash of all the engine's compiled sources.
+* the intrinsics :func:`fnval`, :func:`atomic_next`, :func:`ptr`, :func:`ptr_at`;
+  :func:`eval_aug` (the augmented right-hand side) and :func:`hermite_rows`;
+* the supervisor rules of :mod:`supervisory.engine.logic`, compiled (one rule set, written once,
+  run by both engines) and the dense-output consistency check of
+  :mod:`supervisory.engine.dense_check`.
+
+Importing this module imports numba.
+"""
+
+from __future__ import annotations
+
+import math
+import types as pytypes
+
+import numba as nb
+import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from .. import dense_check, logic
+
+SYSFN_SIG = types.float64(types.int64, types.int64, types.float64, types.CPointer(types.float64),
+                          types.CPointer(types.float64))
+"""Signature of the user-side system function ``sysfn(op, m, t, z, out) -> float``."""
+SYSFN_TYPE = types.FunctionType(SYSFN_SIG)
+"""Its numba first-class function type (what the cached kernels are compiled for)."""
+
+KIND_DOP853 = 1  # == tableaux.DENSE_DOP853: two-part error estimate, Hairer's dense output
+KIND_POLY = 0  # == tableaux.DENSE_POLY: one error estimate, polynomial dense output (DOPRI5)
+
+# the segment descriptor ``seg`` of :func:`eval_aug` (a float array of SEG_SIZE entries)
+SEG_TLO, SEG_THI, SEG_CODE = range(3)
+SEG_SIZE = 3
+# the segment's flags (the ``tail`` argument of eval_aug and the functions that pass it on)
+FLAG_TAIL = 1
+FLAG_CLAMP = 2
+# the user function a length code names (:func:`length_code`)
+FN_RHS, FN_CONTROL, FN_OUTPUT, FN_DISTURBANCE = range(4)
+
+
+def length_code(fn: int, got: int) -> float:
+    """The system function's return for a result of the wrong length: ``-(1 + fn + 4 got)`` (never 0)."""
+    return -(1.0 + fn + 4.0 * got)
+
+
+RAISED = 2 ** 40
+"""The "length" of a :func:`length_code` that means: the function raised an exception."""
+
+
+def raised_code(fn: int) -> float:
+    """The system function's return when the user function ``fn`` raised (a :func:`length_code`)."""
+    return length_code(fn, RAISED)
+
+
+def decode_length_code(code: float) -> tuple[int, int]:
+    """``(fn, got)`` of a :func:`length_code`."""
+    v = int(round(-code)) - 1
+    return v % 4, v // 4
+
+def _engine_stamp():
+    import hashlib
+    import os
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    engine = os.path.dirname(here)
+    paths = sorted(os.path.join(here, f) for f in os.listdir(here) if f.endswith(".py"))
+    paths += [os.path.join(engine, f) for f in ("tableaux.py", "logic.py", "dense_check.py")]
+    h = hashlib.sha256()
+    for path in paths:
+        with open(path, "rb") as fh:
+            h.update(fh.read())
+    return h.digest()
+
+
+ENGINE_STAMP = _engine_stamp()
+"""Hash of all the engine's compiled sources.
+
+numba's disk cache checks only the source file of the cached function itself, so
+an edit of ``py`` would leave the cached ``simulate_core`` of
+``numba_engine.py`` (with the old step kernel inlined) in use.  Every cached
+engine function is therefore stamped with this hash of all engine files
+(:func:`stamped`)."""
+
+
+def stamped(disp):
+    """Make ``disp``'s disk cache valid only for the current :data:`ENGINE_STAMP`."""
+    cache_file = getattr(getattr(disp, "_cache", None), "_cache_file", None)
+    if cache_file is not None and hasattr(cache_file, "_source_stamp"):
+        cache_file._source_stamp = ENGINE_STAMP
+    return disp
+
+
+FASTMATH = {"contract"}
+"""LLVM fast-math flags of the engine's kernels: only ``contract`` (``a * b + c`` may become one
+fused multiply-add, as C compilers do by default), never reassociation or finite-math assumptions.
+(``arcp`` -- divisions by one divisor as one reciprocal -- was measured ~3 % faster but breaks
+tolerances of order 1e-315: the reciprocal of a subnormal scale overflows, see tests/test_traps.py.)"""
+
+
+def cached_jit(**opts):
+    """``numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False, **opts)`` stamped with :data:`ENGINE_STAMP`.
+
+    The engine's compiled code never allocates (every array comes from the caller), so
+    it is compiled without numba's runtime (``_nrt=False``): no reference counting of
+    arrays and views at all.  Profiling showed ``NRT_incref`` / ``NRT_decref`` calls at
+    first above half, later still ~10 % of a run, even on reference-count-free views.
+    """
+    def deco(fn):
+        kw = dict(cache=True, nogil=True, error_model="numpy", _nrt=False, fastmath=FASTMATH)
+        kw.update(opts)
+        return stamped(nb.njit(**kw)(fn))
+    return deco
+
+
+_jit = cached_jit()
+_jit_inline = cached_jit(inline="always")
+
+
+@intrinsic
+def fnval(typingctx, c_addr, jit_addr):
+    """The function value of :data:`SYSFN_TYPE` at the compiled addresses ``c_addr``, ``jit_addr``.
+
+    The kernels receive the user-side ``sysfn`` as two integers (its cfunc-wrapper
+    and its jit entry address, looked up once per compiled system) instead of a
+    function object: no per-call unboxing of a first-class function (which asks
+    numba and LLVM for the addresses on every call, ~20 µs), and the kernels'
+    signatures hold only plain types.  Calls go through ``jit_addr`` (numba's own
+    calling convention), exactly as for an unboxed dispatcher.  The caller keeps
+    the compiled ``sysfn`` alive.
+    """
+    if not (isinstance(c_addr, types.Integer) and isinstance(jit_addr, types.Integer)):
+        return None
+    sig = SYSFN_TYPE(c_addr, jit_addr)
+
+    def codegen(context, builder, sig, args):
+        sfunc = cgutils.create_struct_proxy(SYSFN_TYPE)(context, builder)
+        vp = context.get_value_type(types.voidptr)
+        sfunc.c_addr = builder.inttoptr(args[0], vp)
+        sfunc.py_addr = cgutils.get_null_value(vp)
+        sfunc.jit_addr = builder.inttoptr(args[1], vp)
+        return sfunc._getvalue()
+
+    return sig, codegen
+
+
+@intrinsic
+def atomic_next(typingctx, counter):
+    """Atomically ``counter[0] += 1``; returns the old value (the batch's shared run counter)."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+    sig = types.int64(counter)
+
+    def codegen(context, builder, sig, args):
+        arr = context.make_array(sig.args[0])(context, builder, args[0])
+        one = context.get_constant(types.int64, 1)
+        return builder.atomic_rmw("add", arr.data, one, "seq_cst")
+
+    return sig, codegen
+
+
+@intrinsic
+def ptr(typingctx, arr):
+    """The data pointer of ``arr`` (what :data:`SYSFN_SIG` takes: no array struct, no reference count)."""
+    if not isinstance(arr, types.Array):
+        return None
+    sig = types.CPointer(arr.dtype)(arr)
+
+    def codegen(context, builder, sig, args):
+        return context.make_array(sig.args[0])(context, builder, args[0]).data
+
+    return sig, codegen
+
+
+@intrinsic
+def ptr_at(typingctx, arr, k):
+    """The address of ``arr[k]`` of a 1-D array (a row of a flat block, for :data:`SYSFN_SIG`)."""
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and isinstance(k, types.Integer)):
+        return None
+    sig = types.CPointer(arr.dtype)(arr, k)
+
+    def codegen(context, builder, sig, args):
+        data = context.make_array(sig.args[0])(context, builder, args[0]).data
+        return builder.gep(data, [args[1]])
+
+    return sig, codegen
+
+
+@_jit
+def rms_norm(v):
+    """RMS norm ``|v|_2 / sqrt(len(v))``."""
+    acc = 0.0
+    for i in range(v.shape[0]):
+        acc += v[i] * v[i]
+    return math.sqrt(acc) / math.sqrt(v.shape[0])
+
+
+@_jit_inline
+def eval_aug(sysfn, m, tail, seg, t, z, out):
+    """Augmented right-hand side ``(dx, |y|², |u|², tail·|y|²)``; ``False`` if anything is non-finite.
+
+    ``tail``: the segment's flags, ``FLAG_TAIL`` (the ``J_a`` window is open) and ``FLAG_CLAMP``: the
+    user's functions are then evaluated at ``t`` clamped to ``[seg[SEG_TLO], seg[SEG_THI]]`` (one
+    ulp inside a declared breakpoint that bounds the segment, ``∓inf`` on an open side).  ``seg``
+    holds those bounds (see :data:`SEG_SIZE`); a non-zero return of
+    the system function (a result of the wrong length, :func:`length_code`) is kept in
+    ``seg[SEG_CODE]`` and the evaluation fails.
+    """
+    n = z.shape[0] - 3
+    tt = t
+    if tail & FLAG_CLAMP:  # only on a segment bounded by a declared breakpoint
+        if tt < seg[SEG_TLO]:
+            tt = seg[SEG_TLO]
+        if tt > seg[SEG_THI]:
+            tt = seg[SEG_THI]
+    r = sysfn(0, m, tt, ptr(z), ptr(out))
+    out[n + 2] = out[n] if tail & FLAG_TAIL else 0.0
+    for i in range(z.shape[0]):
+        if not math.isfinite(out[i]):
+            seg[SEG_CODE] = r  # a result of the wrong length (the system function wrote NaN) or 0
+            return False
+    return True
+
+
+@_jit_inline
+def hermite_rows(h, y_old, y_new, K, ns, F, i0, i1):
+    """Rows 0-2 of DOP853's dense output for the components ``i0..i1-1``: its cubic Hermite part.
+
+    They need no extra stage (``K[0]`` and ``K[ns]`` are the derivatives at both ends of the
+    step); :func:`dense_rows` and :func:`dop853_rows` form the same rows with this function.
+    """
+    for i in range(i0, i1):
+        dy = y_new[i] - y_old[i]
+        F[0, i] = dy
+        F[1, i] = h * K[0, i] - dy
+        F[2, i] = 2.0 * dy - h * (K[ns, i] + K[0, i])
+
+# The supervisor rules: the very functions of logic.py, compiled.  They call each other by
+# global name, so each is compiled as a copy whose globals see the compiled versions.
+_LOGIC_GLOBALS = dict(vars(logic))
+
+
+def _logic_jit(name, inline=False):
+    """The compiled copy of ``logic.<name>``; ``inline``: inlined into its callers (the small per-step rules)."""
+    fn = getattr(logic, name)
+    copy = pytypes.FunctionType(fn.__code__, _LOGIC_GLOBALS, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = fn.__qualname__
+    copy.__module__ = fn.__module__
+    copy.__doc__ = fn.__doc__
+    disp = (cached_jit(inline="always") if inline else _jit)(copy)
+    _LOGIC_GLOBALS[name] = disp
+    return disp
+
+
+interval_of = _logic_jit("interval_of")
+band_of = _logic_jit("band_of")
+hysteresis_guards = _logic_jit("hysteresis_guards")
+dwell_guards = _logic_jit("dwell_guards")
+first_crossing = _logic_jit("first_crossing", inline=True)
+next_sample_level = _logic_jit("next_sample_level")
+norm2 = _logic_jit("norm2", inline=True)
+peak_candidate = _logic_jit("peak_candidate")
+peak_candidates = _logic_jit("peak_candidates", inline=True)
+peak_window = _logic_jit("peak_window", inline=True)
+dense_consistent = _jit(dense_check.dense_consistent)  # a call, not inlined: the kernel stays smaller
+
+KIND_FIXED = logic.KIND_FIXED
+KIND_HYSTERESIS = logic.KIND_HYSTERESIS
+KIND_DWELL = logic.KIND_DWELL
+
+EPS = float(np.finfo(float).eps)

@@ -1,0 +1,473 @@
+"""The user's functions as one compiled system function ``sysfn`` of the fixed signature :data:`.primitives.SYSFN_SIG`.
+
+The source of a small dispatcher is generated per system (which modes, controls, output and
+disturbance it has), compiled with the user's functions, and cached on disk when their
+closures hold plain values (docs/engines.md).
+"""
+
+from __future__ import annotations
+
+import linecache
+import math
+import os
+import sys
+import threading
+import time
+import types as pytypes
+from typing import Any
+
+import numba as nb
+import numpy as np
+from numba import types
+
+from ...errors import ConfigError
+from .. import frozen
+from ..problem import Problem
+from .primitives import (
+    ENGINE_STAMP,
+    FN_CONTROL,
+    FN_DISTURBANCE,
+    FN_OUTPUT,
+    FN_RHS,
+    KIND_DWELL,
+    SYSFN_SIG,
+    norm2,
+    raised_code,
+)
+
+COMPILE_STATS: dict[str, float] = {}
+"""Wall-clock seconds spent compiling (``"kernel"``: loading/compiling the cached kernel; ``"system"``: user functions)."""
+
+
+_F8 = types.float64
+_A1 = types.float64[::1]
+_A1C = types.Array(types.float64, 1, "C")
+
+_SYS_CACHE: dict = {}
+_SYS_LOCK = threading.Lock()
+
+
+_PLAIN = (int, float, complex, bool, str, bytes, type(None))
+
+
+def _plain_value(v):
+    if isinstance(v, _PLAIN):
+        return True
+    if isinstance(v, tuple):
+        return all(_plain_value(e) for e in v)
+    return isinstance(v, np.ndarray) and v.dtype.kind in "biufc"
+
+
+def _cache_identity(fn):
+    """A string that identifies ``fn``'s compiled code completely, or ``None`` if it cannot be cached safely.
+
+    Only plain Python functions from a real source file qualify, whose closure
+    cells hold plain values (numbers, strings, tuples of them, numeric arrays)
+    and whose global names refer only to modules (``math``, ``np``): numba freezes
+    globals and closure values into the compiled code, so anything else could make
+    a cached copy stale.  The identity covers the file's contents, the code object
+    and the closure values.
+    """
+    import hashlib
+    import inspect
+    import os
+    import pickle
+
+    if not isinstance(fn, pytypes.FunctionType):
+        return None
+    code = fn.__code__
+    try:
+        path = inspect.getfile(fn)
+    except TypeError:
+        return None
+    if not os.path.isfile(path):
+        return None
+    if any(isinstance(c, pytypes.CodeType) for c in code.co_consts):
+        return None
+    for name in code.co_names:
+        if name in fn.__globals__ and not isinstance(fn.__globals__[name], pytypes.ModuleType):
+            return None
+    cells = tuple(c.cell_contents for c in fn.__closure__ or ())
+    if not all(_plain_value(v) for v in cells):
+        return None
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        h.update(fh.read())
+    h.update(repr((path, fn.__qualname__, code.co_firstlineno, code.co_code, code.co_consts, code.co_names,
+                   code.co_varnames)).encode())
+    h.update(pickle.dumps(cells, protocol=4))
+    return h.hexdigest()
+
+
+def _jitted(fn):
+    """A fresh numba dispatcher of ``fn`` (of its ``py_func`` for a dispatcher the user compiled).
+
+    Fresh, so that it freezes the current values of the globals and closure cells (a user's own
+    dispatcher may hold a copy compiled with older ones); cached on disk only when that is safe
+    (numba's index key covers the code and closure values, the source file stamp the rest, see
+    :func:`_cache_identity`).
+    """
+    from numba.core.registry import CPUDispatcher
+
+    if isinstance(fn, CPUDispatcher):
+        py = fn.py_func
+        opts = {k: v for k, v in fn.targetoptions.items() if k in ("fastmath", "error_model", "boundscheck", "nogil")}
+        return nb.njit(cache=_cache_identity(py) is not None, **opts)(py)
+    return nb.njit(cache=_cache_identity(fn) is not None)(fn)
+
+
+def _vector_kind(rt):
+    """``("array", None)``, ``("tuple", count)`` or ``None`` for a numba return type."""
+    if isinstance(rt, types.Array) and rt.ndim == 1 and isinstance(rt.dtype, (types.Float, types.Integer)):
+        return ("array", None)
+    if isinstance(rt, types.BaseTuple) and all(isinstance(e, (types.Float, types.Integer)) for e in rt.types):
+        return ("tuple", len(rt.types))
+    return None
+
+
+def _compile_user(fn, argtypes, field, want_array=True):
+    """Compile one user function for ``argtypes``; ``ConfigError`` naming ``field`` if numba cannot.
+
+    Returns ``(dispatcher, return_type)``.  Vector results may be 1-D arrays or
+    tuples of numbers; tuples need no heap allocation, so they are the fast choice.
+    """
+    try:
+        disp = _jitted(fn)
+        disp.compile(argtypes)
+        cres = disp.overloads[tuple(argtypes)]
+        rt = cres.signature.return_type
+    except ConfigError:
+        raise
+    except Exception as exc:  # numba's typing/lowering errors
+        first = str(exc).strip().splitlines()
+        brief = next((ln for ln in first if ln.strip()), type(exc).__name__)
+        raise ConfigError(
+            field,
+            f"numba cannot compile this function ({type(exc).__name__}: {brief.strip()[:200]}); the numba engine "
+            f"needs numba-compilable functions (numpy code, no Python objects) - use engine='scipy' for arbitrary "
+            f"Python callables",
+        ) from None
+    if want_array:
+        if _vector_kind(rt) is None:
+            raise ConfigError(field, f"must return a 1-D float array or a tuple of numbers for the numba engine, "
+                                     f"returns {rt}; use engine='scipy' otherwise")
+    elif not isinstance(rt, (types.Float, types.Integer)):
+        raise ConfigError(field, f"must return a number for the numba engine, returns {rt}")
+    return disp, rt
+
+
+def _sumsq(var, vk, acc, w, indent):
+    """Generated lines adding ``|var|²`` to ``acc`` (unrolled for tuples)."""
+    if vk[0] == "tuple":
+        terms = " + ".join(f"{var}[{k}] * {var}[{k}]" for k in range(vk[1])) or "0.0"
+        w(f"{indent}{acc} += {terms}")
+    else:
+        w(f"{indent}for k in range({var}.shape[0]):")
+        w(f"{indent}    {acc} += {var}[k] * {var}[k]")
+
+
+def _as_floats(var, vk, w, indent):
+    """Generated line turning a tuple result into a homogeneous float tuple (so ``norm2`` can index it)."""
+    if vk[0] == "tuple":
+        items = ", ".join(f"float({var}[{k}])" for k in range(vk[1]))
+        w(f"{indent}{var} = ({items}{',' if vk[1] == 1 else ''})")
+
+
+def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False):
+    """The source of the system function ``sysfn(op, m, t, zp, outp)`` (ops in the comments below).
+
+    ``lengths``: what the probe at ``(t0, x0)`` found (``"OUT"``, ``"DIST"``, ``"CTRL_<i>"``).  A result
+    returned as an array has its length checked on every evaluation (a tuple's is fixed by its type):
+    op 0 then fills its output with NaN and returns :func:`supervisory.engine.length_code`, the
+    other ops return NaN, so that a result of another length can never be read or written out of bounds.
+    ``guarded``: every user call is wrapped in ``try/except`` (the variant a run falls back to when a user
+    function raised: ~3 % slower, so not the default).
+    """
+    L = []
+    w = L.append
+
+    def call(var, expr, fn, indent, op0):
+        # generated call of a user function; guarded: an exception it raises ends the evaluation (op 0: NaN
+        # and the code of raised_code; other ops: NaN), it never unwinds the compiled loop
+        if not guarded:
+            w(f"{indent}{var} = {expr}")
+            return
+        w(f"{indent}try:")
+        w(f"{indent}    {var} = {expr}")
+        w(f"{indent}except Exception:")
+        if op0:
+            w(f"{indent}    for k in range({n + 3}):")
+            w(f"{indent}        out[k] = math.nan")
+            w(f"{indent}    return {raised_code(fn)!r}")
+        else:
+            w(f"{indent}    return math.nan")
+
+    def check(var, key, fn, indent, op0):
+        # generated length check of an array result (nothing for a tuple: its length is its type)
+        if kinds[key][0] != "array":
+            return
+        w(f"{indent}if {var}.shape[0] != {lengths[key]}:")
+        if op0:
+            w(f"{indent}    for k in range({n + 3}):")
+            w(f"{indent}        out[k] = math.nan")
+            w(f"{indent}    return -(1.0 + {fn} + 4.0 * {var}.shape[0])")
+        else:
+            w(f"{indent}    return math.nan")
+
+    # z and out are raw data pointers (no array structs, so no reference counting on the hot path)
+    w("def sysfn(op, m, t, zp, outp):")
+    w("    if op == 0:  # the right-hand side first: the hot path")
+    w(f"        x = carray(zp, ({n},))")
+    w(f"        out = carray(outp, ({n + 3},))")
+    call("d", "DIST(t)", FN_DISTURBANCE, "        ", True)
+    check("d", "DIST", FN_DISTURBANCE, "        ", True)
+    w("        uu = 0.0")
+    for j, i in enumerate(used):
+        w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
+        call("dx", f"RHS_{i}(t, x, d)", FN_RHS, "            ", True)
+        check("dx", f"RHS_{i}", FN_RHS, "            ", True)
+        for k in range(n):
+            w(f"            out[{k}] = dx[{k}]")
+        if ctrl_of[i]:
+            call("u", f"CTRL_{i}(t, x)", FN_CONTROL, "            ", True)
+            check("u", f"CTRL_{i}", FN_CONTROL, "            ", True)
+            _sumsq("u", kinds[f"CTRL_{i}"], "uu", w, "            ")
+    w("        else:")
+    w("            for k in range(%d):" % n)
+    w("                out[k] = math.nan")
+    call("y", "OUT(x)", FN_OUTPUT, "        ", True)
+    check("y", "OUT", FN_OUTPUT, "        ", True)
+    w("        yy = 0.0")
+    _sumsq("y", kinds["OUT"], "yy", w, "        ")
+    w(f"        out[{n}] = yy")
+    w(f"        out[{n + 1}] = uu")
+    w("        return 0.0")
+    w("    if op == 5 or op == 6:")
+    w(f"        z = carray(zp, (int(t) * {n + 3},))")
+    w("        out = carray(outp, (int(t),))")
+    w("        x = z  # unused: ops 5 and 6 slice the rows of z themselves")
+    w("    else:")
+    w(f"        x = carray(zp, ({n},))")
+    w(f"        out = carray(outp, ({n + 3},))")
+    w("    if op == 1:")
+    call("y", "OUT(x)", FN_OUTPUT, "        ", False)
+    check("y", "OUT", FN_OUTPUT, "        ", False)
+    _as_floats("y", kinds["OUT"], w, "        ")
+    w("        return NORM(y)")
+    w("    elif op == 2:")
+    for j, i in enumerate([i for i in used if ctrl_of[i]]):
+        w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
+        call("u", f"CTRL_{i}(t, x)", FN_CONTROL, "            ", False)
+        check("u", f"CTRL_{i}", FN_CONTROL, "            ", False)
+        _as_floats("u", kinds[f"CTRL_{i}"], w, "            ")
+        w("            return NORM(u)")
+    w("        return 0.0")
+    # op 5: |y| of ``int(t)`` states, the rows of z (row length n + 3), into out[:int(t)]
+    w("    elif op == 5:")
+    w("        for j in range(int(t)):")
+    if guarded:
+        w("            try:")
+        w(f"                y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
+        w("            except Exception:")
+        w("                out[j] = math.nan")
+        w("                continue")
+    else:
+        w(f"            y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
+    if kinds["OUT"][0] == "array":
+        w(f"            if y.shape[0] != {lengths['OUT']}:")
+        w("                out[j] = math.nan")
+        w("                continue")
+    _as_floats("y", kinds["OUT"], w, "            ")
+    w("            out[j] = NORM(y)")
+    w("        return 0.0")
+    # op 6: max of |u| of mode m over the rows 1..int(t)-1 of z at the times out[j] (-inf if none)
+    w("    elif op == 6:")
+    w("        mx = -math.inf")
+    for j, i in enumerate([i for i in used if ctrl_of[i]]):
+        w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
+        w("            for j in range(1, int(t)):")
+        call("u", f"CTRL_{i}(out[j], z[j * {n + 3}:j * {n + 3} + {n}])", FN_CONTROL, "                ", False)
+        check("u", f"CTRL_{i}", FN_CONTROL, "                ", False)
+        _as_floats("u", kinds[f"CTRL_{i}"], w, "                ")
+        w("                v = NORM(u)")
+        w("                if v > mx:")
+        w("                    mx = v")
+    w("        return mx")
+    # op 4: the output at a sample into outp[:n_output], returns |y|
+    w("    elif op == 4:")
+    call("y", "OUT(x)", FN_OUTPUT, "        ", False)
+    w(f"        o4 = carray(outp, ({lengths['OUT']},))")
+    if kinds["OUT"][0] == "array":
+        w(f"        if y.shape[0] != {lengths['OUT']}:")
+        w(f"            for k in range({lengths['OUT']}):")
+        w("                o4[k] = math.nan")
+        w("            return math.nan")
+    _as_floats("y", kinds["OUT"], w, "        ")
+    w("        for k in range(len(y)):")
+    w("            o4[k] = y[k]")
+    w("        return NORM(y)")
+    w("    else:")
+    if has_dwell:
+        call("T", "float(DWELL(m, t))", 0, "        ", False)
+        w("        return T")
+    else:
+        w("        return 0.0")
+    return "\n".join(L) + "\n"
+
+
+@nb.njit(cache=True)
+def _norm_sqrt(y):
+    acc = 0.0
+    for i in range(y.shape[0]):
+        acc += y[i] * y[i]
+    return math.sqrt(acc)
+
+
+_NO_DISTURBANCE = np.zeros(0)
+
+
+@nb.njit(cache=True)
+def _no_disturbance(t):
+    # a constant (read-only) empty array: no allocation per evaluation
+    return _NO_DISTURBANCE
+
+
+def _sysfn_file(src, fns, kinds, stamp):
+    """A real source file for the generated ``sysfn`` so that numba can cache it, or ``None``.
+
+    The file lives in the numba cache directory under a name that hashes the
+    generated source, the engine and the complete identity of every user function
+    (:func:`_cache_identity`): different user functions can never share a cached
+    ``sysfn``.  ``None`` if a user function cannot be cached safely.
+    """
+    import hashlib
+    import os
+    import tempfile
+
+    from numba.core.registry import CPUDispatcher
+
+    h = hashlib.sha256(src.encode())
+    h.update(stamp)
+    h.update(repr(sorted((k, str(v)) for k, v in kinds.items())).encode())
+    for fn in fns:
+        if fn is None or fn is _no_disturbance:
+            h.update(repr(fn is None).encode())
+            continue
+        py = fn.py_func if isinstance(fn, CPUDispatcher) else fn
+        ident = _cache_identity(py)
+        if ident is None or (isinstance(fn, CPUDispatcher) and fn.targetoptions.get("cache") is not True):
+            return None
+        h.update(ident.encode())
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(tempfile.gettempdir(), "supervisory-numba")
+    folder = os.path.join(base, "supervisory_sysfn")
+    path = os.path.join(folder, f"sysfn_{h.hexdigest()[:32]}.py")
+    try:
+        os.makedirs(folder, exist_ok=True)
+        if not os.path.isfile(path):
+            tmp = f"{path}.{os.getpid()}.{threading.get_ident()}.tmp"
+            with open(tmp, "w") as fh:
+                fh.write(src)
+            os.replace(tmp, path)
+    except OSError:
+        return None
+    return path
+
+
+_KIND_FIELDS = {"OUT": "system.output", "DIST": "system.disturbance", "RHS_": "system.modes[..].rhs",
+                "CTRL": "system.modes[..].control"}
+
+
+def compile_system(P: Problem, guarded: bool = False):
+    """The compiled ``sysfn`` of ``P``'s system (cached per set of user functions).
+
+    ``guarded``: the variant that catches exceptions of the user's functions (:func:`_gen_source`); a run
+    whose user function raised is run again with it (:func:`run`, ``simulate_batch``), so that it ends with
+    the status ``user_error`` and its partial result.
+    """
+    system = P.system
+    spec = P.spec
+    names = spec.mode_names
+    used = sorted(set(int(i) for i in spec.mode_index))
+    dist = system.disturbance if system.disturbance is not None else _no_disturbance
+    dwell_fn = spec.dwell_fn if spec.kind == KIND_DWELL else None
+    fns = [system.output, dist, dwell_fn]
+    for i in used:
+        md = system.modes[names[i]]
+        fns += [md.rhs, md.control]
+    key = (P.system.n_state, tuple(used), tuple(id(f) for f in fns), P.n_output, P.n_disturbance,
+           tuple(P.control_lengths), bool(guarded))
+    with _SYS_LOCK:
+        hit = _SYS_CACHE.get(key)
+        # reused only while the values numba froze into it (globals, closure cells, defaults) are unchanged
+        if hit is not None and all(a is b for a, b in zip(hit[1], fns)) and hit[2].unchanged():
+            return hit[0]
+        frozen_now = frozen.snapshot(fns)
+        t_start = time.perf_counter()
+        n = system.n_state
+        g: dict[str, Any] = {"math": math, "np": np, "carray": nb.carray}
+        kinds: dict[str, Any] = {}
+        g["OUT"], rt = _compile_user(system.output, (_A1C,), "system.output")
+        kinds["OUT"] = _vector_kind(rt)
+        g["DIST"], d_type = _compile_user(dist, (_F8,), "system.disturbance")
+        kinds["DIST"] = _vector_kind(d_type) or ("array", None)
+        g["NORM"] = norm2 if norm2 is not None else _norm_sqrt
+        ctrl_of = {}
+        rhs_kinds = {}
+        for i in used:
+            md = system.modes[names[i]]
+            g[f"RHS_{i}"], rt = _compile_user(md.rhs, (_F8, _A1C, d_type), f"system.modes[{names[i]!r}].rhs")
+            vk = _vector_kind(rt)
+            rhs_kinds[i] = vk
+            if vk[0] == "tuple" and vk[1] != n:
+                raise ConfigError(f"system.modes[{names[i]!r}].rhs", f"returns {vk[1]} values, the state has {n}")
+            ctrl_of[i] = md.control is not None
+            if md.control is not None:
+                g[f"CTRL_{i}"], rt = _compile_user(md.control, (_F8, _A1C), f"system.modes[{names[i]!r}].control")
+                kinds[f"CTRL_{i}"] = _vector_kind(rt)
+        if dwell_fn is not None:
+            g["DWELL"], _ = _compile_user(dwell_fn, (types.int64, _F8), "supervisor.dwell", want_array=False)
+        for i in used:
+            kinds[f"RHS_{i}"] = rhs_kinds[i]
+        lengths = {"OUT": P.n_output, "DIST": P.n_disturbance, **{f"RHS_{i}": n for i in used},
+                   **{f"CTRL_{i}": int(P.control_lengths[i]) for i in used if ctrl_of[i]}}
+        for fname_, vk in kinds.items():
+            if vk[0] == "tuple" and fname_ in lengths and vk[1] != lengths[fname_]:
+                raise ConfigError(_KIND_FIELDS.get(fname_[:4], "system"), f"returns {vk[1]} values in numba, "
+                                  f"{lengths[fname_]} in Python at (t0, x0)")
+        src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds, lengths, guarded)
+        fname = _sysfn_file(src, fns, kinds, ENGINE_STAMP)
+        cache = fname is not None
+        if fname is None:
+            fname = f"<supervisory-sysfn-{len(_SYS_CACHE)}>"
+            linecache.cache[fname] = (len(src), None, src.splitlines(True), fname)
+        modname = "supervisory_sysfn_" + (os.path.basename(fname)[6:-3] if cache else str(len(_SYS_CACHE)))
+        mod = pytypes.ModuleType(modname)
+        mod.__dict__.update(g)
+        mod.__file__ = fname
+        sys.modules[modname] = mod  # a cached sysfn finds its module (and globals) by name
+        g = mod.__dict__
+        exec(compile(src, fname, "exec"), g)
+        try:
+            sysfn = nb.njit(cache=cache, nogil=True)(g["sysfn"])
+            sysfn.compile(SYSFN_SIG)
+        except Exception as exc:
+            raise ConfigError("system", f"numba cannot combine the system's functions ({type(exc).__name__}: "
+                                        f"{str(exc).strip().splitlines()[0][:200]}); use engine='scipy'") from None
+        _addresses(sysfn)
+        COMPILE_STATS["system"] = time.perf_counter() - t_start
+        _SYS_CACHE[key] = (sysfn, fns, frozen_now)
+        return sysfn
+
+
+def _addresses(sysfn):
+    """``(c_addr, jit_addr)`` of the compiled ``sysfn`` (looked up once; see :func:`supervisory.engine.fnval`)."""
+    addrs = getattr(sysfn, "_supervisory_addrs", None)
+    if addrs is None:
+        cres = sysfn.get_compile_result(SYSFN_SIG)
+        c_addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
+        jit_addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+        if not (c_addr and jit_addr):  # pragma: no cover - numba always provides both
+            raise RuntimeError("no address for the compiled system function")
+        addrs = (int(c_addr), int(jit_addr))
+        sysfn._supervisory_addrs = addrs
+    return addrs
