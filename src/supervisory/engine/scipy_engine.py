@@ -20,6 +20,7 @@ from scipy import integrate, optimize
 from ..core.result import SimulationResult, Status
 from ..errors import ConfigError
 from . import dense_check, logic
+from . import status as messages
 from .assemble import BatchColumns, build_result, columns_from_results, switch_log
 from .problem import Problem
 
@@ -216,7 +217,7 @@ def run(P: Problem) -> SimulationResult:
     peak_u = u_norm(int(spec.mode_index[q]), t0, P.x0)
     L = P.options.settle_level
     settle_t = (t0 if s_cur < L else None) if L is not None else None
-    status, message, info = Status.COMPLETED, "reached the horizon", {}
+    status, message, info = Status.COMPLETED, messages.COMPLETED, {}
     t_run, z_run = t, z.copy()
 
     def dwell_of(k, s):
@@ -246,7 +247,7 @@ def run(P: Problem) -> SimulationResult:
     def do_switch(tnow, k, s):
         nonlocal q, n_sw, last_sw, min_gap
         if n_sw >= P.options.max_switches:
-            raise _Stop(Status.MAX_SWITCHES, f"switch limit max_switches={P.options.max_switches} reached at t={tnow:.17g}")
+            raise _Stop(Status.MAX_SWITCHES, messages.max_switches(P.options.max_switches, tnow))
         if keep_log:
             log_t.append(tnow)
             log_f.append(q)
@@ -336,7 +337,7 @@ def run(P: Problem) -> SimulationResult:
     check_dense = isinstance(cls, type) and issubclass(cls, integrate.DOP853)
     n_dense_reject = 0
     dense_rejected = False
-    hint = "; the mode may be stiff: try an implicit method such as method='BDF' or 'Radau'" if explicit else ""
+    hint = messages.STIFF_HINT if explicit else ""
 
     dir0 = 0  # the direction of s after the last switch while its first sub-interval is unchecked
     try:
@@ -392,7 +393,7 @@ def run(P: Problem) -> SimulationResult:
                 nm = names[spec.mode_index[q]]
                 raise _Stop(
                     Status.NON_FINITE,
-                    f"mode {nm!r} returned a non-finite value at t={t_bad:.17g}; last finite state at t={t_ok:.17g}",
+                    messages.non_finite_mode(nm, t_bad, t_ok),
                     t_fail=float(t_bad), mode=nm, t_last=float(t_ok), x_last=np.array(z_ok[:n]),
                 )
 
@@ -435,22 +436,18 @@ def run(P: Problem) -> SimulationResult:
                     if dense_rejected:
                         raise _Stop(
                             Status.STEP_SIZE,
-                            f"step size collapsed at t={solver.t:.17g} in mode {names[spec.mode_index[q]]!r} "
-                            f"({method}): the dense output stayed inconsistent with its step (a feature of the "
-                            f"right-hand side narrower than the step?); declare the times of jumps and pulses as "
-                            f"SwitchedSystem(breakpoints=...)",
+                            messages.dense_inconsistent(solver.t, names[spec.mode_index[q]], method),
                             t_fail=float(solver.t), mode=names[spec.mode_index[q]],
                         )
                     raise _Stop(
                         Status.STEP_SIZE,
-                        f"step size collapsed at t={solver.t:.17g} in mode {names[spec.mode_index[q]]!r} "
-                        f"({method}); the mode may be stiff: try an implicit method such as method='BDF' or 'Radau'",
+                        messages.step_collapse(solver.t, names[spec.mode_index[q]], method, messages.STIFF_HINT),
                         t_fail=float(solver.t), mode=names[spec.mode_index[q]],
                     )
                 n_steps += 1
                 if n_steps > P.options.max_steps:
-                    raise _Stop(Status.STEP_SIZE, f"step limit max_steps={P.options.max_steps} reached at t={solver.t:.17g} "
-                                f"in mode {names[spec.mode_index[q]]!r} ({method}){hint}",
+                    raise _Stop(Status.STEP_SIZE, messages.step_limit(P.options.max_steps, solver.t,
+                                                                      names[spec.mode_index[q]], method, hint),
                                 t_fail=float(solver.t), mode=names[spec.mode_index[q]])
                 ta, tb = solver.t_old, solver.t
                 try:
@@ -478,12 +475,12 @@ def run(P: Problem) -> SimulationResult:
                     jb = int(np.argmax(np.max(np.abs(X), axis=1) > blow))
                     raise _Stop(
                         Status.BLOW_UP,
-                        f"|x| exceeded blow_up={blow:g} near t={ts[jb]:.17g} in mode {names[spec.mode_index[q]]!r}",
+                        messages.blow_up(blow, ts[jb], names[spec.mode_index[q]]),
                         t_fail=float(ts[jb]), mode=names[spec.mode_index[q]],
                     )
                 svals = [s_prev] + [s_of(X[j]) for j in range(K)]
                 if not all(math.isfinite(v) for v in svals):
-                    raise _Stop(Status.NON_FINITE, f"the output is non-finite near t={tb:.17g}", t_fail=float(tb),
+                    raise _Stop(Status.NON_FINITE, messages.non_finite_output(tb), t_fail=float(tb),
                                 mode=names[spec.mode_index[q]])
                 tl = [ta] + list(ts)
                 xl = [None] + list(X)

@@ -12,6 +12,7 @@ from numba import types
 
 from ...core.result import SimulationResult, Status, SwitchLog
 from ...errors import ConfigError
+from .. import status as messages
 from ..assemble import BatchColumns, batch_metrics, metrics_from
 from ..problem import Problem
 from ..tableaux import get_tableau
@@ -180,65 +181,47 @@ def _entry(name):
 
 
 def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, dict]:
-    """Status, message and failure info of one run from the kernel's outputs (the scipy engine's wording)."""
+    """Status, message and failure info of one run from the kernel's outputs (messages: engine/status.py)."""
     st = int(io[I_STATUS])
     names = P.spec.mode_names
     mname = names[int(io[I_FAILMODE])] if 0 <= int(io[I_FAILMODE]) < len(names) else "?"
     msg = int(io[I_MSG])
     tf = float(fo[F_TFAIL])
+    hint = messages.STIFF_HINT + " (engine='scipy')"
     if st == ST_USER_ERROR:
         if msg == UE_DWELL:
             q = int(io[I_BADQ])
             sb = float(fo[F_BADS])
             v = float(fo[F_BADVAL])
-            return (Status.USER_ERROR,
-                    f"supervisor.dwell({q}, {sb:.17g}) returned {v!r} at t={tf:.17g}: a dwell time must be finite "
-                    f"and > 0 (only T_0 may be 0, Remark 3)",
+            return (Status.USER_ERROR, messages.dwell_out_of_range(q, sb, v, tf),
                     {"t_fail": tf, "function": "supervisor.dwell", "interval": q, "s": sb, "value": v})
         fn, got = decode_length_code(float(fo[F_BADVAL]))
         field = _length_field(P, fn, mname)
         if got == RAISED:
-            return (Status.USER_ERROR,
-                    f"{field} raised an exception at t={tf:.17g} (mode {mname!r}); numba does not keep the "
-                    f"exception: run engine='scipy' (or the function itself at that time) to see it",
+            return (Status.USER_ERROR, messages.user_function_raised(field, tf, mname),
                     {"t_fail": tf, "mode": mname, "function": field})
         want = _expected_length(P, fn, int(io[I_FAILMODE]))
-        return (Status.USER_ERROR,
-                f"{field} returned {got} values at t={tf:.17g} (mode {mname!r}), {want} at (t0, x0): a user "
-                f"function must keep the length of its result", {"t_fail": tf, "mode": mname, "function": field,
-                                                                 "length": got, "expected_length": want})
+        return (Status.USER_ERROR, messages.length_changed(field, got, want, tf, mname),
+                {"t_fail": tf, "mode": mname, "function": field, "length": got, "expected_length": want})
     if st == ST_COMPLETED:
-        return Status.COMPLETED, "reached the horizon", {}
+        return Status.COMPLETED, messages.COMPLETED, {}
     if st == ST_MAX_SWITCHES:
-        return (Status.MAX_SWITCHES,
-                f"switch limit max_switches={P.options.max_switches} reached at t={float(fo[F_TFINAL]):.17g}", {})
+        return Status.MAX_SWITCHES, messages.max_switches(P.options.max_switches, float(fo[F_TFINAL])), {}
     if st == ST_NON_FINITE:
         if msg == 0:
-            return (Status.NON_FINITE, f"mode {mname!r} returned a non-finite value at t={tf:.17g}",
-                    {"t_fail": tf, "mode": mname})
+            return Status.NON_FINITE, messages.non_finite_mode(mname, tf), {"t_fail": tf, "mode": mname}
         if msg == 1:
-            return (Status.NON_FINITE,
-                    f"mode {mname!r} returned a non-finite value at t={tf:.17g}; last finite state at "
-                    f"t={float(fo[F_TLAST]):.17g}",
+            return (Status.NON_FINITE, messages.non_finite_mode(mname, tf, float(fo[F_TLAST])),
                     {"t_fail": tf, "mode": mname, "t_last": float(fo[F_TLAST])})
-        return (Status.NON_FINITE, f"the output is non-finite near t={tf:.17g}", {"t_fail": tf, "mode": mname})
+        return Status.NON_FINITE, messages.non_finite_output(tf), {"t_fail": tf, "mode": mname}
     if st == ST_STEP_SIZE:
         if msg == 1:
-            return (Status.STEP_SIZE, f"step limit max_steps={P.options.max_steps} reached at t={tf:.17g} in mode "
-                    f"{mname!r} ({method_name}); the mode may be stiff: try an implicit method such as "
-                    f"method='BDF' or 'Radau' (engine='scipy')", {"t_fail": tf, "mode": mname})
-        if msg == 2:
-            return (Status.STEP_SIZE,
-                    f"step size collapsed at t={tf:.17g} in mode {mname!r} ({method_name}): the dense output stayed "
-                    f"inconsistent with its step (a feature of the right-hand side narrower than the step?); declare "
-                    f"the times of jumps and pulses as SwitchedSystem(breakpoints=...)",
+            return (Status.STEP_SIZE, messages.step_limit(P.options.max_steps, tf, mname, method_name, hint),
                     {"t_fail": tf, "mode": mname})
-        return (Status.STEP_SIZE,
-                f"step size collapsed at t={tf:.17g} in mode {mname!r} ({method_name}); the mode may be stiff: try "
-                f"an implicit method such as method='BDF' or 'Radau' (engine='scipy')",
-                {"t_fail": tf, "mode": mname})
-    return (Status.BLOW_UP, f"|x| exceeded blow_up={P.options.blow_up:g} near t={tf:.17g} in mode {mname!r}",
-            {"t_fail": tf, "mode": mname})
+        if msg == 2:
+            return Status.STEP_SIZE, messages.dense_inconsistent(tf, mname, method_name), {"t_fail": tf, "mode": mname}
+        return Status.STEP_SIZE, messages.step_collapse(tf, mname, method_name, hint), {"t_fail": tf, "mode": mname}
+    return Status.BLOW_UP, messages.blow_up(P.options.blow_up, tf, mname), {"t_fail": tf, "mode": mname}
 
 
 def _length_field(P: Problem, fn: int, mname: str) -> str:

@@ -11,13 +11,15 @@ from __future__ import annotations
 import numpy as np
 
 from ...core.result import Status
+from ..status import CODES
 from .primitives import KIND_DOP853, SEG_SIZE
 
-# statuses (indices into _STATUS); ST_LOG_FULL is internal (the log is grown and the run resumed)
-ST_COMPLETED, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE, ST_BLOW_UP, ST_USER_ERROR, ST_LOG_FULL = range(7)
-_STATUS = (Status.COMPLETED, Status.MAX_SWITCHES, Status.NON_FINITE, Status.STEP_SIZE, Status.BLOW_UP,
-           Status.USER_ERROR)
-STATUS_NAMES = tuple(s.value for s in _STATUS)
+# status codes: the index of the status in engine.status.CODES (= core.result.STATUS_NAMES);
+# ST_LOG_FULL is internal (the log is grown and the run resumed)
+ST_COMPLETED, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE, ST_BLOW_UP, ST_USER_ERROR = (
+    CODES.index(Status.COMPLETED), CODES.index(Status.MAX_SWITCHES), CODES.index(Status.NON_FINITE),
+    CODES.index(Status.STEP_SIZE), CODES.index(Status.BLOW_UP), CODES.index(Status.USER_ERROR))
+ST_LOG_FULL = len(CODES)
 # what a user_error status is about (io[I_MSG]): a dwell time out of range, a result of the wrong length
 UE_DWELL, UE_LENGTH = 0, 1
 
