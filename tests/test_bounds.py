@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from supervisory import ConfigError, DwellTimeSupervisor, Partition, check_switch_log, simulate
-from supervisory.analysis import bounds as B
+from supervisory.analysis.assumption2 import check_assumption2
+from supervisory.analysis.dwell import DwellTimeFunction
+from supervisory.analysis.estimates import ExponentialKL, KLBound
+from supervisory.analysis.gains import Gain, LinearGain, lure_gain, PowerGain, SNorm
+from supervisory.analysis.levels import partition_from_bounds
+from supervisory.analysis.theorems import corollary1_time, corollary3_time, theorem1_bound, theorem2_bound
 from supervisory.cases import pendulum as pc
 from supervisory.analysis.observers import (ackermann_observer, lyapunov_certificate, observer_gains, pendulum_family,
                                    solve_lmi9)
@@ -22,26 +27,26 @@ from supervisory.analysis.observers import (ackermann_observer, lyapunov_certifi
                                         (2.0, math.inf), ("a", 1.0)])
 def test_exponential_bad_input(gain, rate):
     with pytest.raises(ConfigError) as ei:
-        B.ExponentialKL(gain, rate)
+        ExponentialKL(gain, rate)
     assert ei.value.field in ("bound.gain", "bound.rate")
 
 
 def test_exponential_closed_forms():
-    b = B.ExponentialKL(3.0, 0.5)
+    b = ExponentialKL(3.0, 0.5)
     assert b(2.0, 1.0) == pytest.approx(6.0 * math.exp(-0.5))
     assert b.chi(3.0) == pytest.approx(1.0)
     assert b.time_to(2.0, 1.0) == pytest.approx(math.log(6.0) / 0.5, abs=1e-14)
     assert b.time_to(2.0, 7.0) == 0.0
     assert b.inverse_s(1.0, 2.0) == pytest.approx(math.e / 3.0)
     # the generic root finding agrees with the closed forms
-    assert B.KLBound.chi(b, 3.0) == pytest.approx(1.0, abs=1e-12)
+    assert KLBound.chi(b, 3.0) == pytest.approx(1.0, abs=1e-12)
     assert b.time_to_numeric(2.0, 1.0) == pytest.approx(math.log(6.0) / 0.5, abs=1e-10)
-    assert B.KLBound.inverse_s(b, 1.0, 2.0) == pytest.approx(math.e / 3.0, abs=1e-12)
+    assert KLBound.inverse_s(b, 1.0, 2.0) == pytest.approx(math.e / 3.0, abs=1e-12)
 
 
 def test_general_kl_inverses():
     # β(s, t) = 2 s / (1 + t)²: χ(s) = s/2, 𝒯(s, l) = sqrt(2 s / l) - 1, β^{-1}(v, t) = v (1+t)²/2
-    b = B.KLBound(lambda s, t: 2.0 * s / (1.0 + t) ** 2, name="rational")
+    b = KLBound(lambda s, t: 2.0 * s / (1.0 + t) ** 2, name="rational")
     for s in (1e-3, 0.7, 5.0, 1e3):
         assert b.chi(s) == pytest.approx(s / 2.0, rel=1e-12)
         assert b.time_to(s, 0.1 * s) == pytest.approx(math.sqrt(20.0) - 1.0, rel=1e-10)
@@ -52,14 +57,14 @@ def test_general_kl_inverses():
 
 def test_general_kl_bad_input():
     with pytest.raises(ConfigError):
-        B.KLBound(3.0)
+        KLBound(3.0)
     with pytest.raises(ConfigError, match="beta"):
-        B.KLBound(lambda s, t: 0.5 * s * math.exp(-t))  # β(s, 0) < s violates Definition 2
+        KLBound(lambda s, t: 0.5 * s * math.exp(-t))  # β(s, 0) < s violates Definition 2
 
 
 def test_from_lyapunov():
-    b = B.KLBound.from_lyapunov(np.diag([1.0, 4.0]), 2.0)
-    assert isinstance(b, B.ExponentialKL)
+    b = KLBound.from_lyapunov(np.diag([1.0, 4.0]), 2.0)
+    assert isinstance(b, ExponentialKL)
     assert b.gain == pytest.approx(math.sqrt(8.0))
     assert b.rate == pytest.approx(0.5)
 
@@ -73,13 +78,13 @@ def test_from_lyapunov():
 ])
 def test_from_lyapunov_rejects_non_spd(P):
     with pytest.raises(ConfigError) as ei:
-        B.KLBound.from_lyapunov(P, 1.0)
+        KLBound.from_lyapunov(P, 1.0)
     assert ei.value.field == "P"
 
 
 def test_from_lyapunov_rejects_bad_alpha():
     with pytest.raises(ConfigError):
-        B.KLBound.from_lyapunov(np.eye(2), 0.0)
+        KLBound.from_lyapunov(np.eye(2), 0.0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -88,15 +93,15 @@ def test_from_lyapunov_rejects_bad_alpha():
 
 
 def test_gains():
-    g = B.LinearGain(2.5)
+    g = LinearGain(2.5)
     assert g(2.0) == 5.0 and g.inverse(5.0) == pytest.approx(2.0)
-    p = B.PowerGain(3.0, 0.5)
+    p = PowerGain(3.0, 0.5)
     assert p(4.0) == pytest.approx(6.0) and p.inverse(6.0) == pytest.approx(4.0)
-    c = B.Gain(lambda s: s + s ** 3)
+    c = Gain(lambda s: s + s ** 3)
     assert c.inverse(10.0) == pytest.approx(2.0, abs=1e-12)
     np.testing.assert_allclose(p(np.array([1.0, 9.0])), [3.0, 9.0])
     with pytest.raises(ConfigError):
-        B.PowerGain(-1.0)
+        PowerGain(-1.0)
 
 
 def _d(t):
@@ -105,31 +110,31 @@ def _d(t):
 
 def test_snorm_closed_forms():
     T = 20.0
-    l2 = B.SNorm.l2()
+    l2 = SNorm.l2()
     exact = 0.0025 * (T / 2.0 - math.sin(0.6 * T) / 1.2)
     assert l2.evaluate(_d, 0.0, T) == pytest.approx(exact, rel=1e-9)
     ts = np.linspace(0.0, T, 41)
     np.testing.assert_allclose(l2.cumulative(_d, ts), 0.0025 * (ts / 2.0 - np.sin(0.6 * ts) / 1.2),
                                rtol=1e-8, atol=1e-13)
-    sup = B.SNorm.sup()
+    sup = SNorm.sup()
     assert sup.evaluate(_d, 0.0, T) == pytest.approx(0.05, rel=1e-10)
     # before the first peak (t < π/0.6) the sup is the current value
     assert sup.evaluate(_d, 0.0, 3.0) == pytest.approx(0.05 * math.sin(0.9), rel=1e-8)
     cum = sup.cumulative(_d, ts)
     assert np.all(np.diff(cum) >= 0.0)
     # mixed a, b with ω = identity: a ∫|d| + b sup, ∫_0^{π/0.3} 0.05 sin = 0.1/0.3
-    mixed = B.SNorm(2.0, 3.0)
+    mixed = SNorm(2.0, 3.0)
     assert mixed.evaluate(_d, 0.0, math.pi / 0.3) == pytest.approx(2.0 * 0.1 / 0.3 + 3.0 * 0.05, rel=1e-8)
     assert l2.evaluate(None, 0.0, 5.0) == 0.0
 
 
 def test_snorm_bad_input():
     with pytest.raises(ConfigError):
-        B.SNorm(0.0, 0.0)
+        SNorm(0.0, 0.0)
     with pytest.raises(ConfigError):
-        B.SNorm(-1.0, 1.0)
+        SNorm(-1.0, 1.0)
     with pytest.raises(ConfigError):
-        B.SNorm.sup().cumulative(_d, [1.0, 0.0])
+        SNorm.sup().cumulative(_d, [1.0, 0.0])
 
 
 def test_lure_gain_formula():
@@ -137,10 +142,10 @@ def test_lure_gain_formula():
     a1, a2 = 1.0, 4.0
     Bm = np.array([[0.0], [2.0]])
     rho = max(2.0 / (1.0 * 1.0), np.linalg.eigvalsh(P2)[-1] / (2.0 * np.linalg.eigvalsh(P2)[0]))
-    g, norm = B.lure_gain([P1, P2], [a1, a2], Bm)
+    g, norm = lure_gain([P1, P2], [a1, a2], Bm)
     assert g.coefficient == pytest.approx(2.0 * rho * 2.0)
     assert g.power == 0.5 and norm.a == 1.0 and norm.b == 0.0
-    gs, ns = B.lure_gain([P1, P2], [a1, a2], Bm, norm="sup")
+    gs, ns = lure_gain([P1, P2], [a1, a2], Bm, norm="sup")
     rho_s = max(2.0 / 1.0, np.linalg.eigvalsh(P2)[-1] / (4.0 * np.linalg.eigvalsh(P2)[0]))
     assert gs.coefficient == pytest.approx(2.0 * rho_s * 2.0) and ns.b == 1.0
 
@@ -208,7 +213,7 @@ def test_lmi9_minimises_condition():
 # entry levels, dwell-time functions
 # ---------------------------------------------------------------------------------------------
 
-EXP = {"a": B.ExponentialKL(1.5, 0.7), "b": B.ExponentialKL(2.0, 2.0), "c": B.ExponentialKL(1.2, 0.3)}
+EXP = {"a": ExponentialKL(1.5, 0.7), "b": ExponentialKL(2.0, 2.0), "c": ExponentialKL(1.2, 0.3)}
 LV = (0.1, 0.5, 3.0)
 MODES = ("a", "b", "a", "c")
 
@@ -225,22 +230,22 @@ def _closed_T(q, s):
 
 
 def test_partition_from_bounds_entry_levels():
-    part = B.partition_from_bounds(LV, MODES, EXP)
+    part = partition_from_bounds(LV, MODES, EXP)
     assert isinstance(part, Partition)
     np.testing.assert_allclose(part.entry, [0.1 / 1.5, 0.5 / 2.0, 3.0 / 1.5])
 
 
 def test_partition_from_bounds_rejects_empty_band():
     with pytest.raises(ConfigError) as ei:
-        B.partition_from_bounds((0.1, 0.15, 3.0), MODES, EXP)  # χ_b(0.15) = 0.075 < Δ_1
+        partition_from_bounds((0.1, 0.15, 3.0), MODES, EXP)  # χ_b(0.15) = 0.075 < Δ_1
     assert ei.value.field == "partition.entry[1]"
     with pytest.raises(ConfigError):
-        B.partition_from_bounds(LV, ("a", "b", "a", "zzz"), EXP)
+        partition_from_bounds(LV, ("a", "b", "a", "zzz"), EXP)
 
 
 def test_dwell_numeric_equals_closed_form():
-    part = B.partition_from_bounds(LV, MODES, EXP)
-    T = B.DwellTimeFunction(part, EXP)
+    part = partition_from_bounds(LV, MODES, EXP)
+    T = DwellTimeFunction(part, EXP)
     full = part.levels
     for q in range(part.M + 1):
         hi = full[q + 1] if q < part.M else 10.0 * full[q]
@@ -255,10 +260,10 @@ def test_dwell_numeric_equals_closed_form():
 
 
 def test_dwell_robust_variant():
-    part = B.partition_from_bounds(LV, MODES, EXP)
-    gam = B.LinearGain(2.0)
+    part = partition_from_bounds(LV, MODES, EXP)
+    gam = LinearGain(2.0)
     D = [0.005, 0.01, 0.02, 0.1]
-    T = B.DwellTimeFunction(part, EXP, D=D, gamma=gam)
+    T = DwellTimeFunction(part, EXP, D=D, gamma=gam)
     for q, s in ((0, 0.05), (1, 0.2), (2, 1.0), (3, 5.0)):
         tgt = (0.05 if q == 0 else part.entry[q - 1]) - 2.0 * D[q]
         b = EXP[MODES[q]]
@@ -266,31 +271,31 @@ def test_dwell_robust_variant():
         ref = math.log(b.gain * s_eff / tgt) / b.rate
         assert T(q, s) == pytest.approx(ref, abs=1e-12)
         assert abs(T.numeric(q, s) - ref) <= 1e-10
-        assert T(q, s) > B.DwellTimeFunction(part, EXP)(q, s)  # disturbances lengthen the dwell
+        assert T(q, s) > DwellTimeFunction(part, EXP)(q, s)  # disturbances lengthen the dwell
     with pytest.raises(ConfigError) as ei:
-        B.DwellTimeFunction(part, EXP, D=[0.0, 0.05, 0.0, 0.0], gamma=gam)  # γ(D_1) = 0.1 >= χ_0
+        DwellTimeFunction(part, EXP, D=[0.0, 0.05, 0.0, 0.0], gamma=gam)  # γ(D_1) = 0.1 >= χ_0
     assert ei.value.field == "D[1]"
     with pytest.raises(ConfigError):
-        B.DwellTimeFunction(part, EXP, D=D)  # no gamma
+        DwellTimeFunction(part, EXP, D=D)  # no gamma
 
 
 def test_dwell_numeric_for_general_bounds():
-    rat = {m: B.KLBound(lambda s, t, k=b.gain: k * s / (1.0 + t) ** 2) for m, b in EXP.items()}
-    part = B.partition_from_bounds(LV, MODES, rat)
-    T = B.DwellTimeFunction(part, rat)
+    rat = {m: KLBound(lambda s, t, k=b.gain: k * s / (1.0 + t) ** 2) for m, b in EXP.items()}
+    part = partition_from_bounds(LV, MODES, rat)
+    T = DwellTimeFunction(part, rat)
     # β(s, T) = target  ⇔  T = sqrt(k s / target) - 1
     for q, s in ((1, 0.3), (2, 2.0), (3, 4.0)):
         k = EXP[MODES[q]].gain
         assert T(q, s) == pytest.approx(math.sqrt(k * s / part.entry[q - 1]) - 1.0, rel=1e-10)
     with pytest.raises(ConfigError):
-        B.DwellTimeFunction(part, rat, method="closed")
+        DwellTimeFunction(part, rat, method="closed")
 
 
 def test_dwell_function_drives_supervisor():
     bnds = pendulum_family().bounds
     lv = (0.1, 1.6, 25.0)
-    part = B.partition_from_bounds(lv, pc.INTERVAL_MODES, bnds)
-    T = B.DwellTimeFunction(part, bnds)
+    part = partition_from_bounds(lv, pc.INTERVAL_MODES, bnds)
+    T = DwellTimeFunction(part, bnds)
     sup = DwellTimeSupervisor(part, T)
     x0 = np.array([0.5, 0.0, 0.5 - 21.0, -21.0])  # |e(0)| = 29.7: starts with slow on [25, ∞)
     res = simulate(pc.pendulum_system(False), sup, x0, (0.0, 40.0), rtol=1e-9, atol=1e-11, n_samples=801)
@@ -311,15 +316,15 @@ def test_dwell_function_drives_supervisor():
 
 
 def test_assumption2_holds_for_consistent_partition():
-    part = B.partition_from_bounds((0.1, 0.5, 3.0), MODES, EXP)
-    rep = B.check_assumption2(part, EXP, B.DwellTimeFunction(part, EXP))
+    part = partition_from_bounds((0.1, 0.5, 3.0), MODES, EXP)
+    rep = check_assumption2(part, EXP, DwellTimeFunction(part, EXP))
     assert rep.holds, rep.reasons
     assert rep.t_min == pytest.approx(min(_closed_T(q, part.levels[q]) for q in (1, 2, 3)))
 
 
 def test_assumption2_fails_for_paper_partition_with_lyapunov_bounds():
     bnds = pendulum_family().bounds
-    rep = B.check_assumption2(pc.pendulum_partition(), bnds, pc.T_MIN)
+    rep = check_assumption2(pc.pendulum_partition(), bnds, pc.T_MIN)
     assert not rep.holds
     v = {x.q: x for x in rep.verdicts}
     # fast from Δ_2 = 2: β = 2 sqrt(2κ) > Δ_3 = 5
@@ -334,33 +339,33 @@ def test_assumption2_fails_for_paper_partition_with_lyapunov_bounds():
 
 
 def test_assumption2_dwell_conditions():
-    part = B.partition_from_bounds((0.1, 0.5, 3.0), MODES, EXP)
-    rep = B.check_assumption2(part, EXP, [0.0, 0.1, 0.0, 0.1])  # T_2 = 0 not allowed (only T_0)
+    part = partition_from_bounds((0.1, 0.5, 3.0), MODES, EXP)
+    rep = check_assumption2(part, EXP, [0.0, 0.1, 0.0, 0.1])  # T_2 = 0 not allowed (only T_0)
     assert not rep.holds
     assert rep.verdicts[0].ok  # T_0 = 0 is fine (Remark 3)
     assert not rep.verdicts[2].ok and "separated from zero" in rep.verdicts[2].reasons[0]
-    rep = B.check_assumption2(part, EXP, lambda q, s: 0.1 + math.log1p(s))  # unbounded on [Δ_M, ∞)
+    rep = check_assumption2(part, EXP, lambda q, s: 0.1 + math.log1p(s))  # unbounded on [Δ_M, ∞)
     assert not rep.holds and not rep.verdicts[3].ok
     assert any("T_3 is unbounded" in r for r in rep.verdicts[3].reasons), rep.verdicts[3].reasons
     assert rep.verdicts[3].dwell_sup == math.inf
     assert all(v.ok for v in rep.verdicts[:3])  # bounded on the bounded intervals
     # a dwell that saturates (bounded on [Δ_M, ∞)) is accepted, with its supremum
-    rep = B.check_assumption2(part, EXP, lambda q, s: 0.1 + min(s, 5.0))
+    rep = check_assumption2(part, EXP, lambda q, s: 0.1 + min(s, 5.0))
     assert rep.verdicts[3].ok and rep.verdicts[3].dwell_sup == pytest.approx(5.1)
 
 
 def test_assumption2_gain_one():
     # gain 1 (β(s, 0) = s): χ(Δ) = Δ, so entry levels from the bound are not < Δ_{q+1}
-    b1 = {"a": B.ExponentialKL(1.0, 1.0), "b": B.ExponentialKL(1.0, 2.0)}
+    b1 = {"a": ExponentialKL(1.0, 1.0), "b": ExponentialKL(1.0, 2.0)}
     with pytest.raises(ConfigError):
-        B.partition_from_bounds((0.1, 1.0), ("a", "b", "a"), b1)
+        partition_from_bounds((0.1, 1.0), ("a", "b", "a"), b1)
     part = Partition((0.1, 1.0), ("a", "b", "a"), entry=0.5)
-    rep = B.check_assumption2(part, b1)
+    rep = check_assumption2(part, b1)
     assert rep.holds  # any entry level below Δ_{q+1} is then consistent
     assert rep.verdicts[1].entry_bound == pytest.approx(1.0)
     # an overshooting mode on a narrow partition fails with its reason
-    b2 = {"a": B.ExponentialKL(3.0, 1.0), "b": B.ExponentialKL(3.0, 2.0)}
-    rep = B.check_assumption2(Partition((0.1, 0.2, 0.4), ("a", "b", "a", "b"), entry=0.6), b2)
+    b2 = {"a": ExponentialKL(3.0, 1.0), "b": ExponentialKL(3.0, 2.0)}
+    rep = check_assumption2(Partition((0.1, 0.2, 0.4), ("a", "b", "a", "b"), entry=0.6), b2)
     assert not rep.holds
     assert any("β_{a}(Δ_1 = 0.1, 0) = 0.3 > Δ_2 = 0.2" in r for r in rep.reasons)
 
@@ -371,8 +376,8 @@ def test_assumption2_gain_one():
 
 
 def test_theorem_bounds_closed_form():
-    part = B.partition_from_bounds(LV, MODES, EXP)
-    gam = B.LinearGain(4.0)
+    part = partition_from_bounds(LV, MODES, EXP)
+    gam = LinearGain(4.0)
     kmax = 2.0
     gM = EXP["c"].gain
     for s0 in (0.01, 1.0, 10.0):
@@ -380,27 +385,27 @@ def test_theorem_bounds_closed_form():
             g = 4.0 * S
             ref1 = kmax * max(2 * 3.0, s0) + g + gM * 2 * g
             ref2 = kmax * max(3.0, s0) + g
-            assert B.theorem1_bound(s0, S, part, EXP, gam) == pytest.approx(ref1)
-            assert B.theorem2_bound(s0, S, part, EXP, gam) == pytest.approx(ref2)
-    np.testing.assert_allclose(B.theorem1_bound(1.0, np.array([0.0, 1.0]), part, EXP, gam),
+            assert theorem1_bound(s0, S, part, EXP, gam) == pytest.approx(ref1)
+            assert theorem2_bound(s0, S, part, EXP, gam) == pytest.approx(ref2)
+    np.testing.assert_allclose(theorem1_bound(1.0, np.array([0.0, 1.0]), part, EXP, gam),
                                [12.0, 12.0 + 4.0 + 1.2 * 8.0])
     with pytest.raises(ConfigError):
-        B.theorem1_bound(1.0, 0.5, part, EXP, None)  # S > 0 needs a gain
+        theorem1_bound(1.0, 0.5, part, EXP, None)  # S > 0 needs a gain
 
 
 def test_corollary_estimates_closed_form():
-    part = B.partition_from_bounds(LV, MODES, EXP)
-    T = B.DwellTimeFunction(part, EXP)
+    part = partition_from_bounds(LV, MODES, EXP)
+    T = DwellTimeFunction(part, EXP)
     s0 = 2.0  # interval 2
-    est = B.corollary1_time(T, s0)
+    est = corollary1_time(T, s0)
     ref = _closed_T(2, s0) + _closed_T(1, 0.5) + _closed_T(0, 0.0)
     assert est.r == 2 and est.total == pytest.approx(ref)
     assert est.paper_total == pytest.approx(_closed_T(2, 3.0) + _closed_T(1, 0.5) + _closed_T(0, 0.0))
     assert est.total <= est.paper_total
     # last interval: the first (unclipped) dwell
-    big = B.corollary1_time(T, 1e4)
+    big = corollary1_time(T, 1e4)
     assert big.total == pytest.approx(_closed_T(3, 1e4) + _closed_T(2, 3.0) + _closed_T(1, 0.5) + _closed_T(0, 0))
     assert math.isinf(big.paper_total)
-    c3 = B.corollary3_time(T, s0)
+    c3 = corollary3_time(T, s0)
     ref3 = _closed_T(2, 3.0) + _closed_T(3, 3.0) + _closed_T(2, 3.0) + _closed_T(1, 0.5) + _closed_T(0, 0.0)
     assert c3.total == pytest.approx(ref3)

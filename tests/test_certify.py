@@ -13,7 +13,11 @@ import numpy as np
 import pytest
 
 from supervisory import ConfigError, DwellTimeSupervisor, FixedMode, Partition, simulate
-from supervisory.analysis import bounds as B
+from supervisory.analysis.certificates import certify, certify_sampled
+from supervisory.analysis.dwell import DwellTimeFunction
+from supervisory.analysis.estimates import ExponentialKL
+from supervisory.analysis.levels import partition_from_bounds
+from supervisory.analysis.theorems import corollary1_time
 from supervisory.paper.report import pendulum_initial_states
 from supervisory.cases import pendulum as pc
 from supervisory.analysis.design import certified_levels
@@ -37,8 +41,8 @@ def x0s():
 @pytest.fixture(scope="module")
 def certified(family):
     lv = certified_levels(pc.LEVELS[0], pc.INTERVAL_MODES, family.bounds)
-    part = B.partition_from_bounds(lv, pc.INTERVAL_MODES, family.bounds)
-    dwell = B.DwellTimeFunction(part, family.bounds)
+    part = partition_from_bounds(lv, pc.INTERVAL_MODES, family.bounds)
+    dwell = DwellTimeFunction(part, family.bounds)
     return DwellTimeSupervisor(part, dwell)
 
 
@@ -51,7 +55,7 @@ def test_theorem1_holds_paper_supervisor(family, x0s, disturbed):
     """The case study's supervisor (paper partition, χ = 0.9Δ, T = 0.01): bound evaluated, not guaranteed."""
     sys_ = pc.pendulum_system(disturbed)
     sup = pc.pendulum_supervisors()["hybrid"]
-    sc = B.certify_sampled(sys_, sup, family.bounds, x0s, (0.0, T), gamma=family.gamma, norm=family.norm, **SIM)
+    sc = certify_sampled(sys_, sup, family.bounds, x0s, (0.0, T), gamma=family.gamma, norm=family.norm, **SIM)
     print(f"\npaper supervisor, disturbed={disturbed}: runs={sc.n_runs} violations={sc.n_violations} "
           f"min margin={sc.min_margin:.4g} min relative margin={sc.min_relative_margin:.4g}")
     assert sc.n_runs == N_RUNS >= 200
@@ -66,7 +70,7 @@ def test_theorem1_holds_paper_supervisor(family, x0s, disturbed):
 @pytest.mark.parametrize("disturbed", [False, True])
 def test_theorem1_holds_certified_supervisor(family, x0s, certified, disturbed):
     sys_ = pc.pendulum_system(disturbed)
-    sc = B.certify_sampled(sys_, certified, family.bounds, x0s, (0.0, T), gamma=family.gamma, norm=family.norm,
+    sc = certify_sampled(sys_, certified, family.bounds, x0s, (0.0, T), gamma=family.gamma, norm=family.norm,
                            **SIM)
     print(f"\ncertified supervisor, disturbed={disturbed}: violations={sc.n_violations} "
           f"min margin={sc.min_margin:.4g}")
@@ -77,10 +81,10 @@ def test_theorem1_holds_certified_supervisor(family, x0s, certified, disturbed):
 def test_corollary1_estimate_bounds_measured_time(family, x0s, certified):
     """d ≡ 0: the time to reach |e| <= 0.5 Δ_1 never exceeds the Corollary 1 estimate."""
     dwell = certified.dwell
-    est = [B.corollary1_time(dwell, s0) for s0 in _e0(x0s)]
+    est = [corollary1_time(dwell, s0) for s0 in _e0(x0s)]
     horizon = max(e.total for e in est) + 1.0
     level = 0.5 * certified.partition.levels[1]
-    sc = B.certify_sampled(pc.pendulum_system(False), certified, family.bounds, x0s, (0.0, horizon),
+    sc = certify_sampled(pc.pendulum_system(False), certified, family.bounds, x0s, (0.0, horizon),
                            gamma=family.gamma, norm=family.norm, reach_level=level, rtol=1e-8, atol=1e-10, n_samples=int(horizon * 20) + 1)
     reach = np.array(sc.reach_times)
     totals = np.array([e.total for e in est])
@@ -98,7 +102,7 @@ def test_fixed_mode_certificate_and_exact_envelope(family):
     sys_ = pc.pendulum_system(True)
     for m in pc.GAINS:
         res = simulate(sys_, FixedMode(m), pc.X0, (0.0, T), **SIM)
-        c = B.certify(res, family.bounds, FixedMode(m), disturbance=sys_, gamma=family.gamma, norm=family.norm)
+        c = certify(res, family.bounds, FixedMode(m), disturbance=sys_, gamma=family.gamma, norm=family.norm)
         assert c.kind == "mode" and c.ok and c.guaranteed
         # at t = 0, S = 0 and the bound is sqrt(2κ) |e0|
         assert c.bound[0] == pytest.approx(family.bounds[m].gain * c.s0)
@@ -106,10 +110,10 @@ def test_fixed_mode_certificate_and_exact_envelope(family):
 
 def test_certificate_can_fail(family):
     """A bound that is too optimistic is caught: violations, ok = False, negative margin."""
-    wrong = {m: B.ExponentialKL(1.0, 10.0) for m in pc.GAINS}
+    wrong = {m: ExponentialKL(1.0, 10.0) for m in pc.GAINS}
     sys_ = pc.pendulum_system(False)
     res = simulate(sys_, FixedMode("slow"), pc.X0, (0.0, 5.0), **SIM)
-    c = B.certify(res, wrong, FixedMode("slow"), disturbance=None)
+    c = certify(res, wrong, FixedMode("slow"), disturbance=None)
     assert not c.ok and c.violations and c.min_margin < 0
 
 
@@ -139,14 +143,14 @@ def test_theorem1_certificate_fails_on_an_overshoot(family):
                             options=dict(xatol=1e-12)).fun
     assert peak > 50.0
     assert res.metrics["peak_y"] == pytest.approx(peak, rel=1e-6)
-    tiny = {m: B.ExponentialKL(1.0, 1.0) for m in pc.GAINS}
-    c = B.certify(res, tiny, sup, disturbance=None)
+    tiny = {m: ExponentialKL(1.0, 1.0) for m in pc.GAINS}
+    c = certify(res, tiny, sup, disturbance=None)
     assert c.kind == "theorem1"
     assert c.bound[0] == pytest.approx(30.0)
     assert not c.ok and c.violations
     assert c.min_margin == pytest.approx(30.0 - res.s.max(), rel=1e-12)
     assert c.min_margin < -20.0
-    good = B.certify(res, family.bounds, sup, disturbance=None)
+    good = certify(res, family.bounds, sup, disturbance=None)
     assert good.ok and good.min_margin > 0
 
 
@@ -154,17 +158,17 @@ def test_certify_bad_input(family):
     sys_ = pc.pendulum_system(True)
     res = simulate(sys_, FixedMode("slow"), pc.X0, (0.0, 1.0), **SIM)
     with pytest.raises(TypeError):
-        B.certify(res, family.bounds, FixedMode("slow"))  # disturbance is a required keyword
+        certify(res, family.bounds, FixedMode("slow"))  # disturbance is a required keyword
     with pytest.raises(ConfigError):
-        B.certify(res, family.bounds, FixedMode("slow"), disturbance=sys_)  # disturbed, no gamma
+        certify(res, family.bounds, FixedMode("slow"), disturbance=sys_)  # disturbed, no gamma
     with pytest.raises(ConfigError):
-        B.certify(res, {"fast": family.bounds["fast"]}, FixedMode("slow"), disturbance=None)
+        certify(res, {"fast": family.bounds["fast"]}, FixedMode("slow"), disturbance=None)
 
 
 def test_disturbance_norm_in_certificate(family):
     sys_ = pc.pendulum_system(True)
     res = simulate(sys_, FixedMode("median"), pc.X0, (0.0, T), **SIM)
-    c = B.certify(res, family.bounds, FixedMode("median"), disturbance=sys_, gamma=family.gamma, norm=family.norm)
+    c = certify(res, family.bounds, FixedMode("median"), disturbance=sys_, gamma=family.gamma, norm=family.norm)
     exact = 0.0025 * (res.t / 2.0 - np.sin(0.6 * res.t) / 1.2)
     np.testing.assert_allclose(c.S, exact, rtol=1e-7, atol=1e-12)
     gam = family.gamma.coefficient * np.sqrt(exact)

@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 
 from supervisory import ConfigError
-from supervisory.analysis import bounds as B
+from supervisory.analysis.assumption2 import check_assumption2
+from supervisory.analysis.dwell import DwellTimeFunction
+from supervisory.analysis.estimates import ExponentialKL, KLBound
+from supervisory.analysis.levels import partition_from_bounds
 from supervisory.paper.report import analyze_case, render
 from supervisory.cases import pendulum as pc
 from supervisory.analysis.design import certified_levels, design_partition, evaluate_cost, optimal_switching_level
@@ -23,7 +26,7 @@ from supervisory.analysis.observers import pendulum_family
 
 @pytest.mark.parametrize("k1, r1, k0, r0", [(3.0, 2.0, 1.5, 0.5), (3.0, 0.4, 1.2, 1.0), (1.0, 1.0, 1.0, 1.0)])
 def test_deltaep_exponential_closed_vs_numeric(k1, r1, k0, r0):
-    up, lo = B.ExponentialKL(k1, r1), B.ExponentialKL(k0, r0)
+    up, lo = ExponentialKL(k1, r1), ExponentialKL(k0, r0)
     for s in (0.5, 2.0, 10.0):
         c = optimal_switching_level(up, lo, s, 0.01)
         n = optimal_switching_level(up, lo, s, 0.01, method="numeric")
@@ -38,15 +41,15 @@ def test_deltaep_exponential_closed_vs_numeric(k1, r1, k0, r0):
 
 
 def test_deltaep_faster_upper_switches_at_kink():
-    up, lo = B.ExponentialKL(2.0, 3.0), B.ExponentialKL(1.5, 0.5)
+    up, lo = ExponentialKL(2.0, 3.0), ExponentialKL(1.5, 0.5)
     c = optimal_switching_level(up, lo, 5.0, 0.01)
     assert c.level == pytest.approx(0.01 / 1.5)  # χ_0(ε): mode 1 all the way to where mode 0 needs no time
 
 
 def test_deltaep_general_bounds_interior_optimum():
     # β_1 fast far from zero, slow near it; β_0 the reverse: an interior level exists
-    up = B.KLBound(lambda s, t: 1.2 * s / (1.0 + 5.0 * t))
-    lo = B.ExponentialKL(1.2, 1.0)
+    up = KLBound(lambda s, t: 1.2 * s / (1.0 + 5.0 * t))
+    lo = ExponentialKL(1.2, 1.0)
     s, eps = 10.0, 0.01
     c = optimal_switching_level(up, lo, s, eps)
     grid = np.geomspace(1e-5, s, 20000)
@@ -62,15 +65,15 @@ def test_deltaep_general_bounds_interior_optimum():
 def test_certified_levels_satisfy_assumption2():
     fam = pendulum_family()
     lv = certified_levels(0.1, pc.INTERVAL_MODES, fam.bounds)
-    part = B.partition_from_bounds(lv, pc.INTERVAL_MODES, fam.bounds)
-    rep = B.check_assumption2(part, fam.bounds, B.DwellTimeFunction(part, fam.bounds))
+    part = partition_from_bounds(lv, pc.INTERVAL_MODES, fam.bounds)
+    rep = check_assumption2(part, fam.bounds, DwellTimeFunction(part, fam.bounds))
     assert rep.holds, rep.reasons
     # tight: without the slack Assumption 2 or an entry band fails
     with pytest.raises(ConfigError):
         certified_levels(0.1, pc.INTERVAL_MODES, fam.bounds, slack=1.0)
     lv_tight = [lv[0], lv[1] / 1.05 * 0.999, lv[2]]
     with pytest.raises(ConfigError):
-        B.partition_from_bounds(lv_tight, pc.INTERVAL_MODES, fam.bounds)
+        partition_from_bounds(lv_tight, pc.INTERVAL_MODES, fam.bounds)
 
 
 # ---------------------------------------------------------------------------------------------

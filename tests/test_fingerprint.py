@@ -212,12 +212,14 @@ def test_supervisor_fingerprint_covers_the_partition_and_the_dwell_callable():
     assert supervisor_fingerprint(sv.DwellTimeSupervisor(part, dwell(0.5))) != \
         supervisor_fingerprint(sv.DwellTimeSupervisor(part, dwell(0.7)))
     assert supervisor_fingerprint(sv.FixedMode("a")) != supervisor_fingerprint(sv.FixedMode("b"))
-    from supervisory.analysis import bounds as B
+    from supervisory.analysis.dwell import DwellTimeFunction
+    from supervisory.analysis.estimates import ExponentialKL
+    from supervisory.analysis.levels import partition_from_bounds
 
-    exp = {"a": B.ExponentialKL(1.5, 0.7), "b": B.ExponentialKL(2.0, 2.0), "c": B.ExponentialKL(1.2, 0.3)}
-    p2 = B.partition_from_bounds((0.1, 0.5, 3.0), ("a", "b", "a", "c"), exp)
-    t1 = supervisor_fingerprint(sv.DwellTimeSupervisor(p2, B.DwellTimeFunction(p2, exp)))
-    t2 = supervisor_fingerprint(sv.DwellTimeSupervisor(p2, B.DwellTimeFunction(p2, exp, t_min=0.01)))
+    exp = {"a": ExponentialKL(1.5, 0.7), "b": ExponentialKL(2.0, 2.0), "c": ExponentialKL(1.2, 0.3)}
+    p2 = partition_from_bounds((0.1, 0.5, 3.0), ("a", "b", "a", "c"), exp)
+    t1 = supervisor_fingerprint(sv.DwellTimeSupervisor(p2, DwellTimeFunction(p2, exp)))
+    t2 = supervisor_fingerprint(sv.DwellTimeSupervisor(p2, DwellTimeFunction(p2, exp, t_min=0.01)))
     assert t1 != t2
 
 

@@ -21,7 +21,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .bounds import KLBound
+from .estimates import KLBound
 from ..errors import ConfigError
 from ..core.partition import Partition
 
@@ -85,7 +85,7 @@ def optimal_switching_level(upper: KLBound, lower: KLBound, s: float, eps: float
     eps
         The convergence tolerance ``0 < eps``.
     method
-        ``"auto"`` (closed form for two :class:`~supervisory.analysis.bounds.ExponentialKL`),
+        ``"auto"`` (closed form for two :class:`~supervisory.analysis.estimates.ExponentialKL`),
         ``"closed"`` or ``"numeric"`` (log-grid search refined by bounded scalar
         minimisation).
 
@@ -195,7 +195,7 @@ COSTS = ("settle", "reach", "J_e+wJ_u", "settle+wJ_u")
 
 
 def _first_reach(res, level: float) -> float:
-    from .bounds import first_time_below
+    from .certificates import first_time_below
 
     return first_time_below(res, level)
 

@@ -29,7 +29,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .bounds import ExponentialKL
+from .estimates import ExponentialKL
 from ..errors import ConfigError
 
 __all__ = ["EnvelopeFit", "fit_exponential_envelope", "envelope_from_samples"]
@@ -77,7 +77,7 @@ class EnvelopeFit:
     curve: tuple[np.ndarray, np.ndarray] = field(repr=False)
 
     def bound(self) -> ExponentialKL:
-        """The envelope as an :class:`~supervisory.analysis.bounds.ExponentialKL`."""
+        """The envelope as an :class:`~supervisory.analysis.estimates.ExponentialKL`."""
         return ExponentialKL(max(self.gain, 1.0), self.rate, name=f"{self.mode} (fit)")
 
     def summary(self) -> dict[str, Any]:

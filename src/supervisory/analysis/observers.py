@@ -4,7 +4,7 @@ For ``x' = A(y) x + φ(y) + B d``, ``y = C x`` and the observer
 ``z' = A(y) z + φ(y) + K(y) (y - C z)``, the error ``e = x - z`` obeys
 ``e' = G(y) e + B d`` with ``G = A - K C``.  If ``G(y)ᵀ P + P G(y) ≤ -α P``
 (LMI 9) for an SPD ``P``, the error is SIIOS with the Section 5.1 estimates
-(:meth:`supervisory.analysis.bounds.KLBound.from_lyapunov`, :func:`supervisory.analysis.bounds.lure_gain`).
+(:meth:`supervisory.analysis.estimates.KLBound.from_lyapunov`, :func:`supervisory.analysis.gains.lure_gain`).
 
 How ``α`` is chosen (:func:`lyapunov_certificate`)
 --------------------------------------------------
@@ -35,7 +35,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .bounds import ExponentialKL, Gain, KLBound, SNorm, lure_gain
+from .estimates import ExponentialKL, KLBound
+from .gains import Gain, SNorm, lure_gain
 from ..errors import ConfigError
 
 __all__ = [
@@ -167,7 +168,7 @@ def lyapunov_certificate(G, *, method: str = "shifted", fraction: float = 0.5, Q
         raise ConfigError("G", f"must be a square matrix, got shape {G.shape}")
     n = G.shape[0]
     Qm = np.eye(n) if Q is None else np.asarray(Q, dtype=float)
-    from .bounds import _spd_eigs
+    from ._common import _spd_eigs
 
     _spd_eigs(Qm, "Q")
     sigma = float(np.min(-np.real(np.linalg.eigvals(G))))
@@ -310,9 +311,9 @@ class LureFamily:
     certificates
         Mode name → :class:`LyapunovCertificate`.
     bounds
-        Mode name → :class:`~supervisory.analysis.bounds.ExponentialKL` (``sqrt(2κ(P_i)) s e^{-α_i t/4}``).
+        Mode name → :class:`~supervisory.analysis.estimates.ExponentialKL` (``sqrt(2κ(P_i)) s e^{-α_i t/4}``).
     gamma, norm
-        The common gain and the norm ``S`` it acts on (:func:`~supervisory.analysis.bounds.lure_gain`).
+        The common gain and the norm ``S`` it acts on (:func:`~supervisory.analysis.gains.lure_gain`).
     B
         Disturbance input matrix.
     """
@@ -347,7 +348,7 @@ def lure_family(Gs: Mapping[str, np.ndarray], B, *, method: str = "shifted", fra
     method, fraction, Q
         See :func:`lyapunov_certificate`.
     norm
-        ``"l2"`` (the paper's γ) or ``"sup"``, see :func:`~supervisory.analysis.bounds.lure_gain`.
+        ``"l2"`` (the paper's γ) or ``"sup"``, see :func:`~supervisory.analysis.gains.lure_gain`.
     """
     certs = {name: lyapunov_certificate(G, method=method, fraction=fraction, Q=Q) for name, G in Gs.items()}
     for name, c in certs.items():

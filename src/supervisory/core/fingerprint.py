@@ -31,7 +31,7 @@ Values are fingerprinted by content:
   ``mod.K``, is **not** seen);
 * enum members by their class and name; frozen dataclasses by their class and their fields
   (recursively), e.g. a :class:`~supervisory.Partition` or a
-  :class:`~supervisory.analysis.bounds.DwellTimeFunction`.
+  :class:`~supervisory.analysis.dwell.DwellTimeFunction`.
 
 Anything else (an open file, a lock, a mutable object of some class, ...) has no stable
 fingerprint: :class:`Unfingerprintable` is raised, naming where it was found, e.g.
@@ -128,7 +128,7 @@ def supervisor_fingerprint(supervisor, name: str = "supervisor") -> str:
     For the library's supervisors that is the partition (levels, modes, entry levels), the
     fixed mode's name, and the dwell time: constants by value, a callable ``T(q, s)`` as a
     function (code, closure, globals) or, for a
-    :class:`~supervisory.analysis.bounds.DwellTimeFunction`, by its fields.
+    :class:`~supervisory.analysis.dwell.DwellTimeFunction`, by its fields.
     """
     from .supervisors import Supervisor
 

@@ -126,7 +126,7 @@ class DwellTimeSupervisor(Supervisor):
         A constant ``T > 0``; a list ``[T_0, …, T_M]`` (``T_0 = 0`` allowed,
         Remark 3); or a callable ``T(q, s)`` (the dwell after a switch into
         interval ``q`` at output norm ``s``), e.g. a
-        :class:`supervisory.analysis.bounds.DwellTimeFunction`.
+        :class:`supervisory.analysis.dwell.DwellTimeFunction`.
     """
 
     partition: Partition

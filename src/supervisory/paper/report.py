@@ -92,7 +92,11 @@ def pendulum_initial_states(n: int, *, seed: int = 0, radius: tuple[float, float
 
 
 def _pendulum(options: dict) -> dict:
-    from ..analysis import bounds as B
+    from ..analysis.assumption2 import check_assumption2
+    from ..analysis.certificates import certify, certify_sampled, first_time_below
+    from ..analysis.dwell import DwellTimeFunction
+    from ..analysis.levels import entry_levels, partition_from_bounds
+    from ..analysis.theorems import corollary1_time, theorem1_bound, theorem2_bound
     from ..cases import pendulum as pc
     from ..analysis.design import certified_levels, design_partition, evaluate_cost
     from ..analysis.observers import pendulum_family, solve_lmi9
@@ -160,8 +164,8 @@ def _pendulum(options: dict) -> dict:
 
     # the paper's partition
     part = pc.pendulum_partition()
-    chi_b = B.entry_levels(pc.LEVELS, pc.INTERVAL_MODES, bnds)
-    a2 = B.check_assumption2(part, bnds, pc.T_MIN)
+    chi_b = entry_levels(pc.LEVELS, pc.INTERVAL_MODES, bnds)
+    a2 = check_assumption2(part, bnds, pc.T_MIN)
     vrows = []
     for v in a2.verdicts:
         vrows.append([v.q, v.mode, v.lower, v.upper, v.entry, v.entry_bound, v.overshoot, v.next_level, v.ok,
@@ -173,17 +177,17 @@ def _pendulum(options: dict) -> dict:
         [f"holds: {a2.holds}", "A failed verdict means Theorem 1 does not guarantee its bound for this partition; "
          "the bound is still evaluated below."]))
     try:
-        B.partition_from_bounds(pc.LEVELS, pc.INTERVAL_MODES, bnds)
+        partition_from_bounds(pc.LEVELS, pc.INTERVAL_MODES, bnds)
         paper_from_bounds = "valid"
     except ConfigError as exc:
         paper_from_bounds = str(exc)
-    dwell_paper = B.DwellTimeFunction(part, bnds)
+    dwell_paper = DwellTimeFunction(part, bnds)
 
     # a partition that satisfies Assumption 2 with these bounds
     cl = certified_levels(pc.LEVELS[0], pc.INTERVAL_MODES, bnds)
-    cpart = B.partition_from_bounds(cl, pc.INTERVAL_MODES, bnds)
-    cdwell = B.DwellTimeFunction(cpart, bnds)
-    ca2 = B.check_assumption2(cpart, bnds, cdwell)
+    cpart = partition_from_bounds(cl, pc.INTERVAL_MODES, bnds)
+    cdwell = DwellTimeFunction(cpart, bnds)
+    ca2 = check_assumption2(cpart, bnds, cdwell)
     csup = DwellTimeSupervisor(cpart, cdwell)
     vrows = []
     for v in ca2.verdicts:
@@ -211,14 +215,14 @@ def _pendulum(options: dict) -> dict:
     sys0 = pc.pendulum_system(False)
     case_sup = pc.pendulum_supervisors()["hybrid"]
     res = simulate(sysd, case_sup, x0, (0.0, T), **sim)
-    cert = B.certify(res, bnds, case_sup, disturbance=sysd, gamma=fam.gamma, norm=fam.norm)
+    cert = certify(res, bnds, case_sup, disturbance=sysd, gamma=fam.gamma, norm=fam.norm)
     S_T = float(cert.S[-1])
-    th1 = B.theorem1_bound(s0, S_T, part, bnds, fam.gamma)
-    th1_0 = B.theorem1_bound(s0, 0.0, part, bnds, fam.gamma)
-    th2 = B.theorem2_bound(s0, S_T, part, bnds, fam.gamma)
-    est_c = B.corollary1_time(cdwell, s0)
+    th1 = theorem1_bound(s0, S_T, part, bnds, fam.gamma)
+    th1_0 = theorem1_bound(s0, 0.0, part, bnds, fam.gamma)
+    th2 = theorem2_bound(s0, S_T, part, bnds, fam.gamma)
+    est_c = corollary1_time(cdwell, s0)
     res_c = simulate(sys0, csup, x0, (0.0, max(T, est_c.total + 1.0)), **sim)
-    reach_c = B.first_time_below(res_c, 0.5 * cpart.levels[1])
+    reach_c = first_time_below(res_c, 0.5 * cpart.levels[1])
     tables.append(_table(
         f"Theorem bounds and the case run (|e(0)| = {s0:.4g}, T = {T:g})",
         ["quantity", "value"],
@@ -240,13 +244,13 @@ def _pendulum(options: dict) -> dict:
     crow = []
     sampled = {}
     e0s = np.hypot(x0s[:, 0] - x0s[:, 2], x0s[:, 1] - x0s[:, 3])
-    est_all = [B.corollary1_time(cdwell, c) for c in e0s]
+    est_all = [corollary1_time(cdwell, c) for c in e0s]
     for lab, sup in (("paper partition (case)", case_sup), ("certified partition", csup)):
         for dist, sy in (("none", sys0), ("0.05 sin(0.3t)", sysd)):
-            cor1 = dist == "none" and isinstance(sup.dwell, B.DwellTimeFunction)
+            cor1 = dist == "none" and isinstance(sup.dwell, DwellTimeFunction)
             horizon = max(T, max(e.total for e in est_all) + 1.0) if cor1 else T
             sim_h = dict(sim, n_samples=max(int(sim["n_samples"]), int(20 * horizon) + 1)) if cor1 else sim
-            sc = B.certify_sampled(sy, sup, bnds, x0s, (0.0, horizon), gamma=fam.gamma, norm=fam.norm,
+            sc = certify_sampled(sy, sup, bnds, x0s, (0.0, horizon), gamma=fam.gamma, norm=fam.norm,
                                    reach_level=0.5 * sup.partition.levels[1] if cor1 else None, **sim_h)
             extra = ""
             if cor1:
@@ -327,7 +331,9 @@ def _pendulum(options: dict) -> dict:
 
 
 def _lorenz(options: dict) -> dict:
-    from ..analysis import bounds as B
+    from ..analysis.certificates import certify
+    from ..analysis.estimates import ExponentialKL
+    from ..analysis.gains import LinearGain, SNorm
     from ..cases import lorenz as lc
     from ..analysis.observers import lyapunov_certificate
     from ..simulation import simulate
@@ -345,8 +351,8 @@ def _lorenz(options: dict) -> dict:
     k = math.sqrt((1 - lam) * sigma)
     W = np.array([[sigma, -k, 0.0], [-k, 1.0, 0.0], [0.0, 0.0, beta]])
     c = float(np.linalg.eigvalsh(W)[0])
-    b_cancel = B.ExponentialKL(1.0, c, name="cancellation")
-    g_cancel = B.LinearGain(1.0 / c)
+    b_cancel = ExponentialKL(1.0, c, name="cancellation")
+    g_cancel = LinearGain(1.0 / c)
     # linear (5): LTI part e' = A e + D(t), local (|e| <= ε) with D containing quadratic terms
     A = np.array([[-sigma, sigma, 0.0], [rho - alpha, -1.0, 0.0], [0.0, 0.0, -beta]])
     lin = lyapunov_certificate(A)
@@ -373,7 +379,7 @@ def _lorenz(options: dict) -> dict:
             sy = lc.lorenz_system(dist)
             r = simulate(sy, sup, lc.initial_state(ic), (0.0, T), rtol=o["rtol"], atol=o["atol"],
                          n_samples=int(o["n_samples"]))
-            cert = B.certify(r, {"cancellation": b_cancel}, sup, disturbance=sy, gamma=g_cancel, norm=B.SNorm.sup())
+            cert = certify(r, {"cancellation": b_cancel}, sup, disturbance=sy, gamma=g_cancel, norm=SNorm.sup())
             certs[f"{ic}|{'eq9' if dist else 'none'}"] = cert.summary()
             m1 = float(np.min(cert.margin[1:])) if cert.margin.size > 1 else math.nan
             crow.append([ic, "eq. (9)" if dist else "none", cert.s0, cert.min_margin, m1, cert.min_relative_margin,

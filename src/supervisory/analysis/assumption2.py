@@ -1,0 +1,202 @@
+"""The Assumption 2 check, with a verdict per interval.
+
+Nothing here hides a failed hypothesis: :func:`check_assumption2` reports every failed condition
+with its reason (:class:`IntervalVerdict` per interval, :class:`Assumption2Report` overall)
+instead of raising.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..core.partition import Partition
+from ..errors import ConfigError
+from .dwell import DwellTimeFunction
+from .estimates import KLBound, _check_bounds_for
+
+__all__ = [
+    "IntervalVerdict",
+    "Assumption2Report",
+    "check_assumption2",
+]
+
+
+@dataclass(frozen=True)
+class IntervalVerdict:
+    """The Assumption 2 verdict of one interval ``q``.
+
+    Attributes
+    ----------
+    q, mode
+        Interval index and mode ``θ_q``.
+    lower, upper
+        ``Δ_q`` and ``Δ_{q+1}`` (``inf`` for ``q = M``).
+    overshoot
+        ``β_{θ_q}(Δ_{q+1}, 0)`` (``inf`` for ``q = M``).
+    next_level
+        ``Δ_{q+2}`` (``inf`` for ``q >= M - 1``).
+    entry
+        The partition's ``χ_q`` (``nan`` for ``q = M``).
+    entry_bound
+        ``χ_{θ_q}(Δ_{q+1})`` from the bound (``nan`` for ``q = M``).
+    dwell_inf, dwell_sup
+        Infimum and supremum of ``T_q`` on the interval (``nan`` when no dwell was given).
+    ok
+        All conditions hold.
+    reasons
+        One sentence per failed condition (empty when ``ok``).
+    """
+
+    q: int
+    mode: str
+    lower: float
+    upper: float
+    overshoot: float
+    next_level: float
+    entry: float
+    entry_bound: float
+    dwell_inf: float
+    dwell_sup: float
+    ok: bool
+    reasons: tuple[str, ...]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class Assumption2Report:
+    """Result of :func:`check_assumption2`.
+
+    Attributes
+    ----------
+    holds
+        Every interval's verdict is ``ok`` and ``T_min > 0``.
+    verdicts
+        One :class:`IntervalVerdict` per interval ``q = 0..M``.
+    t_min
+        ``T_min = min_q inf_s T_q(s)`` over ``0 < q <= M`` (``T_0 = 0`` is allowed,
+        Remark 3); ``nan`` without dwell times.
+    reasons
+        All failure reasons, prefixed with the interval.
+    """
+
+    holds: bool
+    verdicts: tuple[IntervalVerdict, ...]
+    t_min: float
+    reasons: tuple[str, ...]
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(holds=self.holds, t_min=self.t_min, reasons=list(self.reasons),
+                    verdicts=[v.as_dict() for v in self.verdicts])
+
+
+def _dwell_range(dwell, q: int, lo: float, hi: float, M: int) -> tuple[float, float]:
+    """(inf, sup) of the dwell on ``[lo, hi)``, exact for the library's dwell types, sampled otherwise."""
+    if dwell is None:
+        return math.nan, math.nan
+    if isinstance(dwell, DwellTimeFunction):
+        return dwell.lower[q], dwell.upper[q]
+    if callable(dwell):
+        top = hi if math.isfinite(hi) else 100.0 * max(lo, 1.0)
+        tail = np.geomspace(max(top, 1e-300), 1e12 * max(top, 1.0), 25) if not math.isfinite(hi) else np.zeros(0)
+        grid = np.concatenate([np.linspace(lo, top, 65)[:-1], tail])
+        vals = np.array([float(dwell(q, float(s))) for s in grid])
+        d_inf, d_sup = float(np.min(vals)), float(np.max(vals))
+        if tail.size and vals[-1] > vals[-2] * (1.0 + 1e-9) and vals[-1] >= d_sup:
+            # on [Δ_M, ∞) a sampled callable still growing at s = 1e12 Δ_M is taken as unbounded
+            # (conservative: a bounded dwell that saturates beyond the grid fails too; docs/analysis.md)
+            d_sup = math.inf
+        return d_inf, d_sup
+    if np.ndim(dwell) == 0:
+        v = float(dwell)
+        return v, v
+    v = float(list(dwell)[q])
+    return v, v
+
+
+def check_assumption2(partition: Partition, bounds: Mapping[str, KLBound], dwell=None, *,
+                      rtol: float = 1e-12) -> Assumption2Report:
+    """Check Assumption 2 (and what the proof of Theorem 1 uses of the entry levels).
+
+    Per interval ``q`` the conditions are
+
+    1. ``β_{θ_q}(Δ_{q+1}, 0) <= Δ_{q+2}`` (Assumption 2; trivially true for ``q >= M - 1``);
+    2. for ``0 < q < M``: a non-empty entry band, ``χ_{θ_q}(Δ_{q+1}) > Δ_q`` (else
+       ``β_{θ_q}(Δ_q, 0) >= Δ_{q+1}``: no start in the interval is guaranteed to stay in it);
+    3. for ``q < M``: the partition's entry level ``χ_q <= χ_{θ_q}(Δ_{q+1})`` (the
+       proof's eq. (kleenex) needs a switch into ``q`` to happen below ``χ_{θ_q}(Δ_{q+1})``);
+    4. with ``dwell``: ``T_q`` bounded, and separated from zero for ``q > 0``
+       (``T_0 ≡ 0`` is allowed, Remark 3); ``T_min > 0``.
+
+    Parameters
+    ----------
+    partition
+    bounds
+        Mode name → :class:`KLBound`.
+    dwell
+        ``None`` (skip condition 4), a constant, a list ``[T_0..T_M]``, a
+        :class:`DwellTimeFunction` (exact inf/sup) or a callable ``T(q, s)``
+        (sampled on each interval).
+    rtol
+        Relative tolerance of the comparisons (round-off only).
+
+    Returns
+    -------
+    Assumption2Report
+        A failed condition never raises: it gives ``ok = False`` with its reason.
+    """
+    if not isinstance(partition, Partition):
+        raise ConfigError("partition", f"must be a Partition, got {type(partition).__name__}")
+    _check_bounds_for(partition.modes, bounds)
+    M = partition.M
+    lv = list(partition.levels) + [math.inf, math.inf]
+    verdicts = []
+    all_reasons = []
+    dwell_infs = []
+    for q in range(M + 1):
+        mode = partition.modes[q]
+        b = bounds[mode]
+        reasons = []
+        up, nxt = lv[q + 1], lv[q + 2]
+        over = b.at0(up) if math.isfinite(up) else math.inf
+        if math.isfinite(nxt) and over > nxt * (1 + rtol):
+            reasons.append(
+                f"β_{{{mode}}}(Δ_{q + 1} = {up:g}, 0) = {over:.6g} > Δ_{q + 2} = {nxt:g}: the overshoot bound from "
+                f"the top of interval {q} exceeds the next level"
+            )
+        if q < M:
+            chi_b = b.chi(up)
+            chi_p = partition.entry[q]
+            if q > 0 and not chi_b > lv[q] * (1 + rtol):
+                reasons.append(
+                    f"χ_{{{mode}}}(Δ_{q + 1}) = {chi_b:.6g} <= Δ_{q} = {lv[q]:g}: empty entry band "
+                    f"(β_{{{mode}}}(Δ_{q}, 0) = {b.at0(lv[q]):.6g} >= Δ_{q + 1} = {up:g})"
+                )
+            if chi_p > chi_b * (1 + rtol):
+                reasons.append(
+                    f"entry level χ_{q} = {chi_p:.6g} > χ_{{{mode}}}(Δ_{q + 1}) = {chi_b:.6g}: a switch into "
+                    f"interval {q} may happen where the estimate can exceed Δ_{q + 1}"
+                )
+        else:
+            chi_b = chi_p = math.nan
+        d_inf, d_sup = _dwell_range(dwell, q, lv[q], up, M)
+        if dwell is not None:
+            if not math.isfinite(d_sup):
+                reasons.append(f"T_{q} is unbounded (sup = {d_sup})")
+            if q > 0 and not d_inf > 0.0:
+                reasons.append(f"T_{q} is not separated from zero (inf = {d_inf:.6g})")
+            if q > 0 or d_inf > 0.0:
+                dwell_infs.append(d_inf)
+        ok = not reasons
+        verdicts.append(IntervalVerdict(q, mode, lv[q], up, over, nxt, chi_p, chi_b, d_inf, d_sup, ok, tuple(reasons)))
+        all_reasons += [f"interval {q} ({mode}): {r}" for r in reasons]
+    t_min = float(min(dwell_infs)) if dwell_infs else math.nan
+    if dwell is not None and not t_min > 0.0:
+        all_reasons.append(f"T_min = {t_min} is not > 0")
+    holds = not all_reasons
+    return Assumption2Report(holds, tuple(verdicts), t_min, tuple(all_reasons))
