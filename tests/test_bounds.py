@@ -219,7 +219,7 @@ MODES = ("a", "b", "a", "c")
 
 
 def _closed_T(q, s):
-    """Reference: eqs. (5), (seis) for exponential bounds with χ from the bounds."""
+    """Reference: eqs. (23), (24) of the paper for exponential bounds with χ from the bounds."""
     g = [EXP[m].gain for m in MODES]
     r = [EXP[m].rate for m in MODES]
     full = (0.0, *LV)

@@ -1,4 +1,4 @@
-"""Design: eq. (deltaep), certified levels, the numerical partition design, the analysis report."""
+"""Design: eq. (27), certified levels, the numerical partition design, the analysis report."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from supervisory.analysis.empirical import envelope_from_samples, fit_exponentia
 from supervisory.analysis.observers import pendulum_family
 
 # ---------------------------------------------------------------------------------------------
-# eq. (deltaep)
+# eq. (27)
 # ---------------------------------------------------------------------------------------------
 
 
@@ -36,7 +36,7 @@ def test_deltaep_exponential_closed_vs_numeric(k1, r1, k0, r0):
         grid = np.geomspace(1e-6, s, 4000)
         brute = min(up.time_to(s, D) + lo.time_to(D, 0.01) for D in grid)
         assert c.time <= brute + 1e-9
-        # eq. (deltaep) charges 𝒯_1(s, Δ) even at Δ = s (β_1(s, 0) = k_1 s > s): the optimum is an endpoint
+        # eq. (27) charges 𝒯_1(s, Δ) even at Δ = s (β_1(s, 0) = k_1 s > s): the optimum is an endpoint
         assert c.level == pytest.approx(min(s, 0.01 / k0)) or c.level == pytest.approx(s)
 
 

@@ -129,7 +129,7 @@ def check_assumption2(partition: Partition, bounds: Mapping[str, KLBound], dwell
     2. for ``0 < q < M``: a non-empty entry band, ``χ_{θ_q}(Δ_{q+1}) > Δ_q`` (else
        ``β_{θ_q}(Δ_q, 0) >= Δ_{q+1}``: no start in the interval is guaranteed to stay in it);
     3. for ``q < M``: the partition's entry level ``χ_q <= χ_{θ_q}(Δ_{q+1})`` (the
-       proof's eq. (kleenex) needs a switch into ``q`` to happen below ``χ_{θ_q}(Δ_{q+1})``);
+       proof's eq. (10) needs a switch into ``q`` to happen below ``χ_{θ_q}(Δ_{q+1})``);
     4. with ``dwell``: ``T_q`` bounded, and separated from zero for ``q > 0``
        (``T_0 ≡ 0`` is allowed, Remark 3); ``T_min > 0``.
 

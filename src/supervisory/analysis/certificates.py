@@ -100,9 +100,10 @@ def certify(result, bounds: Mapping[str, KLBound], supervisor, *, disturbance,
             sup_points: int = 9, S=None) -> Certificate:
     """Evaluate the applicable bound along a simulated result.
 
-    * :class:`~supervisory.DwellTimeSupervisor` → Theorem 1 (UGSbound)
+    * :class:`~supervisory.DwellTimeSupervisor` → Theorem 1, eq. (6a),
       ``|y(t)| <= β̄(max{2Δ_M, |h(x0)|}, 0) + γ̄(S[d, 0, t])``;
-    * :class:`~supervisory.HysteresisSupervisor` → Theorem 2 (thm2:UGSbound:a);
+    * :class:`~supervisory.HysteresisSupervisor` → Theorem 2, eq. (29),
+      ``|y(t)| <= β̄(max{Δ_M, |h(x0)|}, 0) + γ(S[d, 0, t])``;
     * :class:`~supervisory.FixedMode` → the mode's own estimate ``β_i(|h(x0)|, t) + γ(S[d, 0, t])``.
 
     The bound is evaluated whether or not Assumption 2 holds; ``guaranteed`` says

@@ -1,6 +1,6 @@
-"""Partition design: the optimal two-mode level of eq. (deltaep) and a numerical search.
+"""Partition design: the optimal two-mode level of eq. (27) and a numerical search.
 
-* :func:`optimal_switching_level` solves eq. (deltaep) of the paper's example:
+* :func:`optimal_switching_level` solves eq. (27) of the paper's example:
   for two modes with estimates ``β_1`` (used above the level) and ``β_0`` (below),
   ``Δ_ε(s) = argmin_{Δ ≤ s} {𝒯_1(s, Δ) + 𝒯_0(Δ, ε)}`` where ``𝒯_k(s, Δ)`` is the
   time for ``β_k(s, ·)`` to fall to ``Δ`` (0 when ``β_k(s, 0) <= Δ``).
@@ -37,13 +37,13 @@ __all__ = [
 
 
 # ---------------------------------------------------------------------------------------------
-# eq. (deltaep)
+# eq. (27)
 # ---------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class SwitchingLevel:
-    """Solution of eq. (deltaep) for one start ``s``.
+    """Solution of eq. (27) for one start ``s``.
 
     Attributes
     ----------
@@ -74,7 +74,7 @@ class SwitchingLevel:
 
 def optimal_switching_level(upper: KLBound, lower: KLBound, s: float, eps: float, *,
                             method: str = "auto", n_grid: int = 200) -> SwitchingLevel:
-    """Eq. (deltaep): the level at which to switch from ``upper`` (mode 1) to ``lower`` (mode 0).
+    """Eq. (27): the level at which to switch from ``upper`` (mode 1) to ``lower`` (mode 0).
 
     Parameters
     ----------

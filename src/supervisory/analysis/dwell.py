@@ -32,7 +32,7 @@ class DwellTimeFunction:
 
     Rules (``q = 0`` first, then ``0 < q <= M``):
 
-    * ``"corollary1"`` (eqs. 5 and seis): ``β_{θ_0}(Δ_1, T_0) = 0.5 Δ_1 - γ(D_0)``;
+    * ``"corollary1"`` (eqs. (23), (24)): ``β_{θ_0}(Δ_1, T_0) = 0.5 Δ_1 - γ(D_0)``;
       ``β_{θ_q}(s, T_q(s)) = χ_{q-1} - γ(D_q)``.
     * ``"remark1"``: as above but ``β_{θ_0}(Δ_1, T_0) = 0.5 β_{θ_0}(Δ_1, 0)``.
     * ``"residence"`` (Remark 1, second form): ``β_{θ_q}(s, T_q(s)) + γ(D_q) = Δ_{q+1}``

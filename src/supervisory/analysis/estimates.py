@@ -128,7 +128,7 @@ class KLBound:
     def from_lyapunov(cls, P, alpha: float, name: str = "") -> "ExponentialKL":
         """The Section 5.1 estimate from a quadratic Lyapunov function ``V = eᵀ P e``.
 
-        If ``Gᵀ P + P G ≤ -α P`` (LMI 9), the error of ``e' = G e + B d`` obeys
+        If ``Gᵀ P + P G ≤ -α P`` (LMI (31) of the paper), the error of ``e' = G e + B d`` obeys
         ``|e(t)| ≤ sqrt(2 λmax(P)/λmin(P)) |e(0)| e^{-α t/4} + γ(S[d])`` with the
         gain of :func:`~supervisory.analysis.gains.lure_gain`.
 
@@ -137,7 +137,7 @@ class KLBound:
         P
             Symmetric positive definite matrix.
         alpha
-            The decay rate of LMI (9), ``> 0``.
+            The decay rate of LMI (31), ``> 0``.
 
         Returns
         -------

@@ -112,7 +112,7 @@ def _square(r: float) -> float:
 
 @dataclass(frozen=True)
 class SNorm:
-    """The generalised norm of eq. (2000).
+    """The generalised norm of eq. (2), with ``a, b`` and ``ω`` as in eq. (3).
 
     ``S[d, t0, t] = a ∫_{t0}^{t} ω(|d(τ)|) dτ + b ess sup_{[t0, t)} |d|``,
     ``a, b >= 0``, ``a + b > 0``, ``ω`` of class K; ``|·|`` is the Euclidean norm.
@@ -152,7 +152,7 @@ class SNorm:
         a = _pos_float(self.a, "norm.a", allow_zero=True)
         b = _pos_float(self.b, "norm.b", allow_zero=True)
         if a + b <= 0.0:
-            raise ConfigError("norm", "needs a + b > 0 (eq. 2000)")
+            raise ConfigError("norm", "needs a + b > 0 (eq. (3) of the paper)")
         if not callable(self.omega):
             raise ConfigError("norm.omega", "must be a callable class-K function")
         object.__setattr__(self, "a", a)
@@ -258,7 +258,7 @@ def lure_gain(Ps: Sequence, alphas: Sequence[float], B, *, norm: str = "l2") -> 
         Disturbance input matrix.
     norm
         ``"l2"`` (the paper's): returns ``γ(S) = 2 ρ ϑ(B) S^{1/2}`` with
-        ``S = ∫|d|²`` (eq. 2000 with ``a = 1, b = 0, ω(r) = r²``).
+        ``S = ∫|d|²`` (eq. (2) with ``a = 1, b = 0, ω(r) = r²``).
         ``"sup"``: returns ``γ(S) = 2 max_i ϑ(P_i)/(α_i λmin(P_i)) ϑ(B) S`` with
         ``S = ess sup |d|`` (from ``W = sqrt(V)``, ``W' ≤ -(α/2) W + ϑ(P) ϑ(B) |d| /
         sqrt(λmin)``); the Section 5.1 ``β`` is valid with it too since

@@ -1,9 +1,9 @@
-"""Lur'e observer families (Section 5.1): gains, Lyapunov certificates, LMI (9).
+"""Lur'e observer families (Section 5.1): gains, Lyapunov certificates, LMI (31).
 
 For ``x' = A(y) x + φ(y) + B d``, ``y = C x`` and the observer
 ``z' = A(y) z + φ(y) + K(y) (y - C z)``, the error ``e = x - z`` obeys
 ``e' = G(y) e + B d`` with ``G = A - K C``.  If ``G(y)ᵀ P + P G(y) ≤ -α P``
-(LMI 9) for an SPD ``P``, the error is SIIOS with the Section 5.1 estimates
+(LMI (31)) for an SPD ``P``, the error is SIIOS with the Section 5.1 estimates
 (:meth:`supervisory.analysis.estimates.KLBound.from_lyapunov`, :func:`supervisory.analysis.gains.lure_gain`).
 
 How ``α`` is chosen (:func:`lyapunov_certificate`)
@@ -107,7 +107,7 @@ class LyapunovCertificate:
     G, P, Q
         The error matrix, the Lyapunov matrix and the right-hand side used.
     alpha
-        The rate in LMI (9).
+        The rate in LMI (31).
     method
         ``"shifted"``, ``"plain"`` or ``"lmi"``.
     margin
@@ -194,7 +194,7 @@ def lyapunov_certificate(G, *, method: str = "shifted", fraction: float = 0.5, Q
 
 @dataclass(frozen=True)
 class LMIResult:
-    """Solution of LMI (9) ``G_kᵀ P + P G_k ≤ -α P`` for all vertices ``G_k``.
+    """Solution of LMI (31) ``G_kᵀ P + P G_k ≤ -α P`` for all vertices ``G_k``.
 
     Attributes
     ----------
@@ -233,7 +233,7 @@ class LMIResult:
 
 def solve_lmi9(Gs, alpha: float, *, objective: str = "condition", eps: float = 1e-7,
                solver: str | None = None) -> LMIResult:
-    """Solve LMI (9) with cvxpy (imported here only).
+    """Solve LMI (31) with cvxpy (imported here only; the name keeps the LaTeX source's label ``eq9``).
 
     ``G(y) = A(y) - K(y) C`` is given by its vertices ``Gs`` (one matrix for an LTI
     error, several for a polytopic ``A(y)``); one ``P`` must serve all of them.

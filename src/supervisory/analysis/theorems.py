@@ -31,7 +31,7 @@ __all__ = [
 
 
 def sup_gain_at_zero(bounds: Mapping[str, KLBound], s: float) -> float:
-    """``β̄(s, 0) = sup_i β_i(s, 0)`` over all the family's modes (eq. UGSbound:b)."""
+    """``β̄(s, 0) = sup_i β_i(s, 0)`` over all the family's modes (eq. (6b))."""
     if not bounds:
         raise ConfigError("bounds", "is empty")
     return max(b.at0(s) for b in bounds.values())
@@ -48,7 +48,7 @@ def _gamma_of(gamma: Gain | None, S):
 
 def theorem1_bound(s0: float, S, partition: Partition, bounds: Mapping[str, KLBound],
                    gamma: Gain | None = None):
-    """Theorem 1, eq. (UGSbound): ``β̄(max{2Δ_M, s0}, 0) + γ̄(S)``, ``γ̄(s) = γ(s) + β_{θ_M}(2γ(s), 0)``.
+    """Theorem 1, eqs. (6a)–(6c): ``β̄(max{2Δ_M, s0}, 0) + γ̄(S)``, ``γ̄(s) = γ(s) + β_{θ_M}(2γ(s), 0)``.
 
     Parameters
     ----------
@@ -74,7 +74,7 @@ def theorem1_bound(s0: float, S, partition: Partition, bounds: Mapping[str, KLBo
 
 def theorem2_bound(s0: float, S, partition: Partition, bounds: Mapping[str, KLBound],
                    gamma: Gain | None = None):
-    """Theorem 2, eq. (thm2:UGSbound:a): ``β̄(max{Δ_M, s0}, 0) + γ(S)`` (hysteresis supervisor)."""
+    """Theorem 2, eq. (29): ``β̄(max{Δ_M, s0}, 0) + γ(S)`` (hysteresis supervisor)."""
     _check_bounds_for(partition.modes, bounds)
     base = sup_gain_at_zero(bounds, max(partition.levels[-1], float(s0)))
     out = base + _gamma_of(gamma, S)
@@ -88,7 +88,7 @@ class ConvergenceEstimate:
     Attributes
     ----------
     corollary
-        ``"1"`` (dwell-time supervisor, eq. 6) or ``"3"`` (hysteresis supervisor).
+        ``"1"`` (dwell-time supervisor, eq. (25)) or ``"3"`` (hysteresis supervisor).
     s0, r
         Initial output norm and its interval.
     terms
@@ -113,7 +113,7 @@ def _first_dwell(dwell: DwellTimeFunction, r: int, s0: float) -> float:
 
 
 def corollary1_time(dwell: DwellTimeFunction, s0: float) -> ConvergenceEstimate:
-    """Corollary 1, eq. (6): ``T_{0.5Δ_1} <= T_r(s0) + Σ_{k<r} T_k(Δ_{k+1})``.
+    """Corollary 1, eq. (25): ``T_{0.5Δ_1} <= T_r(s0) + Σ_{k<r} T_k(Δ_{k+1})``.
 
     The dwell after the start is ``T_r(s0) <= T_r(Δ_{r+1})``, so this is at most the
     printed ``Σ_{k=0}^{r} T_k(Δ_{k+1})`` (``paper_total``), and it is finite for
@@ -129,7 +129,7 @@ def corollary1_time(dwell: DwellTimeFunction, s0: float) -> ConvergenceEstimate:
         ``|h(x0)|``.
     """
     if not isinstance(dwell, DwellTimeFunction):
-        raise ConfigError("dwell", "Corollary 1 needs a DwellTimeFunction (eqs. 5, seis)")
+        raise ConfigError("dwell", "Corollary 1 needs a DwellTimeFunction (the dwell times of eqs. (23), (24))")
     P = dwell.partition
     s0 = float(s0)
     r = P.interval_of(s0)
@@ -149,7 +149,7 @@ def corollary3_time(dwell: DwellTimeFunction, s0: float) -> ConvergenceEstimate:
     ``T_{M+1}`` do not exist; the start's ``T_M(s0)`` (unclipped) is used instead, once.
     """
     if not isinstance(dwell, DwellTimeFunction):
-        raise ConfigError("dwell", "Corollary 3 needs a DwellTimeFunction (eqs. 5, seis)")
+        raise ConfigError("dwell", "Corollary 3 needs a DwellTimeFunction (the dwell times of eqs. (23), (24))")
     P = dwell.partition
     s0 = float(s0)
     r = P.interval_of(s0)
