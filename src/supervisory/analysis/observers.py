@@ -1,10 +1,10 @@
-"""Lur'e observer families (Section 5.1): gains, Lyapunov certificates, LMI (9).
+"""Lur'e observer families (Section 5.1): gains, Lyapunov certificates, LMI (31).
 
 For ``x' = A(y) x + φ(y) + B d``, ``y = C x`` and the observer
 ``z' = A(y) z + φ(y) + K(y) (y - C z)``, the error ``e = x - z`` obeys
 ``e' = G(y) e + B d`` with ``G = A - K C``.  If ``G(y)ᵀ P + P G(y) ≤ -α P``
-(LMI 9) for an SPD ``P``, the error is SIIOS with the Section 5.1 estimates
-(:meth:`supervisory.analysis.bounds.KLBound.from_lyapunov`, :func:`supervisory.analysis.bounds.lure_gain`).
+(LMI (31)) for an SPD ``P``, the error is SIIOS with the Section 5.1 estimates
+(:meth:`supervisory.analysis.estimates.KLBound.from_lyapunov`, :func:`supervisory.analysis.gains.lure_gain`).
 
 How ``α`` is chosen (:func:`lyapunov_certificate`)
 --------------------------------------------------
@@ -35,7 +35,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .bounds import ExponentialKL, Gain, KLBound, SNorm, lure_gain
+from .estimates import ExponentialKL, KLBound
+from .gains import Gain, SNorm, lure_gain
 from ..errors import ConfigError
 
 __all__ = [
@@ -106,7 +107,7 @@ class LyapunovCertificate:
     G, P, Q
         The error matrix, the Lyapunov matrix and the right-hand side used.
     alpha
-        The rate in LMI (9).
+        The rate in LMI (31).
     method
         ``"shifted"``, ``"plain"`` or ``"lmi"``.
     margin
@@ -167,7 +168,7 @@ def lyapunov_certificate(G, *, method: str = "shifted", fraction: float = 0.5, Q
         raise ConfigError("G", f"must be a square matrix, got shape {G.shape}")
     n = G.shape[0]
     Qm = np.eye(n) if Q is None else np.asarray(Q, dtype=float)
-    from .bounds import _spd_eigs
+    from ._common import _spd_eigs
 
     _spd_eigs(Qm, "Q")
     sigma = float(np.min(-np.real(np.linalg.eigvals(G))))
@@ -193,7 +194,7 @@ def lyapunov_certificate(G, *, method: str = "shifted", fraction: float = 0.5, Q
 
 @dataclass(frozen=True)
 class LMIResult:
-    """Solution of LMI (9) ``G_kᵀ P + P G_k ≤ -α P`` for all vertices ``G_k``.
+    """Solution of LMI (31) ``G_kᵀ P + P G_k ≤ -α P`` for all vertices ``G_k``.
 
     Attributes
     ----------
@@ -232,7 +233,7 @@ class LMIResult:
 
 def solve_lmi9(Gs, alpha: float, *, objective: str = "condition", eps: float = 1e-7,
                solver: str | None = None) -> LMIResult:
-    """Solve LMI (9) with cvxpy (imported here only).
+    """Solve LMI (31) with cvxpy (imported here only; the name keeps the LaTeX source's label ``eq9``).
 
     ``G(y) = A(y) - K(y) C`` is given by its vertices ``Gs`` (one matrix for an LTI
     error, several for a polytopic ``A(y)``); one ``P`` must serve all of them.
@@ -310,9 +311,9 @@ class LureFamily:
     certificates
         Mode name → :class:`LyapunovCertificate`.
     bounds
-        Mode name → :class:`~supervisory.analysis.bounds.ExponentialKL` (``sqrt(2κ(P_i)) s e^{-α_i t/4}``).
+        Mode name → :class:`~supervisory.analysis.estimates.ExponentialKL` (``sqrt(2κ(P_i)) s e^{-α_i t/4}``).
     gamma, norm
-        The common gain and the norm ``S`` it acts on (:func:`~supervisory.analysis.bounds.lure_gain`).
+        The common gain and the norm ``S`` it acts on (:func:`~supervisory.analysis.gains.lure_gain`).
     B
         Disturbance input matrix.
     """
@@ -347,7 +348,7 @@ def lure_family(Gs: Mapping[str, np.ndarray], B, *, method: str = "shifted", fra
     method, fraction, Q
         See :func:`lyapunov_certificate`.
     norm
-        ``"l2"`` (the paper's γ) or ``"sup"``, see :func:`~supervisory.analysis.bounds.lure_gain`.
+        ``"l2"`` (the paper's γ) or ``"sup"``, see :func:`~supervisory.analysis.gains.lure_gain`.
     """
     certs = {name: lyapunov_certificate(G, method=method, fraction=fraction, Q=Q) for name, G in Gs.items()}
     for name, c in certs.items():
