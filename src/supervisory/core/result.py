@@ -12,7 +12,7 @@ __all__ = ["Status", "STATUS_NAMES", "SwitchLog", "SimulationResult"]
 
 
 class Status(str, Enum):
-    """How a run ended (DESIGN §5)."""
+    """How a run ended (docs/numerics.md, "Run statuses"; the messages are in ``engine/status.py``)."""
 
     COMPLETED = "completed"
     """The horizon was reached."""

@@ -1,6 +1,6 @@
 """The supervisors of the paper: hysteresis (eq. 7), dwell time (eq. 3), and a fixed-mode baseline.
 
-Exact semantics (DESIGN §3):
+Exact semantics (docs/numerics.md):
 
 * Both start at ``t_0`` in the interval ``r`` that contains ``s(t_0)``; a start
   exactly on a level belongs to the interval above.

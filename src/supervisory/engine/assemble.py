@@ -29,7 +29,8 @@ def switch_log(spec, t, frm, to, s) -> SwitchLog:
 
 
 def _windows(P: Problem) -> tuple[float, float]:
-    """``(T, tail)``: the lengths that normalise ``J_e``, ``J_u`` and ``J_a`` (eq. (2) and Section 5.2)."""
+    """``(T, tail)``: the lengths that normalise ``J_e``, ``J_u`` (the horizon) and ``J_a`` (its last
+    ``tail_fraction``), as in the paper's Section 5.2 (docs/lorenz.md)."""
     return P.t1 - P.t0, P.t1 - P.options.tail_start
 
 

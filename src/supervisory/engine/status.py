@@ -1,7 +1,7 @@
 """How a run ends: the status codes of the compiled loop and every status message, for both engines.
 
 A run ends with one of :class:`supervisory.core.result.Status` and a one-line message saying
-where and why (docs/engines.md, "Statuses").  Both engines build their messages here, so that
+where and why (docs/numerics.md, "Run statuses").  Both engines build their messages here, so that
 the same failure reads the same on either engine; only a user function's own exception is
 engine specific (scipy keeps it, compiled code cannot).
 """

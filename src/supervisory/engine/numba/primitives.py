@@ -91,10 +91,10 @@ ENGINE_STAMP = _engine_stamp()
 """Hash of all the engine's compiled sources.
 
 numba's disk cache checks only the source file of the cached function itself, so
-an edit of ``py`` would leave the cached ``simulate_core`` of
-``numba_engine.py`` (with the old step kernel inlined) in use.  Every cached
-engine function is therefore stamped with this hash of all engine files
-(:func:`stamped`)."""
+an edit of ``kernel.py`` would leave the cached ``simulate_core`` of ``loop.py``
+(with the old step kernel inlined) in use.  Every cached engine function is
+therefore stamped with this hash of every module of this package and of
+``tableaux.py``, ``logic.py`` and ``dense_check.py`` (:func:`stamped`)."""
 
 
 def stamped(disp):
