@@ -72,14 +72,22 @@ def decode_length_code(code: float) -> tuple[int, int]:
     v = int(round(-code)) - 1
     return v % 4, v // 4
 
-def _engine_stamp():
-    import hashlib
+def _stamp_sources() -> tuple[str, ...]:
+    """The files whose code the cached kernels contain: every module of this package, and the engine's shared rules."""
     import os
 
     here = os.path.dirname(os.path.abspath(__file__))
     engine = os.path.dirname(here)
-    paths = sorted(os.path.join(here, f) for f in os.listdir(here) if f.endswith(".py"))
-    paths += [os.path.join(engine, f) for f in ("tableaux.py", "logic.py", "dense_check.py")]
+    own = sorted(os.path.join(here, f) for f in os.listdir(here) if f.endswith(".py"))
+    return tuple(own) + tuple(os.path.join(engine, f) for f in ("tableaux.py", "logic.py", "dense_check.py"))
+
+
+STAMP_SOURCES = _stamp_sources()
+
+
+def _engine_stamp(paths=STAMP_SOURCES) -> bytes:
+    import hashlib
+
     h = hashlib.sha256()
     for path in paths:
         with open(path, "rb") as fh:
