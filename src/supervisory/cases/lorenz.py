@@ -40,6 +40,8 @@ __all__ = [
     "RTOL",
     "ATOL",
     "T_FINAL",
+    "MASTER0",
+    "CONTROLLER_LABELS",
 ]
 
 PARAMS = dict(sigma=10.0, beta=8.0 / 3.0, rho=28.0, lam=0.1, alpha=28.0)
@@ -51,14 +53,17 @@ IC8 = (-10.0, 10.0, -10.0)  # slave of eq. (8)
 #: Default entry ratio χ_q = r Δ_{q+1}.  The paper does not give χ.  Ratios of 0.9
 #: and below contradict its Table 2 (ic8: J_e = 279 instead of 34.4); 0.95–0.999 all
 #: reproduce the tables within 10 %; 0.99 is the closest to the paper (mean |deviation|
-#: of the supervisory rows, ensemble medians) and the ratio of issue 3's benchmark; see
-#: ``supervisory reproduce lorenz --entry-sweep`` and docs/lorenz.md.
+#: of the supervisory rows, ensemble medians) and the ratio of the benchmarks
+#: (``supervisory bench``); see ``supervisory reproduce lorenz --entry-sweep`` and docs/lorenz.md.
 DEFAULT_ENTRY_RATIO = 0.99
 T_FINAL = 30.0
 #: Default tolerances of the case study: the disturbed runs amplify errors by
 #: about e^24 over T = 30 and the supervisor chatters near Δ_1, so they are tight.
 RTOL = 1e-12
 ATOL = 1e-14
+#: The controllers of Tables 1–2 in the paper's order, with the equations that define them.
+CONTROLLER_LABELS = {"cancellation": "cancellation (4)", "linear": "linear (5)", "no_control": "no control (6)",
+                     "supervisory": "supervisory"}
 
 
 def initial_state(ic: str = "ic7") -> np.ndarray:

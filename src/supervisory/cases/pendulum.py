@@ -41,6 +41,10 @@ __all__ = [
     "pendulum_partition",
     "pendulum_supervisors",
     "error_matrix",
+    "T_FINAL",
+    "SETTLE_LEVEL",
+    "RTOL",
+    "ATOL",
 ]
 
 POLES = {"slow": (1.0, 1.0), "median": (3.0, 3.0), "fast": (5.0, 5.0)}
@@ -52,6 +56,9 @@ X0 = (0.5, 0.0, -5.0, -1.5)
 DEFAULT_ENTRY_RATIO = 0.9
 T_FINAL = 20.0
 SETTLE_LEVEL = 0.05
+#: Default tolerances of the case study.
+RTOL = 1e-10
+ATOL = 1e-12
 
 
 def error_matrix(k1: float, k2: float) -> np.ndarray:
