@@ -14,7 +14,8 @@ import pytest
 import supervisory as sv
 from supervisory.cases import lorenz as L
 from supervisory.cases import pendulum as P
-from supervisory.io.scenario import build_scenario, load_scenario, run_scenario
+from supervisory.io.scenario import build_scenario, run_scenario
+from supervisory.io.scenario_schema import load_scenario
 from supervisory.scale.sweeps import sweep
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"

@@ -20,7 +20,8 @@ from pathlib import Path
 import pytest
 
 import supervisory as sv
-from supervisory.io.scenario import MAX_NESTING, MAX_SCENARIO_BYTES, build_scenario, load_scenario, run_scenario
+from supervisory.io.scenario import build_scenario, run_scenario
+from supervisory.io.scenario_schema import MAX_NESTING, MAX_SCENARIO_BYTES, load_scenario
 
 # a one-state system with modes a, b, c under a hysteresis supervisor: the rest of a factory scenario
 REST = """

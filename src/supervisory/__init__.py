@@ -45,7 +45,8 @@ _LAZY = {
     "BatchResult": "scale.batch",
     "sweep": "scale.sweeps",
     "SweepResult": "scale.sweeps",
-    **{n: "io.scenario" for n in ("Scenario", "load_scenario", "build_scenario", "run_scenario")},
+    **{n: "io.scenario_schema" for n in ("Scenario", "load_scenario")},
+    **{n: "io.scenario" for n in ("build_scenario", "run_scenario")},
     **{n: "analysis.bounds" for n in (
         "KLBound", "ExponentialKL", "Gain", "LinearGain", "PowerGain", "SNorm", "lure_gain",
         "partition_from_bounds", "DwellTimeFunction", "check_assumption2", "theorem1_bound", "theorem2_bound",
