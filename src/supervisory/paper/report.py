@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..io.formats import json_safe, markdown_table, value_text
 
 __all__ = ["analyze_case", "render", "pendulum_initial_states", "CASES", "FORMATS"]
 
@@ -32,42 +33,11 @@ FORMATS = ("table", "json", "markdown")
 
 def _clean(v):
     """JSON-able copy: numpy → Python, non-finite floats → strings."""
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _clean(v.tolist())
-    if isinstance(v, (np.bool_, bool)):
-        return bool(v)
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        f = float(v)
-        if math.isnan(f):
-            return "nan"
-        if math.isinf(f):
-            return "inf" if f > 0 else "-inf"
-        return f
-    return v
+    return json_safe(v, nonfinite="string")
 
 
 def _table(title: str, columns: list[str], rows: list[list], notes: list[str] | None = None) -> dict:
     return dict(title=title, columns=columns, rows=rows, notes=notes or [])
-
-
-def _fmt(v) -> str:
-    if isinstance(v, bool):
-        return "yes" if v else "NO"
-    if isinstance(v, float):
-        if v == 0.0:
-            return "0"
-        if abs(v) >= 1e4 or abs(v) < 1e-3:
-            return f"{v:.4g}"
-        return f"{v:.4g}"
-    if v is None:
-        return "—"
-    return str(v)
 
 
 def pendulum_initial_states(n: int, *, seed: int = 0, radius: tuple[float, float] = (0.02, 12.0)) -> np.ndarray:
@@ -441,10 +411,7 @@ def render(report: dict, fmt: str = "table") -> str:
         out = [f"# {head}", ""]
         for t in tables:
             out += [f"## {t['title']}", ""]
-            out.append("| " + " | ".join(c.replace("|", "\\|") for c in t["columns"]) + " |")
-            out.append("|" + "---|" * len(t["columns"]))
-            for r in t["rows"]:
-                out.append("| " + " | ".join(_fmt(v).replace("|", "\\|") for v in r) + " |")
+            out += markdown_table(t["columns"], [[value_text(v) for v in r] for r in t["rows"]], escape=True)
             out.append("")
             for n in t.get("notes", []):
                 out.append(f"- {n}")
@@ -458,7 +425,7 @@ def render(report: dict, fmt: str = "table") -> str:
         lines = [head]
         for t in tables:
             lines += ["", t["title"], "  ".join(t["columns"])]
-            lines += ["  ".join(_fmt(v) for v in r) for r in t["rows"]]
+            lines += ["  ".join(value_text(v) for v in r) for r in t["rows"]]
             lines += [f"  * {n}" for n in t.get("notes", [])]
         return "\n".join(lines)
     import io
@@ -471,7 +438,7 @@ def render(report: dict, fmt: str = "table") -> str:
         for c in t["columns"]:
             tb.add_column(c, overflow="fold")
         for r in t["rows"]:
-            tb.add_row(*[_fmt(v) for v in r])
+            tb.add_row(*[value_text(v) for v in r])
         con.print(tb)
         for n in t.get("notes", []):
             con.print(f"  * {n}")

@@ -6,15 +6,13 @@ with the paper; :func:`lorenz_entry_sweep` shows how the supervisory rows
 depend on the entry ratio (the paper does not give the entry levels χ);
 :func:`reproduce_pendulum` runs the fixed and hybrid observers of Section 5.1.
 Results are frozen dataclasses holding the numbers *and* the simulation
-results needed for the figures (:mod:`supervisory.io.plotting`).
+results needed for the figures (:mod:`supervisory.paper.figures`).
 """
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
-from importlib import resources
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -23,29 +21,21 @@ from .._validate import int_at_least
 from ..errors import ConfigError
 from ..core.result import SimulationResult
 from ..core.system import SwitchedSystem
+from ..io.formats import json_safe
+from .reference import CHAOTIC, CONTROLLERS, FUNCTIONALS, ICS, SWITCHING, TABLES, Cell, load_paper_tables, \
+    relative_deviation
 
 __all__ = [
     "DEFAULT_ENGINE",
-    "TABLES",
-    "CONTROLLERS",
-    "FUNCTIONALS",
-    "ICS",
-    "CHAOTIC",
     "DEFAULT_SWEEP_RATIOS",
     "ENSEMBLE_SIZE",
     "ENSEMBLE_ENGINE",
-    "PENDULUM_RTOL",
-    "PENDULUM_ATOL",
-    "Cell",
     "LorenzRun",
     "LorenzReproduction",
     "SweepRow",
     "EntrySweep",
     "ObserverRow",
     "PendulumReproduction",
-    "load_paper_tables",
-    "relative_deviation",
-    "within_paper",
     "control_norm",
     "reproduce_lorenz",
     "lorenz_entry_sweep",
@@ -55,15 +45,6 @@ __all__ = [
 #: Engine used by the reproductions and the CLI unless told otherwise (one place to switch it).
 DEFAULT_ENGINE = "scipy"
 
-#: JSON key → disturbed? (Table 1: no disturbance; Table 2: disturbance (9)).
-TABLES: Mapping[str, bool] = {"table1_no_disturbance": False, "table2_disturbance_eq9": True}
-CONTROLLERS = ("cancellation", "linear", "no_control", "supervisory")
-FUNCTIONALS = ("J_e", "J_a", "J_u")
-ICS = ("ic7", "ic8")
-#: Rows whose values come from chaotic trajectories: only their magnitude can be compared.
-CHAOTIC = frozenset({"no_control"})
-#: Rows whose event times sit on thresholds: small perturbations move switches (sensitive cells).
-SWITCHING = frozenset({"supervisory"})
 DEFAULT_SWEEP_RATIOS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995, 0.999)
 #: The switching rows are ill-conditioned: moving x0 by a few ulps moves Table 1's supervisory J_a
 #: by several per cent (the supervisor chatters on Δ_1).  Their cells report the median over an
@@ -72,39 +53,7 @@ DEFAULT_SWEEP_RATIOS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995, 0.999)
 ENSEMBLE_SIZE = 64
 #: The ensembles run on the compiled batch engine (64 runs cost about as much as one scipy run).
 ENSEMBLE_ENGINE = "numba"
-PENDULUM_RTOL = 1e-10
-PENDULUM_ATOL = 1e-12
 _EPS = float(np.finfo(float).eps)
-
-# ----------------------------------------------------------------------------- paper data
-
-
-def load_paper_tables() -> dict[str, Any]:
-    """The paper's Tables 1–2, from the packaged ``supervisory/data/paper_tables.json``.
-
-    (tests/test_paper_tables.py checks that the packaged copy is the shared reference.)
-    """
-    text = resources.files("supervisory").joinpath("data/paper_tables.json").read_text(encoding="utf-8")
-    return json.loads(text)
-
-
-def relative_deviation(ours: float, paper: float) -> float | None:
-    """``(ours - paper) / |paper|``, or ``None`` when the paper's value is 0."""
-    if paper == 0.0:
-        return None
-    return (float(ours) - float(paper)) / abs(float(paper))
-
-
-def within_paper(ours: float, paper: float, rel: float = 0.10, zero_abs: float = 5e-4) -> bool:
-    """Whether ``ours`` agrees with the paper's value.
-
-    Within ``rel`` relative; a paper value of 0 (printed with three decimals)
-    is matched when ``|ours| <= zero_abs`` (it would print as 0.000).
-    """
-    if paper == 0.0:
-        return abs(float(ours)) <= zero_abs
-    return abs(float(ours) - float(paper)) <= rel * abs(float(paper))
-
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -153,55 +102,6 @@ def _check_samples(n: int) -> int:
 
 
 # ----------------------------------------------------------------------------- Lorenz
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One cell of Table 1 or 2.
-
-    Attributes
-    ----------
-    table, controller, functional, ic
-        Where the cell is (``table`` is a JSON key of ``paper_tables.json``).
-    ours, paper
-        Our value and the paper's.
-    deviation
-        ``(ours - paper)/|paper|``; ``None`` when the paper prints 0.
-    chaotic
-        The run is chaotic (no-control rows): only the magnitude is comparable.
-    sensitive
-        The value depends strongly on small perturbations (switching rows, or a
-        measured change above the convergence threshold).
-    change
-        Relative change at tighter tolerances (``None`` unless measured).
-    nominal
-        For a cell computed from an ensemble: the value of the run from the
-        paper's initial state itself (``ours`` is then the ensemble median).
-    band
-        For an ensemble cell: the 10 % and 90 % quantiles over the ensemble.
-    spread
-        For an ensemble cell: ``(max - min)/|median|`` over the ensemble — how
-        much ulp-level perturbations of the initial state move the value.
-    """
-
-    table: str
-    controller: str
-    functional: str
-    ic: str
-    ours: float
-    paper: float
-    deviation: float | None
-    chaotic: bool
-    sensitive: bool
-    change: float | None = None
-    nominal: float | None = None
-    band: tuple[float, float] | None = None
-    spread: float | None = None
-
-    @property
-    def ok(self) -> bool:
-        """Within 10 % of the paper (or printing as 0 where the paper has 0); chaotic cells are never 'ok'."""
-        return (not self.chaotic) and within_paper(self.ours, self.paper)
 
 
 @dataclass(frozen=True)
@@ -431,14 +331,15 @@ def reproduce_lorenz(
     ConfigError
         Invalid entry ratio, engine, tolerances or subsets (before any run).
     """
-    from ..cases import lorenz as L
+    from ..cases import get_case, lorenz as L
 
-    r = L.DEFAULT_ENTRY_RATIO if entry_ratio is None else entry_ratio
+    case = get_case("lorenz")
+    r = case.entry_ratio if entry_ratio is None else entry_ratio
     L.lorenz_partition(r)  # validates the ratio before anything runs
     r = float(r)
     engine = _check_engine(engine)
-    rtol = _check_tol(L.RTOL if rtol is None else rtol, "rtol")
-    atol = _check_tol(L.ATOL if atol is None else atol, "atol")
+    rtol = _check_tol(case.rtol if rtol is None else rtol, "rtol")
+    atol = _check_tol(case.atol if atol is None else atol, "atol")
     n_samples = _check_samples(n_samples)
     ensemble = int_at_least(ensemble, "ensemble", 0)
     ensemble_engine = _check_engine(ensemble_engine)
@@ -503,7 +404,7 @@ def reproduce_lorenz(
                                  "band": (sp.q10, sp.q90), "spread": sp.relative_spread}
                     cells.append(Cell(table, ctrl, fn, ic, ours, p, relative_deviation(ours, p),
                                       ctrl in CHAOTIC, bool(sens), ch, **extra))
-    return LorenzReproduction(r, engine, method, rtol, atol, float(L.T_FINAL), tuple(cells), runs, conv, ens)
+    return LorenzReproduction(r, engine, method, rtol, atol, float(case.t_final), tuple(cells), runs, conv, ens)
 
 
 @dataclass(frozen=True)
@@ -690,16 +591,12 @@ class PendulumReproduction:
         raise KeyError(observer)
 
     def to_json(self) -> dict[str, Any]:
-        """JSON-friendly form."""
-
-        def f(v):
-            return None if isinstance(v, float) and not math.isfinite(v) else v
-
+        """JSON-friendly form (a never reached settle time as ``None``)."""
         return {
             "observers": {r.observer: {"peak_e": r.peak_e, "peak_e2": r.peak_e2,
-                                       "settle_time": f(r.settle_time), "n_switches": r.n_switches,
+                                       "settle_time": json_safe(r.settle_time), "n_switches": r.n_switches,
                                        "J_u": r.J_u, "peak_u": r.peak_u} for r in self.rows},
-            "criteria": {k: f(v) for k, v in self.criteria.items()},
+            "criteria": json_safe(dict(self.criteria)),
             "x0": list(self.x0),
             "e0_norm": self.e0_norm,
             "entry_ratio": self.entry_ratio,
@@ -750,18 +647,19 @@ def reproduce_pendulum(
     -------
     PendulumReproduction
     """
-    from ..cases import pendulum as Pd
+    from ..cases import get_case, pendulum as Pd
     from ..simulation import simulate
 
-    r = float(Pd.DEFAULT_ENTRY_RATIO if entry_ratio is None else entry_ratio)
-    dw = Pd.T_MIN if dwell is None else dwell
+    case = get_case("pendulum")
+    r = float(case.entry_ratio if entry_ratio is None else entry_ratio)
+    dw = case.dwell if dwell is None else dwell
     sups = Pd.pendulum_supervisors(r, dw)  # validates ratio and dwell
     engine = _check_engine(engine)
-    rtol = _check_tol(PENDULUM_RTOL if rtol is None else rtol, "rtol")
-    atol = _check_tol(PENDULUM_ATOL if atol is None else atol, "atol")
+    rtol = _check_tol(case.rtol if rtol is None else rtol, "rtol")
+    atol = _check_tol(case.atol if atol is None else atol, "atol")
     n_samples = _check_samples(n_samples)
-    T = _check_tol(Pd.T_FINAL if t_final is None else t_final, "t_final")
-    x0 = tuple(float(v) for v in (Pd.X0 if x0 is None else x0))
+    T = _check_tol(case.t_final if t_final is None else t_final, "t_final")
+    x0 = tuple(float(v) for v in (case.x0 if x0 is None else x0))
     system = Pd.pendulum_system(disturbed)
     rows, runs = [], {}
     for name in ("slow", "median", "fast", "hybrid"):
