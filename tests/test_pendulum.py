@@ -114,7 +114,7 @@ def test_json_form(paper):
 
 
 def test_figures_written(paper, tmp_path):
-    from supervisory.io.plotting import write_pendulum_figures
+    from supervisory.paper.figures import write_pendulum_figures
 
     paths = write_pendulum_figures(paper, tmp_path)
     assert {p.name for p in paths} == {"fig2_pendulum.png", "hybrid_switching.png"}

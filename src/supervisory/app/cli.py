@@ -464,7 +464,7 @@ def reproduce(
                                          atol=atol, progress=progress,
                                          ensemble=R.ENSEMBLE_SIZE if ensemble is None else ensemble)
         if figures:
-            from ..io.plotting import write_sweep_figure
+            from ..paper.figures import write_sweep_figure
 
             written.append(write_sweep_figure(sweep, out_dir))
         if fmt == "json":
@@ -481,7 +481,7 @@ def reproduce(
                                      progress=progress,
                                      ensemble=R.ENSEMBLE_SIZE if ensemble is None else ensemble)
         if figures:
-            from ..io.plotting import write_lorenz_figures
+            from ..paper.figures import write_lorenz_figures
 
             written = write_lorenz_figures(rep, out_dir)
         if fmt == "json":
@@ -497,7 +497,7 @@ def reproduce(
             rep = R.reproduce_pendulum(entry_ratio, disturbed=disturbance, engine=engine, rtol=rtol, atol=atol,
                                        progress=progress)
         if figures:
-            from ..io.plotting import write_pendulum_figures
+            from ..paper.figures import write_pendulum_figures
 
             written = write_pendulum_figures(rep, out_dir)
         if fmt == "json":
