@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 
 import supervisory as sv
-from supervisory.scale.sweeps import StoreLocked, sweep
+from supervisory.scale.store import StoreLocked
+from supervisory.scale.sweeps import sweep
 
 FIELDS = ("J_e", "J_a", "J_u", "peak_y", "peak_u", "min_gap", "t_final", "n_switches", "status_code", "n_steps",
           "n_rhs", "initial_interval", "final_interval")

@@ -265,10 +265,10 @@ def test_a_factory_is_fingerprinted_with_the_globals_it_reads(tmp_path):
     other = many.copy()
     other[600] += 1e-9
     X1 = np.tile(SMALL_X[0], (1200, 1))
-    from supervisory.scale.sweeps import _data_key
+    from supervisory.scale.store import data_key
 
-    assert _data_key(_factory, SMALL_SUP, X1, (0, 1), "scipy", "DOP853", {}, {"k": many}) != \
-        _data_key(_factory, SMALL_SUP, X1, (0, 1), "scipy", "DOP853", {}, {"k": other})
+    assert data_key(_factory, SMALL_SUP, X1, (0, 1), "scipy", "DOP853", {}, {"k": many}) != \
+        data_key(_factory, SMALL_SUP, X1, (0, 1), "scipy", "DOP853", {}, {"k": other})
 
 
 class _Counter:  # a mutable object read by the rhs: no stable fingerprint
