@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from supervisory.app import cli
+from supervisory.app import cli, render
 from supervisory.cases import lorenz as L
 from supervisory.cases import pendulum as Pd
 
@@ -178,7 +178,7 @@ def small_lorenz():
 
 
 def test_lorenz_csv_rows(small_lorenz):
-    rows = list(csv.DictReader(io.StringIO(cli._lorenz_csv(small_lorenz))))
+    rows = list(csv.DictReader(io.StringIO(render.lorenz_csv(small_lorenz))))
     assert len(rows) == 2 * 3 * 2
     r = next(r for r in rows if r["controller"] == "cancellation" and r["functional"] == "J_e" and r["ic"] == "ic7")
     assert float(r["paper"]) == PAPER["table1_no_disturbance"]["cancellation"]["J_e"][0]
@@ -187,13 +187,13 @@ def test_lorenz_csv_rows(small_lorenz):
 
 
 def test_lorenz_markdown_and_table_mark_chaotic_rows(small_lorenz):
-    md = cli._lorenz_markdown(small_lorenz)
+    md = render.lorenz_markdown(small_lorenz)
     assert "chaotic" in md and "does not give" in md and "Table 1" in md
     assert f"r = {L.DEFAULT_ENTRY_RATIO:g}" in md
     from rich.console import Console
 
     con = Console(file=io.StringIO(), width=200)
-    cli._lorenz_rich(small_lorenz, con)
+    render.lorenz_rich(small_lorenz, con)
     text = con.file.getvalue()
     assert "magnitude only" in text and "paper / ours / deviation" in text
 
@@ -409,7 +409,7 @@ def _one_line_exit_2(code: int, err: str, needle: str) -> None:
     assert needle in err, (needle, err)
 
 
-# the repros (D10), as a user runs them
+# reported failures of the command line, run as a user runs them
 @pytest.mark.parametrize("args, needle", [
     (["run", "/bin/ls"], "binary file"),
     (["run", "{d}/sweep.toml", "--scheduler", "bogus"], "--scheduler"),

@@ -1,9 +1,10 @@
-"""The ``supervisory`` command line.
+"""The ``supervisory`` command line: argument parsing, the commands, the one-line error handling.
 
 Commands: ``reproduce lorenz|pendulum`` (the paper's case studies: tables and
-figures), ``analyze pendulum|lorenz`` (the analysis toolkit's report) and
-``bench`` (benchmarks).  User mistakes print one line ``error: ...`` on stderr
-and exit with code 2; ``--debug`` shows the traceback instead.
+figures), ``analyze pendulum|lorenz`` (the analysis toolkit's report), ``sweep``
+(Monte-Carlo sweeps), ``run`` (TOML scenarios) and ``bench`` (benchmarks).  What
+they print is drawn by :mod:`supervisory.app.render`.  User mistakes print one line
+``error: ...`` on stderr and exit with code 2; ``--debug`` shows the traceback instead.
 
 Only typer/click (and the package's light core, numpy) are imported at module
 import time; scipy and matplotlib are imported when a command runs, so
@@ -12,10 +13,6 @@ import time; scipy and matplotlib are imported when a command runs, so
 
 from __future__ import annotations
 
-import csv
-import io
-import json
-import math
 import re
 import sys
 import traceback
@@ -26,9 +23,11 @@ import typer
 
 __all__ = ["app", "main", "DEFAULT_ENGINE", "CASES", "FORMATS"]
 
+from . import render
+from ..cases import CASES as _REGISTRY
 from ..paper.reproduce import DEFAULT_ENGINE  # the one place the default engine is set
 
-CASES = ("lorenz", "pendulum")
+CASES = tuple(_REGISTRY)
 FORMATS = ("table", "json", "csv", "markdown")
 ANALYZE_FORMATS = ("table", "json", "markdown")
 
@@ -101,20 +100,11 @@ def _writable_dir(path: Path, option: str) -> None:
         raise _UserError(f"{option}: the directory {str(path)!r} is not writable")
 
 
-def _console(stderr: bool = False):
-    from rich.console import Console
-
-    con = Console(stderr=stderr, highlight=False, soft_wrap=False)
-    if not con.is_terminal:  # piped output: do not squeeze the tables into 80 columns
-        con = Console(stderr=stderr, highlight=False, soft_wrap=False, width=max(con.width, 132))
-    return con
-
-
 class _Progress:
     """A transient status line on stderr, only when stderr is a terminal."""
 
     def __init__(self, title: str):
-        self.console = _console(stderr=True)
+        self.console = render.console(stderr=True)
         self.title = title
         self.status = None
         self.n = 0
@@ -134,289 +124,6 @@ class _Progress:
     def __exit__(self, *exc) -> None:
         if self.status is not None:
             self.status.__exit__(*exc)
-
-
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if hasattr(obj, "item") and callable(obj.item):  # numpy scalars
-        return _json_safe(obj.item())
-    return obj
-
-
-def _print_json(obj: Any) -> None:
-    sys.stdout.write(json.dumps(_json_safe(obj), indent=2, allow_nan=False) + "\n")
-
-
-def _num(v: float | None) -> str:
-    if v is None:
-        return "—"
-    if not math.isfinite(v):
-        return "never" if v > 0 else "-inf"
-    a = abs(v)
-    if a == 0.0:
-        return "0"
-    if a >= 0.1:
-        return f"{v:.3f}"
-    return f"{v:.4g}"
-
-
-def _dev(d: float | None) -> str:
-    return "—" if d is None else f"{100 * d:+.1f}%"
-
-
-def _ratio_text(ours: float, paper: float) -> str:
-    if paper == 0.0:
-        return "paper 0"
-    return f"×{ours / paper:.2f}"
-
-
-def _style(d: float | None) -> str:
-    if d is None:
-        return "dim"
-    a = abs(d)
-    return "green" if a <= 0.03 else "yellow" if a <= 0.10 else "red"
-
-
-# ----------------------------------------------------------------------------- Lorenz output
-
-_CTRL_LABEL = {"cancellation": "cancellation (4)", "linear": "linear (5)", "no_control": "no control (6)",
-               "supervisory": "supervisory"}
-_TABLE_TITLE = {"table1_no_disturbance": "Table 1 — no disturbance",
-                "table2_disturbance_eq9": "Table 2 — disturbance (9)"}
-
-
-def _lorenz_notes(rep) -> list[str]:
-    from ..cases.lorenz import DEFAULT_ENTRY_RATIO, LEVELS
-
-    default = "the default" if rep.entry_ratio == DEFAULT_ENTRY_RATIO else f"default {DEFAULT_ENTRY_RATIO:g}"
-    nsw = rep.n_switches()
-    most = max((n for tb in nsw.values() for n in tb.get("supervisory", [0])), default=0)
-    notes = [
-        f"Entry ratio r = {rep.entry_ratio:g} ({default}; χ_q = r·Δ_(q+1)). The paper does not give the entry "
-        "levels χ; the default was chosen as consistent with the paper's numbers — "
-        "`supervisory reproduce lorenz --entry-sweep` shows how the supervisory rows change with r "
-        "(docs/lorenz.md).",
-        "No-control rows are chaotic: only their magnitude can be compared (shown as ours/paper).",
-    ]
-    sens = (f"† sensitive cells: the supervisory rows — its switches sit on thresholds and it chatters near "
-            f"Δ_1 = {LEVELS[0]:g} (up to {most} switches per run here). ")
-    ens = [c for c in rep.cells if c.nominal is not None]
-    if ens:
-        e = next(iter(rep.ensembles.values()))
-        worst = max(ens, key=lambda c: c.spread)
-        notes.append(
-            sens + f"They are ill-conditioned: moving the initial state by a few ulps moves them (up to "
-            f"{100 * worst.spread:.1f}% for {_TABLE_TITLE[worst.table].split(' —')[0]} {worst.functional} "
-            f"i.c. ({worst.ic[2:]})), so no tolerance converges a single run. Each shows the median over "
-            f"{e.n} runs from x0 and x0 + {e.eps:g}·max|x0|·ξ ({e.engine} batch), which does converge "
-            "(--convergence); the nominal run and the 10–90 % band are in --format json/csv (docs/lorenz.md).")
-    else:
-        notes.append(sens + "They move with the tolerances by more than the fixed-controller cells "
-                            "(measure it with --convergence).")
-    if rep.convergence is not None:
-        c = rep.convergence
-        notes.append(
-            f"Convergence rerun at rtol={c['rtol']:.3g}, atol={c['atol']:.3g}: largest relative change "
-            f"{c['max_change']['fixed']:.2e} (cancellation/linear), {c['max_change']['switching']:.2e} (supervisory"
-            + (f", ensemble medians, ensembles at rtol={c['ensemble_rtol']:.3g}" if 'ensemble_rtol' in c else "")
-            + ")."
-        )
-    worst = rep.worst(3)
-    notes.append("Largest deviations: " + "; ".join(
-        f"{_TABLE_TITLE[c.table].split(' —')[0]} {c.controller} {c.functional} i.c. ({c.ic[2:]}) "
-        f"{_dev(c.deviation)}" for c in worst))
-    ok = all(c.ok for c in rep.cells if not c.chaotic)
-    notes.append(f"All cancellation/linear/supervisory cells within 10% of the paper: {'yes' if ok else 'NO'}.")
-    notes.append(f"Engine {rep.engine}, {rep.method}, rtol={rep.rtol:g}, atol={rep.atol:g}, T={rep.t_final:g}.")
-    return notes
-
-
-def _lorenz_rich(rep, console) -> None:
-    from rich.table import Table
-    from rich.text import Text
-
-    tables = sorted({c.table for c in rep.cells})
-    ctrls = [c for c in ("cancellation", "linear", "no_control", "supervisory") if any(x.controller == c for x in rep.cells)]
-    for tb in tables:
-        t = Table(title=_TABLE_TITLE.get(tb, tb), caption="each cell: paper / ours / deviation", show_lines=True)
-        t.add_column("controller", no_wrap=True)
-        for fn in ("J_e", "J_a", "J_u"):
-            for ic in ("ic7", "ic8"):
-                t.add_column(f"{fn} i.c.({ic[2:]})", justify="right", no_wrap=True)
-        for ctrl in ctrls:
-            label = Text(_CTRL_LABEL.get(ctrl, ctrl))
-            if ctrl == "no_control":
-                label.append("\nchaotic:\nmagnitude only", style="italic dim")
-            cells = []
-            for fn in ("J_e", "J_a", "J_u"):
-                for ic in ("ic7", "ic8"):
-                    c = rep.cell(tb, ctrl, fn, ic)
-                    txt = Text(f"{_num(c.paper)}\n")
-                    txt.append(_num(c.ours) + (" †" if c.sensitive else ""), style="bold")
-                    txt.append("\n")
-                    if c.chaotic:
-                        txt.append(_ratio_text(c.ours, c.paper), style="dim italic")
-                    elif c.deviation is None:
-                        txt.append("paper 0" + (" ✓" if c.ok else " ✗"), style="dim" if c.ok else "red")
-                    else:
-                        txt.append(_dev(c.deviation), style=_style(c.deviation))
-                    cells.append(txt)
-            t.add_row(label, *cells)
-        console.print(t)
-    for n in _lorenz_notes(rep):
-        console.print("• " + n, markup=False)
-
-
-def _lorenz_markdown(rep) -> str:
-    lines = []
-    for tb in sorted({c.table for c in rep.cells}):
-        lines.append(f"### {_TABLE_TITLE.get(tb, tb)}\n")
-        lines.append("Each cell: paper / ours (deviation); † sensitive; no-control rows chaotic (ours/paper).\n")
-        hdr = ["controller"] + [f"{fn} ({ic[2:]})" for fn in ("J_e", "J_a", "J_u") for ic in ("ic7", "ic8")]
-        lines.append("| " + " | ".join(hdr) + " |")
-        lines.append("|" + "---|" * len(hdr))
-        for ctrl in ("cancellation", "linear", "no_control", "supervisory"):
-            if not any(c.controller == ctrl and c.table == tb for c in rep.cells):
-                continue
-            row = [_CTRL_LABEL[ctrl] + (" (chaotic)" if ctrl == "no_control" else "")]
-            for fn in ("J_e", "J_a", "J_u"):
-                for ic in ("ic7", "ic8"):
-                    c = rep.cell(tb, ctrl, fn, ic)
-                    d = _ratio_text(c.ours, c.paper) if c.chaotic else ("paper 0" if c.deviation is None else _dev(c.deviation))
-                    row.append(f"{_num(c.paper)} / {_num(c.ours)}{' †' if c.sensitive else ''} ({d})")
-            lines.append("| " + " | ".join(row) + " |")
-        lines.append("")
-    lines += ["- " + n for n in _lorenz_notes(rep)]
-    return "\n".join(lines) + "\n"
-
-
-def _csv_text(header: list[str], rows: list[list[Any]]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    for r in rows:
-        w.writerow(["" if v is None else (repr(v) if isinstance(v, float) else v) for v in r])
-    return buf.getvalue()
-
-
-def _lorenz_csv(rep) -> str:
-    rows = [[c.table, c.controller, c.functional, c.ic, c.paper, c.ours, c.deviation, c.chaotic, c.sensitive,
-             c.change, c.nominal, *(c.band or (None, None)), c.spread] for c in rep.cells]
-    return _csv_text(["table", "controller", "functional", "ic", "paper", "ours", "deviation", "chaotic",
-                      "sensitive", "change", "nominal", "q10", "q90", "spread"], rows)
-
-
-def _sweep_rich(sweep, console) -> None:
-    from rich.table import Table
-
-    for tb, paper in sweep.paper.items():
-        t = Table(title=f"{_TABLE_TITLE.get(tb, tb)}: supervisory row vs entry ratio")
-        t.add_column("entry ratio r", justify="right")
-        for fn in ("J_e", "J_a", "J_u"):
-            for ic in ("ic7", "ic8"):
-                t.add_column(f"{fn} ({ic[2:]})", justify="right")
-        t.add_column("switches (7, 8)", justify="right")
-        t.add_row("paper", *[_num(paper[fn][k]) for fn in ("J_e", "J_a", "J_u") for k in (0, 1)], "", style="bold")
-        for row in sweep.rows:
-            cells = []
-            for fn in ("J_e", "J_a", "J_u"):
-                for k in (0, 1):
-                    d = row.deviation[tb][fn][k]
-                    cells.append(f"[{_style(d)}]{_num(row.values[tb][fn][k])} ({_dev(d)})[/]")
-            t.add_row(f"{row.entry_ratio:g}", *cells, ", ".join(str(n) for n in row.n_switches[tb]))
-        console.print(t)
-    for row in sweep.rows:
-        console.print(f"• r = {row.entry_ratio:g}: mean |deviation| {100 * row.mean_deviation:.1f}%, "
-                      f"max {100 * row.max_deviation:.1f}%", markup=False)
-    from ..cases.lorenz import DEFAULT_ENTRY_RATIO
-
-    console.print(f"• Closest to the paper (mean |deviation|): r = {sweep.best.entry_ratio:g}. The paper does not "
-                  f"give χ; the default is r = {DEFAULT_ENTRY_RATIO:g} (docs/lorenz.md).", markup=False)
-
-
-def _sweep_markdown(sweep) -> str:
-    lines = []
-    for tb, paper in sweep.paper.items():
-        lines.append(f"### {_TABLE_TITLE.get(tb, tb)}: supervisory row vs entry ratio\n")
-        hdr = ["r"] + [f"{fn} ({ic[2:]})" for fn in ("J_e", "J_a", "J_u") for ic in ("ic7", "ic8")] + ["switches"]
-        lines.append("| " + " | ".join(hdr) + " |")
-        lines.append("|" + "---|" * len(hdr))
-        lines.append("| paper | " + " | ".join(_num(paper[fn][k]) for fn in ("J_e", "J_a", "J_u") for k in (0, 1))
-                     + " | |")
-        for row in sweep.rows:
-            vals = [f"{_num(row.values[tb][fn][k])} ({_dev(row.deviation[tb][fn][k])})"
-                    for fn in ("J_e", "J_a", "J_u") for k in (0, 1)]
-            lines.append(f"| {row.entry_ratio:g} | " + " | ".join(vals) + " | "
-                         + ", ".join(str(n) for n in row.n_switches[tb]) + " |")
-        lines.append("")
-    lines.append(f"- Closest to the paper (mean |deviation|): r = {sweep.best.entry_ratio:g}.")
-    return "\n".join(lines) + "\n"
-
-
-def _sweep_csv(sweep) -> str:
-    rows = []
-    for row in sweep.rows:
-        for tb in row.values:
-            for fn in ("J_e", "J_a", "J_u"):
-                for k, ic in enumerate(("ic7", "ic8")):
-                    rows.append([row.entry_ratio, tb, fn, ic, sweep.paper[tb][fn][k], row.values[tb][fn][k],
-                                 row.deviation[tb][fn][k], row.n_switches[tb][k]])
-    return _csv_text(["entry_ratio", "table", "functional", "ic", "paper", "ours", "deviation", "n_switches"], rows)
-
-
-# ----------------------------------------------------------------------------- pendulum output
-
-
-def _pendulum_notes(rep) -> list[str]:
-    c = rep.criteria
-    return [
-        f"x(0) = ({rep.x0[0]:g}, {rep.x0[1]:g}), z(0) = ({rep.x0[2]:g}, {rep.x0[3]:g}), |e(0)| = {rep.e0_norm:.2f}; "
-        f"entry ratio {rep.entry_ratio:g}; dwell T_min = {rep.dwell:g} s; "
-        f"disturbance {'d = 0.05 sin(0.3 t)' if rep.disturbed else 'none'}; T = {rep.t_final:g} s. "
-        "The paper gives neither the initial condition nor χ: these are our choices (docs/pendulum.md).",
-        f"Hybrid peak |e| / slow peak |e| = {c['peak_ratio']:.3f} (required ≤ 1.1: {'ok' if c['peak_ok'] else 'FAIL'}).",
-        f"Hybrid settle time / fast settle time = {_num(c['settle_ratio'])} "
-        f"(required ≤ 1.3: {'ok' if c['settle_ok'] else 'FAIL'}).",
-    ]
-
-
-_PEND_COLS = ("observer", "peak |e|", "peak |e2|", "settle (|e|<0.05) [s]", "switches", "J_u", "peak |u|")
-
-
-def _pendulum_rows(rep) -> list[list[str]]:
-    return [[r.observer, _num(r.peak_e), _num(r.peak_e2), _num(r.settle_time), str(r.n_switches), _num(r.J_u),
-             _num(r.peak_u)] for r in rep.rows]
-
-
-def _pendulum_rich(rep, console) -> None:
-    from rich.table import Table
-
-    t = Table(title="Pendulum hybrid observer (Section 5.1)")
-    for k, col in enumerate(_PEND_COLS):
-        t.add_column(col, justify="left" if k == 0 else "right")
-    for row in _pendulum_rows(rep):
-        t.add_row(*row)
-    console.print(t)
-    for n in _pendulum_notes(rep):
-        console.print("• " + n, markup=False)
-
-
-def _pendulum_markdown(rep) -> str:
-    cols = [c.replace("|", "\\|") for c in _PEND_COLS]
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    lines += ["| " + " | ".join(r) + " |" for r in _pendulum_rows(rep)]
-    lines += [""] + ["- " + n for n in _pendulum_notes(rep)]
-    return "\n".join(lines) + "\n"
-
-
-def _pendulum_csv(rep) -> str:
-    rows = [[r.observer, r.peak_e, r.peak_e2, r.settle_time, r.n_switches, r.J_u, r.peak_u] for r in rep.rows]
-    return _csv_text(["observer", "peak_e", "peak_e2", "settle_time", "n_switches", "J_u", "peak_u"], rows)
 
 
 # ----------------------------------------------------------------------------- commands
@@ -456,25 +163,17 @@ def reproduce(
         _writable_dir(out_dir, "--out")
     from ..paper import reproduce as R
 
-    console = _console()
+    console = render.console()
     written: list[Path] = []
     if case == "lorenz" and entry_sweep:
         with _Progress("entry sweep") as progress:
-            sweep = R.lorenz_entry_sweep(sweep_ratios or R.DEFAULT_SWEEP_RATIOS, engine=engine, rtol=rtol,
-                                         atol=atol, progress=progress,
-                                         ensemble=R.ENSEMBLE_SIZE if ensemble is None else ensemble)
+            rep = R.lorenz_entry_sweep(sweep_ratios or R.DEFAULT_SWEEP_RATIOS, engine=engine, rtol=rtol,
+                                       atol=atol, progress=progress,
+                                       ensemble=R.ENSEMBLE_SIZE if ensemble is None else ensemble)
         if figures:
             from ..paper.figures import write_sweep_figure
 
-            written.append(write_sweep_figure(sweep, out_dir))
-        if fmt == "json":
-            _print_json({**sweep.to_json(), "figures": [str(p) for p in written]})
-        elif fmt == "csv":
-            sys.stdout.write(_sweep_csv(sweep))
-        elif fmt == "markdown":
-            sys.stdout.write(_sweep_markdown(sweep))
-        else:
-            _sweep_rich(sweep, console)
+            written.append(write_sweep_figure(rep, out_dir))
     elif case == "lorenz":
         with _Progress("Lorenz runs") as progress:
             rep = R.reproduce_lorenz(entry_ratio, engine=engine, rtol=rtol, atol=atol, convergence=convergence,
@@ -484,14 +183,6 @@ def reproduce(
             from ..paper.figures import write_lorenz_figures
 
             written = write_lorenz_figures(rep, out_dir)
-        if fmt == "json":
-            _print_json({**rep.to_json(), "figures": [str(p) for p in written]})
-        elif fmt == "csv":
-            sys.stdout.write(_lorenz_csv(rep))
-        elif fmt == "markdown":
-            sys.stdout.write(_lorenz_markdown(rep))
-        else:
-            _lorenz_rich(rep, console)
     else:
         with _Progress("pendulum runs") as progress:
             rep = R.reproduce_pendulum(entry_ratio, disturbed=disturbance, engine=engine, rtol=rtol, atol=atol,
@@ -500,14 +191,7 @@ def reproduce(
             from ..paper.figures import write_pendulum_figures
 
             written = write_pendulum_figures(rep, out_dir)
-        if fmt == "json":
-            _print_json({**rep.to_json(), "figures": [str(p) for p in written]})
-        elif fmt == "csv":
-            sys.stdout.write(_pendulum_csv(rep))
-        elif fmt == "markdown":
-            sys.stdout.write(_pendulum_markdown(rep))
-        else:
-            _pendulum_rich(rep, console)
+    render.reproduction(rep, fmt, console, written)
     if written and fmt in ("table", "markdown"):
         console.print(f"Figures written under {out_dir}: " + ", ".join(p.name for p in written), markup=False)
 
@@ -528,49 +212,6 @@ def analyze(
 
 
 SWEEP_CASES = ("lorenz",)
-
-
-def _mc_rows(summary: dict) -> list[list[Any]]:
-    rows = []
-    for name, r in summary.items():
-        row = [name, r["runs"], r["status"].get("completed", 0)]
-        for m in ("J_e", "J_a", "J_u", "n_switches"):
-            q = r[m]
-            row += [q[0.1], q[0.5], q[0.9]]
-        rows.append(row)
-    return rows
-
-
-_MC_HEADER = ["supervisor", "runs", "completed"] + [f"{m} {q}" for m in ("J_e", "J_a", "J_u", "switches")
-                                                     for q in ("q10", "median", "q90")]
-
-
-def _sweep_output(res, fmt: str, title: str, head: dict) -> None:
-    """Print a sweep's summary (q10 / median / q90 per supervisor) in the chosen format."""
-    summ = res.summary()
-    rows = _mc_rows(summ)
-    if fmt == "json":
-        _print_json(dict(head, store=res.store, chunks_run=res.chunks_run, chunks_skipped=res.chunks_skipped,
-                         info=dict(res.info), summary=summ))
-    elif fmt == "csv":
-        sys.stdout.write(_csv_text(_MC_HEADER, rows))
-    elif fmt == "markdown":
-        lines = ["| " + " | ".join(_MC_HEADER) + " |", "|" + "---|" * len(_MC_HEADER)]
-        lines += ["| " + " | ".join(str(v) if isinstance(v, (int, str)) else _num(v) for v in r) + " |" for r in rows]
-        sys.stdout.write("\n".join(lines) + "\n")
-    else:
-        from rich.table import Table
-
-        t = Table(title=f"{title} (q10 / median / q90 of completed runs)")
-        for c in ("supervisor", "runs", "completed", "J_e", "J_a", "J_u", "switches"):
-            t.add_column(c, justify="right")
-        for r in rows:
-            t.add_row(r[0], str(r[1]), str(r[2]),
-                      *[" / ".join(_num(v) for v in r[3 + 3 * k:6 + 3 * k]) for k in range(4)])
-        con = _console()
-        con.print(t)
-        con.print(f"{res.chunks_run} chunks run, {res.chunks_skipped} found done in the store; "
-                  f"{res.info['scheduler']}, {res.info['wall_s']:.2f} s")
 
 
 _SCHEDULER_SCHEMES = ("tcp", "tls")
@@ -672,7 +313,7 @@ def sweep(
             client.close()
         if cluster is not None:
             cluster.close()
-    _sweep_output(res, fmt, f"sweep {case}: {runs} runs on [0, {horizon:g}], "
+    render.sweep_summary(res, fmt, f"sweep {case}: {runs} runs on [0, {horizon:g}], "
                              f"{'with' if disturbance else 'without'} disturbance",
                   dict(case=case, runs=runs, horizon=horizon, disturbance=disturbance, seed=seed))
 
@@ -692,7 +333,8 @@ def run(
     _scheduler(scheduler)
     from rich.markup import escape
 
-    from ..io.scenario import build_scenario, load_scenario, run_scenario
+    from ..io.scenario import build_scenario, run_scenario
+    from ..io.scenario_schema import load_scenario
 
     scn = load_scenario(file)
     if scheduler and scn.sweep is None:
@@ -710,33 +352,14 @@ def run(
                 client.close()
             if cluster is not None:
                 cluster.close()
-        _sweep_output(res, fmt, title, dict(scenario=str(file), name=scn.name, runs=scn.sweep.runs))
+        render.sweep_summary(res, fmt, title, dict(scenario=str(file), name=scn.name, runs=scn.sweep.runs))
         return
     with _Progress(f"{title}: simulating"):
         r = run_scenario(built)
     (sup_name,) = built.supervisors
-    m = {k: (int(v) if k == "n_switches" else float(v)) for k, v in r.metrics.items()}
     head = dict(scenario=str(file), name=scn.name, supervisor=sup_name, status=r.status.value, message=r.message,
                 n_switches=int(r.metrics["n_switches"]), t_span=list(built.t_span), engine=scn.run.engine)
-    if fmt == "json":
-        _print_json(dict(head, metrics=m))
-        return
-    keys = [k for k in ("J_e", "J_a", "J_u", "peak_y", "peak_u", "n_switches", "min_gap", "settle_time", "t_final")
-            if k in m]
-    if fmt == "csv":
-        sys.stdout.write(_csv_text(["metric", "value"], [[k, m[k]] for k in keys]))
-    elif fmt == "markdown":
-        sys.stdout.write("| metric | value |\n|---|---|\n"
-                         + "".join(f"| {k} | {m[k] if isinstance(m[k], int) else _num(m[k])} |\n" for k in keys))
-    else:
-        from rich.table import Table
-
-        t = Table(title=f"{title}: {r.status.value} ({escape(str(r.message))}), engine={scn.run.engine}")
-        t.add_column("metric")
-        t.add_column("value", justify="right")
-        for k in keys:
-            t.add_row(k, str(m[k]) if isinstance(m[k], int) else _num(m[k]))
-        _console().print(t)
+    render.run_metrics(r, fmt, title, head, scn.run.engine)
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True,
