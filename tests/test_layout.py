@@ -140,3 +140,67 @@ def test_pendulum_sweep_with_params_resumes_in_a_new_process(tmp_path):
     again = _fresh(code).split()
     assert first[2] == "fingerprint" and int(first[0]) > 0 and first[1] == "0"
     assert again == ["0", first[0], "fingerprint"], (first, again)
+
+
+def _all_imports(path: str, name: str) -> set[str]:
+    """Every import of the package in the module, the lazy ones inside functions included."""
+    tree = ast.parse(open(path, encoding="utf-8").read())
+    return _imports_of([n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))], path, name)
+
+
+def _imports_of(nodes, path: str, name: str) -> set[str]:
+    pkg = name if path.endswith("__init__.py") else name.rsplit(".", 1)[0]
+    out = set()
+    for node in nodes:
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            if mod.startswith("supervisory"):
+                out.add(mod)
+                out |= {f"{mod}.{a.name}" for a in node.names}
+        elif isinstance(node, ast.Import):
+            out |= {a.name for a in node.names if a.name.startswith("supervisory")}
+    return out
+
+
+def _full_graph():
+    mods = {}
+    for dp, _dn, fn in os.walk(PKG_DIR):
+        for f in fn:
+            if f.endswith(".py"):
+                p = os.path.join(dp, f)
+                mods[_module_name(p)] = p
+    return {m: {d for d in _all_imports(p, m) if d in mods and d != m} for m, p in mods.items()}
+
+
+def test_no_import_cycle_even_through_lazy_imports_except_result_and_plotting():
+    # SimulationResult.plot imports io.plotting when called, and plotting names the result type:
+    # the one circle by design (docs/architecture.md); the lazy imports inside functions close no other
+    cycles = [c for c in _cycles(_full_graph()) if set(c) - {"supervisory"}]
+    assert cycles in ([], [["supervisory.core.result", "supervisory.io.plotting"]]), cycles
+
+
+#: The layers, bottom up (docs/architecture.md): a module imports at module level only from its layer or below.
+LAYERS = (
+    ("supervisory.errors", "supervisory._validate", "supervisory.core"),
+    ("supervisory.cases", "supervisory.engine", "supervisory.simulation"),
+    ("supervisory.scale",),
+    ("supervisory.io", "supervisory.paper"),
+    ("supervisory.analysis", "supervisory.app"),
+)
+
+
+def _layer(module: str) -> int | None:
+    for k, prefixes in enumerate(LAYERS):
+        if any(module == p or module.startswith(p + ".") for p in prefixes):
+            return k
+    return None  # the package itself
+
+
+def test_top_level_imports_go_down_the_layers():
+    up = sorted((m, d) for m, deps in _graph().items() for d in deps
+                if _layer(m) is not None and _layer(d) is not None and _layer(d) > _layer(m))
+    assert up == [], up
