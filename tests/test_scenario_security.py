@@ -1,4 +1,4 @@
-"""A scenario file is data: it never imports or calls anything unless the user trusts it (issue 11, D3).
+"""A scenario file is data: it never imports or calls anything unless the user trusts it (docs/scenarios.md, "Security").
 
 Every test proves that nothing ran with a marker file in ``tmp_path``: a module that writes
 one when it is imported, a shell command or a script that would create one.  Without trust a

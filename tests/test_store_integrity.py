@@ -1,4 +1,4 @@
-"""Sweep stores that cannot return stale or damaged numbers (issue 11, D5 and D6).
+"""Sweep stores that cannot return stale or damaged numbers (docs/sweeps.md: one writer, damage).
 
 * One writer: a second sweep on a store that a live process (a real second process) is
   writing is refused, naming that process; a lock left by a SIGKILLed writer is taken over.
@@ -93,7 +93,7 @@ def _kill(p):
     p.stderr.close()
 
 
-# ----------------------------------------------------------------------------- D5: one writer
+# ----------------------------------------------------------------------------- one writer
 
 
 _SLOW_WRITER = '''
@@ -174,7 +174,7 @@ def test_a_chunk_whose_flag_came_before_its_values_is_not_read(tmp_path, referen
     _same(res, reference)
 
 
-# ----------------------------------------------------------------------------- D6: damage
+# ----------------------------------------------------------------------------- damage
 
 
 @pytest.mark.parametrize("damage", ["delete", "truncate", "garbage"])

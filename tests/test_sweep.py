@@ -198,7 +198,7 @@ def test_bad_input_is_a_config_error_naming_the_field(setup, kwargs, field):
     assert e.value.field == field
 
 
-# ----------------------------------------------------------------------------- the store's identity (D2)
+# ----------------------------------------------------------------------------- the store's identity
 
 def _make(k):
     def rhs(t, x, d):
@@ -226,7 +226,7 @@ def test_a_changed_closure_dwell_callable_or_factory_global_is_refused(tmp_path)
     again = sweep(_small(0.1), SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, **SMALL)  # rebuilt, equal
     assert again.chunks_skipped == 2 and again.info["identity"] == "fingerprint"
     _same(again, first)
-    with pytest.raises(sv.ConfigError, match="system changed") as e:  # the repro of issue 11, D2
+    with pytest.raises(sv.ConfigError, match="system changed") as e:  # a changed global of the factory
         sweep(_small(2.0), SMALL_SUP, SMALL_X, (0.0, 10.0), store=store, **SMALL)
     assert e.value.field == "store"
     # a dwell callable's closure

@@ -1,4 +1,4 @@
-"""Benchmarks of the engines on the Lorenz case study (issue 3 §5), callable as ``supervisory bench``.
+"""Benchmarks of the engines on the Lorenz case study (the timings of BENCHMARKS.md), callable as ``supervisory bench``.
 
 Measures in one run, on the same cases (the supervisory Lorenz runs from (7) and
 (8), with and without the disturbance (9), entry ratio 0.99, ``T = 30``,
