@@ -169,7 +169,7 @@ def _pendulum(options: dict) -> dict:
     for lab, dw in (("paper (χ = 0.9 Δ)", dwell_paper), ("certified", cdwell)):
         for r in dw.table():
             trows.append([lab, r["q"], r["mode"], r["target"], r["T_at_lower"], r["T_at_entry"], r["T_at_upper"]])
-    tables.append(_table("Dwell-time functions T_q(s) by eqs. (5), (seis) (closed form)",
+    tables.append(_table("Dwell-time functions T_q(s) of Corollary 1 (closed form)",
                          ["partition", "q", "θ_q", "target level", "T_q(Δ_q)", "T_q(χ_q)", "T_q(Δ_q+1)"], trows,
                          ["target: 0.5 Δ_1 for q = 0, χ_{q-1} otherwise; the paper's case uses the constant "
                           "T_min = 0.01 instead."]))
@@ -194,8 +194,8 @@ def _pendulum(options: dict) -> dict:
         ["quantity", "value"],
         [["S[d,0,T] (" + fam.norm.name + ")", S_T],
          ["Theorem 1 bound, d ≡ 0", th1_0],
-         ["Theorem 1 bound (UGSbound), d = 0.05 sin(0.3t)", th1],
-         ["Theorem 2 bound (thm2:UGSbound:a), same data", th2],
+         ["Theorem 1 bound (i), d = 0.05 sin(0.3t)", th1],
+         ["Theorem 2 bound, same data", th2],
          ["peak |e| of the case run (paper partition, disturbed)", float(np.max(res.s))],
          ["certificate: smallest margin (bound − |e|)", cert.min_margin],
          ["certificate: violations", len(cert.violations)],
