@@ -1,4 +1,4 @@
-"""A scenario file is data: it never imports or calls anything unless the user trusts it (issue 11, D3).
+"""A scenario file is data: it never imports or calls anything unless the user trusts it (docs/scenarios.md, "Security").
 
 Every test proves that nothing ran with a marker file in ``tmp_path``: a module that writes
 one when it is imported, a shell command or a script that would create one.  Without trust a
@@ -20,7 +20,8 @@ from pathlib import Path
 import pytest
 
 import supervisory as sv
-from supervisory.io.scenario import MAX_NESTING, MAX_SCENARIO_BYTES, build_scenario, load_scenario, run_scenario
+from supervisory.io.scenario import build_scenario, run_scenario
+from supervisory.io.scenario_schema import MAX_NESTING, MAX_SCENARIO_BYTES, load_scenario
 
 # a one-state system with modes a, b, c under a hysteresis supervisor: the rest of a factory scenario
 REST = """

@@ -1,4 +1,4 @@
-"""Sweep stores that cannot return stale or damaged numbers (issue 11, D5 and D6).
+"""Sweep stores that cannot return stale or damaged numbers (docs/sweeps.md: one writer, damage).
 
 * One writer: a second sweep on a store that a live process (a real second process) is
   writing is refused, naming that process; a lock left by a SIGKILLed writer is taken over.
@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 
 import supervisory as sv
-from supervisory.scale.sweeps import StoreLocked, sweep
+from supervisory.scale.store import StoreLocked
+from supervisory.scale.sweeps import sweep
 
 FIELDS = ("J_e", "J_a", "J_u", "peak_y", "peak_u", "min_gap", "t_final", "n_switches", "status_code", "n_steps",
           "n_rhs", "initial_interval", "final_interval")
@@ -92,7 +93,7 @@ def _kill(p):
     p.stderr.close()
 
 
-# ----------------------------------------------------------------------------- D5: one writer
+# ----------------------------------------------------------------------------- one writer
 
 
 _SLOW_WRITER = '''
@@ -173,7 +174,7 @@ def test_a_chunk_whose_flag_came_before_its_values_is_not_read(tmp_path, referen
     _same(res, reference)
 
 
-# ----------------------------------------------------------------------------- D6: damage
+# ----------------------------------------------------------------------------- damage
 
 
 @pytest.mark.parametrize("damage", ["delete", "truncate", "garbage"])
