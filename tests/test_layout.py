@@ -13,6 +13,7 @@ import ast
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -204,3 +205,15 @@ def test_top_level_imports_go_down_the_layers():
     up = sorted((m, d) for m, deps in _graph().items() for d in deps
                 if _layer(m) is not None and _layer(d) is not None and _layer(d) > _layer(m))
     assert up == [], up
+
+
+MAX_LINES = 700
+GENERATED = {"engine/numba/dop853.py"}  # written by tools/gen_dop853.py (tests/test_gen_dop853.py)
+
+
+def test_no_module_over_700_lines():
+    """One job per module: every module but the generated DOP853 kernel fits in 700 lines."""
+    root = Path(supervisory.__file__).resolve().parent
+    long = {str(p.relative_to(root)): n for p in root.rglob("*.py")
+            if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_LINES}
+    assert set(long) <= GENERATED, long

@@ -102,10 +102,25 @@ def check_method(engine: str, method):
             raise ConfigError("method", f"unknown numba method {method!r}; choose 'DOP853' or 'DOPRI5' "
                                         f"(alias 'RK45'), or engine='scipy' for implicit methods")
         return method
-    from .scipy_engine import solver_class
-
     solver_class(method)
     return method
+
+
+SCIPY_METHODS = ("RK23", "RK45", "DOP853", "Radau", "BDF", "LSODA")
+"""The scipy engine's method names (scipy's ``OdeSolver`` classes of these names; a class itself is accepted too)."""
+
+
+def solver_class(method):
+    """The ``OdeSolver`` class of a scipy method name (or the class itself), else ``ConfigError("method")``."""
+    from scipy import integrate  # (heavy: only for the scipy engine)
+
+    if isinstance(method, str):
+        if method not in SCIPY_METHODS:
+            raise ConfigError("method", f"unknown scipy method {method!r}; choose one of {sorted(SCIPY_METHODS)}")
+        return getattr(integrate, method)
+    if isinstance(method, type) and issubclass(method, integrate.OdeSolver):
+        return method
+    raise ConfigError("method", f"must be a method name or an OdeSolver class, got {method!r}")
 
 
 def _as_float(v, field):

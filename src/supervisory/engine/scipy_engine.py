@@ -22,18 +22,11 @@ from ..errors import ConfigError
 from . import dense_check, logic
 from . import status as messages
 from .assemble import BatchColumns, build_result, columns_from_results, switch_log
+from .options import solver_class
 from .problem import Problem
 
 EPS = np.finfo(float).eps
 
-METHODS = {
-    "RK23": integrate.RK23,
-    "RK45": integrate.RK45,
-    "DOP853": integrate.DOP853,
-    "Radau": integrate.Radau,
-    "BDF": integrate.BDF,
-    "LSODA": integrate.LSODA,
-}
 
 
 class _NonFinite(Exception):
@@ -110,17 +103,6 @@ def root_in(f, a: float, b: float, fa_sign_ok) -> float:
     return r
 
 
-def solver_class(method):
-    """The ``OdeSolver`` class of a scipy method name (or the class itself), else ``ConfigError("method")``."""
-    if isinstance(method, str):
-        if method not in METHODS:
-            raise ConfigError("method", f"unknown scipy method {method!r}; choose one of {sorted(METHODS)}")
-        return METHODS[method]
-    if isinstance(method, type) and issubclass(method, integrate.OdeSolver):
-        return method
-    raise ConfigError("method", f"must be a method name or an OdeSolver class, got {method!r}")
-
-
 def check(P: Problem) -> None:
     """Nothing beyond :func:`supervisory.engine.problem.prepare`: the scipy engine compiles nothing."""
 
@@ -128,7 +110,7 @@ def check(P: Problem) -> None:
 def run(P: Problem) -> SimulationResult:
     """Simulate the validated problem ``P`` (:func:`supervisory.engine.problem.prepare`) with scipy's solvers."""
     method = P.options.method
-    cls = solver_class(method)
+    cls = solver_class(method)  # checked in prepare
 
     sysm = P.system
     spec = P.spec

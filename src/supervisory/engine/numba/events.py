@@ -12,31 +12,12 @@ import math
 
 from .kernel import hermite_eval
 from .layout import (
-    F_BADS,
-    F_BADVAL,
-    F_TFAIL,
-    I_BADQ,
-    I_FAILMODE,
-    I_MSG,
-    ST_COMPLETED,
-    ST_MAX_SWITCHES,
-    ST_USER_ERROR,
-    UE_DWELL,
+    F_BADS, F_BADVAL, F_TFAIL, I_BADQ, I_FAILMODE, I_MSG, ST_COMPLETED, ST_MAX_SWITCHES, ST_USER_ERROR, UE_DWELL,
     UE_LENGTH,
 )
 from .primitives import (
-    EPS,
-    KIND_DWELL,
-    KIND_HYSTERESIS,
-    SEG_CODE,
-    _jit_inline,
-    band_of,
-    dwell_guards,
-    hysteresis_guards,
-    next_sample_level,
-    peak_window,
-    ptr,
-    ptr_at,
+    EPS, KIND_DWELL, KIND_HYSTERESIS, SEG_CODE, _jit_inline, band_of, dwell_guards, hysteresis_guards,
+    next_sample_level, peak_window, ptr, ptr_at,
 )
 from .roots import _brent, _extremum, _s_at
 

@@ -24,15 +24,7 @@ from ...errors import ConfigError
 from .. import frozen
 from ..problem import Problem
 from .primitives import (
-    ENGINE_STAMP,
-    FN_CONTROL,
-    FN_DISTURBANCE,
-    FN_OUTPUT,
-    FN_RHS,
-    KIND_DWELL,
-    SYSFN_SIG,
-    norm2,
-    raised_code,
+    ENGINE_STAMP, FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, KIND_DWELL, SYSFN_SIG, norm2, raised_code,
 )
 
 COMPILE_STATS: dict[str, float] = {}
