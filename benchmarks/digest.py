@@ -1,7 +1,7 @@
 """A digest of engine results (refactors must keep it to the last bit): 4 x 300-run Lorenz batches
 (DOP853/DOPRI5, with and without disturbance), the single runs (7)/(8) on both engines, the pendulum observer.
 
-    python benchmarks/digest.py      (session 5: 0e825d18... at 14bd9d5 and after issue 11)
+    python benchmarks/digest.py      (tools/digests.py covers more: docs/testing.md)
 """
 import hashlib, sys, numpy as np, supervisory as sv
 from supervisory.cases import lorenz as L, pendulum as Pd

@@ -1,4 +1,4 @@
-"""Relay oscillator benchmark (issue 5, item 13): is the run time linear in the number of switches?
+"""Relay oscillator benchmark (docs/numerics.md, "Long runs"): is the run time linear in the number of switches?
 
 Two scalar linear modes x' = ±10 x between χ0 = 1/2 and Δ1 = 1: switch j at t_j = j ln2/10.
 Runs N and 10 N switches (metrics only, keep_log=False) on each engine and prints the time per

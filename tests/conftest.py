@@ -7,7 +7,7 @@ import os
 import pytest
 from hypothesis import HealthCheck, Phase, settings
 
-#: every engine the reliability tests (issue 5) are parametrised over
+#: every engine the reliability tests (docs/testing.md) are parametrised over
 ENGINES = ("scipy", "numba")
 
 # Deterministic profile for CI: derandomized, no deadline (the first numba call compiles), no database.

@@ -1,4 +1,4 @@
-"""Certificates along simulated pendulum-observer runs (issue 4's numbers).
+"""Certificates along simulated pendulum-observer runs (docs/pendulum.md).
 
 P_i from the Lyapunov equation of each gain, α_i from the closed-loop eigenvalues
 (``supervisory.analysis.observers``, method "shifted"); the Theorem 1 bound is evaluated

@@ -1,4 +1,4 @@
-"""Runtime failures end with a documented status (issue 5, items 10-12), on every engine."""
+"""Runtime failures end with a documented status (docs/numerics.md, "Run statuses"), on every engine."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``supervisory.core.fingerprint``: a digest of everything that determines a function's numbers (issue 11, D2).
+"""``supervisory.core.fingerprint``: a digest of everything that determines a function's numbers (docs/sweeps.md).
 
 Each test changes one thing a function depends on (code, nested code, a closure value, a
 global's value, a default, a called function's global, a numba function's Python code, a

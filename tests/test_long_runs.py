@@ -1,4 +1,4 @@
-"""Long runs (issue 5, item 13): a relay oscillator with many switches, on every engine.
+"""Long runs (docs/numerics.md, "Long runs"): a relay oscillator with many switches, on every engine.
 
 Two scalar linear modes, ``x' = 10 x`` below ``Δ1 = 1`` and ``x' = -10 x`` above, with
 ``χ0 = 1/2`` and ``x0 = 1/2``: every half period lasts ``h = ln 2 / 10`` and the j-th switch

@@ -1,4 +1,4 @@
-"""Short features inside a step (issue 11, D1): dense-output consistency and declared breakpoints.
+"""Short features inside a step (docs/numerics.md, "Dense output consistency", "Declared breakpoints"): dense-output consistency and declared breakpoints.
 
 The family: ``x' = a x + d(t)`` with ``a = -0.2`` ("slow", interval 0) and ``a = -2`` ("fast",
 interval 1), ``s = |x|``, ``Δ_1 = 0.3``, entry ratio 0.5 (``χ_0 = 0.15``), ``x(0) = 0.1``, and a

@@ -1,4 +1,4 @@
-"""Event-detection traps (issue 5, items 1-9), on every engine.
+"""Event-detection traps (docs/numerics.md, "The cases, one by one"), on every engine.
 
 Every reference time below comes from a closed form: scalar linear modes
 (``x(t) = x_j e^{a (t - t_j)}``), or modes that all share one flow that is an

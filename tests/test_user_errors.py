@@ -1,4 +1,4 @@
-"""User functions that go wrong after the start (issue 11, D4, D7-D9, D11), on every engine.
+"""User functions that go wrong after the start (docs/numerics.md, "Run statuses"; docs/engines.md), on every engine.
 
 * D4: a result whose length differs from the probe at ``(t0, x0)`` ends the run with status
   ``user_error`` naming the function, the mode, the time and both lengths: never a crash, a
