@@ -96,6 +96,7 @@ def test_engine_stamp_covers_every_compiled_source():
     numba_dir = SRC / "engine" / "numba"
     want = {str(p) for p in numba_dir.glob("*.py")} | {str(SRC / "engine" / f)
                                                        for f in ("logic.py", "tableaux.py", "dense_check.py")}
+    want.add(str(SRC / "core" / "supervisors.py"))  # the supervisor kinds the rules compile in
     assert {str(Path(p).resolve()) for p in primitives.STAMP_SOURCES} == {str(Path(p).resolve()) for p in want}
     h = hashlib.sha256()
     for p in primitives.STAMP_SOURCES:

@@ -28,6 +28,7 @@ from .partition import Partition
 __all__ = ["HysteresisSupervisor", "DwellTimeSupervisor", "FixedMode", "Supervisor", "SupervisorSpec"]
 
 KIND_FIXED, KIND_HYSTERESIS, KIND_DWELL = 0, 1, 2
+"""``SupervisorSpec.kind``: the one definition, read by the engines' rules (``engine/logic.py``)."""
 
 Dwell = Union[float, Sequence[float], Callable[[int, float], float]]
 

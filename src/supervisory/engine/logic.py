@@ -19,11 +19,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
+from ..core.supervisors import KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS  # noqa: F401 (the spec's kinds; compiled in)
 
-KIND_FIXED = 0
-KIND_HYSTERESIS = 1
-KIND_DWELL = 2
 NO_TARGET = -1
 
 

@@ -79,7 +79,8 @@ def _stamp_sources() -> tuple[str, ...]:
     here = os.path.dirname(os.path.abspath(__file__))
     engine = os.path.dirname(here)
     own = sorted(os.path.join(here, f) for f in os.listdir(here) if f.endswith(".py"))
-    return tuple(own) + tuple(os.path.join(engine, f) for f in ("tableaux.py", "logic.py", "dense_check.py"))
+    shared = [os.path.join(engine, f) for f in ("tableaux.py", "logic.py", "dense_check.py")]
+    return tuple(own) + tuple(shared) + (os.path.join(os.path.dirname(engine), "core", "supervisors.py"),)
 
 
 STAMP_SOURCES = _stamp_sources()
@@ -102,7 +103,7 @@ numba's disk cache checks only the source file of the cached function itself, so
 an edit of ``kernel.py`` would leave the cached ``simulate_core`` of ``loop.py``
 (with the old step kernel inlined) in use.  Every cached engine function is
 therefore stamped with this hash of every module of this package and of
-``tableaux.py``, ``logic.py`` and ``dense_check.py`` (:func:`stamped`)."""
+``tableaux.py``, ``logic.py``, ``dense_check.py`` and ``core/supervisors.py`` (:func:`stamped`)."""
 
 
 def stamped(disp):
