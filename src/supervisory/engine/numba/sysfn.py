@@ -23,6 +23,7 @@ from numba import types
 from ...errors import ConfigError
 from .. import frozen
 from ..problem import Problem
+from . import rewrite
 from .primitives import (
     ENGINE_STAMP, FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, KIND_DWELL, SYSFN_SIG, norm2, raised_code,
 )
@@ -91,21 +92,44 @@ def _cache_identity(fn):
     return h.hexdigest()
 
 
-def _jitted(fn):
+def _jitted(fn, py=None):
     """A fresh numba dispatcher of ``fn`` (of its ``py_func`` for a dispatcher the user compiled).
 
     Fresh, so that it freezes the current values of the globals and closure cells (a user's own
     dispatcher may hold a copy compiled with older ones); cached on disk only when that is safe
     (numba's index key covers the code and closure values, the source file stamp the rest, see
-    :func:`_cache_identity`).
+    :func:`_cache_identity`).  ``py``: compile this Python function instead, with ``fn``'s options
+    (the tuple-returning rewrite of :mod:`.rewrite`).
     """
     from numba.core.registry import CPUDispatcher
 
     if isinstance(fn, CPUDispatcher):
-        py = fn.py_func
+        py = fn.py_func if py is None else py
         opts = {k: v for k, v in fn.targetoptions.items() if k in ("fastmath", "error_model", "boundscheck", "nogil")}
         return nb.njit(cache=_cache_identity(py) is not None, **opts)(py)
-    return nb.njit(cache=_cache_identity(fn) is not None)(fn)
+    py = fn if py is None else py
+    return nb.njit(cache=_cache_identity(py) is not None)(py)
+
+
+def _python_function(fn):
+    from numba.core.registry import CPUDispatcher
+
+    return fn.py_func if isinstance(fn, CPUDispatcher) else fn
+
+
+def _as_tuples(fn, argtypes):
+    """The dispatcher and return type of ``fn`` rewritten to return tuples (:mod:`.rewrite`), or ``None``."""
+    alt = rewrite.tuple_returns(_python_function(fn))
+    if alt is None:
+        return None
+    try:
+        disp = _jitted(fn, alt)
+        disp.compile(argtypes)
+        rt = disp.overloads[tuple(argtypes)].signature.return_type
+    except Exception:  # not compilable as a tuple (e.g. an entry is an array): the function as written
+        return None
+    vk = _vector_kind(rt)
+    return (disp, rt) if vk is not None and vk[0] == "tuple" else None
 
 
 def _vector_kind(rt):
@@ -121,8 +145,15 @@ def _compile_user(fn, argtypes, field, want_array=True):
     """Compile one user function for ``argtypes``; ``ConfigError`` naming ``field`` if numba cannot.
 
     Returns ``(dispatcher, return_type)``.  Vector results may be 1-D arrays or
-    tuples of numbers; tuples need no heap allocation, so they are the fast choice.
+    tuples of numbers; tuples need no heap allocation, so they are the fast choice: a function
+    whose every ``return`` is one ``np.array([...])`` literal is compiled as returning a tuple
+    (:func:`.rewrite.tuple_returns`, the same numbers), and one that still returns an array gets an
+    :class:`.rewrite.AllocationWarning` (once).
     """
+    if want_array:
+        fast = _as_tuples(fn, argtypes)
+        if fast is not None:
+            return fast
     try:
         disp = _jitted(fn)
         disp.compile(argtypes)
@@ -140,9 +171,12 @@ def _compile_user(fn, argtypes, field, want_array=True):
             f"Python callables",
         ) from None
     if want_array:
-        if _vector_kind(rt) is None:
+        vk = _vector_kind(rt)
+        if vk is None:
             raise ConfigError(field, f"must return a 1-D float array or a tuple of numbers for the numba engine, "
                                      f"returns {rt}; use engine='scipy' otherwise")
+        if vk[0] == "array" and fn is not _no_disturbance:
+            rewrite.allocation_notice(field, _python_function(fn))
     elif not isinstance(rt, (types.Float, types.Integer)):
         raise ConfigError(field, f"must return a number for the numba engine, returns {rt}")
     return disp, rt

@@ -1,0 +1,170 @@
+"""Natural numpy code at tuple speed: ``return np.array([a, b, c])`` compiled as ``return (a, b, c)``.
+
+On the numba engine a user function that returns a new array allocates it on every evaluation
+(numba's runtime, reference counting, the heap), about 3× the cost of the whole Lorenz step; a
+tuple of numbers lives in registers.  Most numpy-style modes build their result as one literal,
+``np.array([...])`` (or ``np.asarray``, ``numpy.array``, with ``dtype=float``), so
+:func:`tuple_returns` rewrites exactly that shape: every ``return`` of the function must be such a
+literal of the same length, with no ``*`` entries.  The rewritten function has the same code
+otherwise, the same globals, closure cells and defaults, so it computes the same numbers: the
+engine copies each entry into its state either way (docs/engines.md, "Writing modes for the numba
+engine").  Anything else is left as written, and :func:`allocation_notice` says once per
+function what it costs and how to write it instead.
+"""
+
+from __future__ import annotations
+
+import ast
+import inspect
+import textwrap
+import types as pytypes
+import warnings
+
+import numpy as np
+
+_FLOAT_DTYPES = {"float", "np.float64", "numpy.float64", "np.double", "numpy.double", "float64"}
+
+
+class AllocationWarning(UserWarning):
+    """A user function returns a new array on every evaluation on the numba engine (slow, but correct)."""
+
+
+def _is_numpy_array_call(node: ast.AST, fn_globals: dict) -> bool:
+    """``node`` is ``np.array(<list or tuple literal>)`` (or ``asarray``; at most ``dtype=`` a float type)."""
+    if not (isinstance(node, ast.Call) and len(node.args) == 1 and isinstance(node.args[0], (ast.List, ast.Tuple))):
+        return False
+    f = node.func
+    if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.attr in ("array", "asarray"):
+        if fn_globals.get(f.value.id) is not np:
+            return False
+    elif isinstance(f, ast.Name):
+        if fn_globals.get(f.id) not in (np.array, np.asarray):
+            return False
+    else:
+        return False
+    for kw in node.keywords:
+        if kw.arg != "dtype" or ast.unparse(kw.value) not in _FLOAT_DTYPES:
+            return False
+    return not any(isinstance(e, ast.Starred) for e in node.args[0].elts)
+
+
+class _Returns(ast.NodeVisitor):
+    """The ``return`` statements of one function body (not of functions or lambdas nested in it)."""
+
+    def __init__(self):
+        self.found: list[ast.Return] = []
+
+    def visit_Return(self, node):
+        self.found.append(node)
+
+    def visit_FunctionDef(self, node):  # nested: not ours
+        pass
+
+    visit_AsyncFunctionDef = visit_FunctionDef
+    visit_Lambda = visit_FunctionDef
+    visit_ClassDef = visit_FunctionDef
+
+
+def tuple_returns(fn):
+    """``fn`` with every ``return np.array([...])`` turned into ``return (...)``, or ``None`` if not that shape.
+
+    ``fn`` is a plain Python function (a numba dispatcher's ``py_func``).  ``None`` when its source
+    is not available, when any ``return`` is not such a literal, when the literals differ in
+    length, or when the function is a generator or has nested functions (their closures could not
+    be rebuilt exactly).
+    """
+    if not isinstance(fn, pytypes.FunctionType):
+        return None
+    code = fn.__code__
+    if code.co_flags & (inspect.CO_GENERATOR | inspect.CO_COROUTINE | inspect.CO_ASYNC_GENERATOR):
+        return None
+    if any(isinstance(c, pytypes.CodeType) for c in code.co_consts):
+        return None
+    try:
+        src = textwrap.dedent(inspect.getsource(fn))
+        tree = ast.parse(src)
+    except (OSError, TypeError, SyntaxError, IndentationError):
+        return None
+    if len(tree.body) != 1 or not isinstance(tree.body[0], ast.FunctionDef) or tree.body[0].name != fn.__name__:
+        return None  # a lambda, or source that is not this one function
+    fdef = tree.body[0]
+    visitor = _Returns()
+    for stmt in fdef.body:
+        visitor.visit(stmt)
+    rets = visitor.found
+    if not rets or not all(r.value is not None and _is_numpy_array_call(r.value, fn.__globals__) for r in rets):
+        return None
+    if len({len(r.value.args[0].elts) for r in rets}) != 1 or len(rets[0].value.args[0].elts) == 0:
+        return None
+    for r in rets:
+        r.value = ast.Tuple(elts=r.value.args[0].elts, ctx=ast.Load())
+    fdef.decorator_list = []
+    free = code.co_freevars
+    # the free variables become free again inside an enclosing function of the same names
+    outer = ast.FunctionDef(name="_supervisory_outer", args=ast.arguments(
+        posonlyargs=[], args=[ast.arg(arg=v) for v in free], kwonlyargs=[], kw_defaults=[], defaults=[]),
+        body=[fdef, ast.Return(value=ast.Name(id=fn.__name__, ctx=ast.Load()))], decorator_list=[], returns=None)
+    if "type_params" in ast.FunctionDef._fields:  # Python >= 3.12
+        outer.type_params = []
+    module = ast.Module(body=[outer], type_ignores=[])
+    ast.fix_missing_locations(module)
+    ast.increment_lineno(module, code.co_firstlineno - 1)
+    try:
+        mcode = compile(module, code.co_filename, "exec")
+    except (SyntaxError, ValueError):
+        return None
+    outer_code = next(c for c in mcode.co_consts if isinstance(c, pytypes.CodeType))
+    new_code = next(c for c in outer_code.co_consts if isinstance(c, pytypes.CodeType) and c.co_name == fn.__name__)
+    if set(new_code.co_freevars) != set(free):
+        return None
+    cells = dict(zip(free, fn.__closure__ or ()))
+    closure = tuple(cells[v] for v in new_code.co_freevars) or None
+    new = pytypes.FunctionType(new_code, fn.__globals__, fn.__name__, fn.__defaults__, closure)
+    new.__kwdefaults__ = fn.__kwdefaults__
+    new.__qualname__ = fn.__qualname__ + ".as_tuple"  # its own entries in numba's disk cache
+    new.__module__ = fn.__module__
+    new.__doc__ = fn.__doc__
+    return new
+
+
+_ALLOCATING = {"array", "asarray", "empty", "zeros", "ones", "full", "copy", "concatenate", "stack", "hstack",
+               "vstack", "dot", "empty_like", "zeros_like", "ones_like", "full_like", "linspace", "arange"}
+_NOTICED: set = set()
+
+
+def allocates(fn) -> bool:
+    """Whether ``fn``'s source builds an array: a call of a numpy constructor, ``@``, or arithmetic on ``x``.
+
+    (A function returning a constant array it does not build costs no allocation: no notice.)
+    """
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(fn)))
+    except (OSError, TypeError, SyntaxError, IndentationError):
+        return True
+    g = getattr(fn, "__globals__", {})
+    args = {a.arg for a in tree.body[0].args.args} if tree.body and isinstance(tree.body[0], ast.FunctionDef) else set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            f = node.func
+            if isinstance(f, ast.Attribute) and f.attr in _ALLOCATING:
+                return True
+            if isinstance(f, ast.Name) and g.get(f.id) is not None and getattr(g[f.id], "__name__", "") in _ALLOCATING:
+                return True
+        if isinstance(node, ast.BinOp) and (isinstance(node.op, ast.MatMult) or any(
+                isinstance(side, ast.Name) and side.id in args for side in (node.left, node.right))):
+            return True
+    return False
+
+
+def allocation_notice(field: str, fn) -> None:
+    """Warn once per function that ``field`` returns a new array on every evaluation (and how to avoid it)."""
+    key = (field, getattr(fn, "__code__", None) or id(fn))
+    if key in _NOTICED or not allocates(fn):
+        return
+    _NOTICED.add(key)
+    warnings.warn(
+        f"{field} returns a new array on every evaluation: on the numba engine that costs about 3x the run time "
+        f"of the same function returning a tuple (Lorenz benchmark, benchmarks/numpy_style.py). Return the "
+        f"values as `return (a, b, c)`, or build the result as one literal `return np.array([a, b, c])`, which "
+        f"the engine compiles as a tuple (docs/engines.md, 'Writing modes for the numba engine').",
+        AllocationWarning, stacklevel=2)

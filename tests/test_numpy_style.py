@@ -1,0 +1,107 @@
+"""Natural numpy code on the numba engine: ``return np.array([...])`` runs as a tuple, other arrays get a notice.
+
+The reference is the case study's own tuple-returning Lorenz functions (cases/lorenz.py): the
+same modes written with ``np.array`` literals (tests/numpy_style_lorenz.py) must give the very
+same run, to the last bit, and must not be reported as allocating; the same modes filling a new
+array entry by entry still give the same run but are reported once per function.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numba as nb
+import numpy as np
+import pytest
+
+import supervisory as sv
+from numpy_style_lorenz import lorenz_numpy
+from supervisory.cases import lorenz as L
+from supervisory.engine.numba.rewrite import AllocationWarning, allocates, tuple_returns
+
+
+def _run(system, T=4.0):
+    sup = L.lorenz_supervisors(0.99)["supervisory"]
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        r = sv.simulate(system, sup, L.initial_state("ic7"), (0.0, T), engine="numba", rtol=1e-9, atol=1e-12)
+    return r, [x for x in w if issubclass(x.category, AllocationWarning)]
+
+
+def _same(a, b):
+    for k in ("t", "x", "y", "s"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    assert np.array_equal(a.switches.t, b.switches.t)
+    assert {k: np.float64(v).tobytes() for k, v in a.metrics.items()} == \
+           {k: np.float64(v).tobytes() for k, v in b.metrics.items()}
+    assert (a.n_steps, a.n_rhs, a.status) == (b.n_steps, b.n_rhs, b.status)
+
+
+@pytest.mark.parametrize("disturbed", [False, True])
+def test_array_literals_give_the_tuple_run_without_notice(disturbed):
+    ref, _ = _run(L.lorenz_system(disturbed))
+    got, notices = _run(lorenz_numpy("literal", disturbed))
+    _same(ref, got)
+    assert ref.metrics["n_switches"] > 5
+    assert notices == []
+
+
+def test_filled_arrays_give_the_same_run_and_one_notice_per_function():
+    ref, _ = _run(L.lorenz_system(True))
+    system = lorenz_numpy("buffer", True)
+    got, notices = _run(system)
+    _same(ref, got)
+    fields = sorted(str(n.message).split(" returns ")[0] for n in notices)
+    assert fields == sorted(["system.output", "system.disturbance", "system.modes['cancellation'].rhs",
+                             "system.modes['cancellation'].control", "system.modes['linear'].rhs",
+                             "system.modes['linear'].control", "system.modes['no_control'].rhs"])
+    _, again = _run(system)
+    assert again == []  # once per function
+
+
+def test_rewrite_keeps_closures_globals_and_defaults():
+    scale = 3.0
+
+    def f(t, x, d, k=2.0):
+        if t > 1.0:
+            return np.array([scale * x[0], k * math.cos(t)])
+        return np.array((x[0] + scale, k), dtype=float)
+
+    g = tuple_returns(f)
+    x = np.array([0.5])
+    for t in (0.0, 2.0):
+        assert g(t, x, None) == tuple(f(t, x, None))
+    assert tuple_returns(nb.njit(f).py_func) is not None
+
+
+@pytest.mark.parametrize("src", [
+    "def f(x):\n    return np.array([x[0], x[1]]) if x[0] > 0 else np.array([x[0]])\n",  # not a literal return
+    "def f(x):\n    if x[0] > 0:\n        return np.array([x[0], x[1]])\n    return np.array([x[0]])\n",  # lengths
+    "def f(x):\n    return np.array([*x])\n",  # starred
+    "def f(x):\n    return np.array([x[0], x[1]], dtype=np.int64)\n",  # not a float dtype
+    "def f(x):\n    y = np.empty(2)\n    return y\n",
+    "def f(x):\n    def g():\n        return 1.0\n    return np.array([g(), x[0]])\n",  # nested function
+])
+def test_rewrite_refuses_other_shapes(src, tmp_path):
+    path = tmp_path / "mod.py"
+    path.write_text("import numpy as np\n" + src)
+    ns = {}
+    exec(compile(path.read_text(), str(path), "exec"), ns)
+    import linecache
+
+    linecache.checkcache(str(path))
+    assert tuple_returns(ns["f"]) is None
+
+
+def test_a_constant_array_is_not_an_allocation():
+    const = np.zeros(3)
+
+    def d(t):
+        return const
+
+    def y(x):
+        return x * 2.0
+
+    assert not allocates(d)
+    assert allocates(y)
