@@ -22,6 +22,8 @@ __all__ = [
     "IntervalVerdict",
     "Assumption2Report",
     "check_assumption2",
+    "active_outputs",
+    "check_assumption2_local",
 ]
 
 
@@ -33,6 +35,10 @@ class IntervalVerdict:
     ----------
     q, mode
         Interval index and mode ``θ_q``.
+    active, domain
+        Only from :func:`check_assumption2_local`: the output norms ``[lo, hi]`` at which the
+        hysteresis supervisor (28) can have ``θ_q`` active, and the largest output norm up to
+        which the mode's estimate is valid (``inf``: global); ``nan`` otherwise.
     lower, upper
         ``Δ_q`` and ``Δ_{q+1}`` (``inf`` for ``q = M``).
     overshoot
@@ -63,6 +69,8 @@ class IntervalVerdict:
     dwell_sup: float
     ok: bool
     reasons: tuple[str, ...]
+    active: tuple[float, float] = (math.nan, math.nan)
+    domain: float = math.nan
 
     def as_dict(self) -> dict[str, Any]:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
@@ -200,3 +208,65 @@ def check_assumption2(partition: Partition, bounds: Mapping[str, KLBound], dwell
         all_reasons.append(f"T_min = {t_min} is not > 0")
     holds = not all_reasons
     return Assumption2Report(holds, tuple(verdicts), t_min, tuple(all_reasons))
+
+
+def active_outputs(partition: Partition, q: int) -> tuple[float, float]:
+    """The output norms at which the hysteresis supervisor (28) can have interval ``q`` active.
+
+    Interval ``q`` is entered in its band ``[Δ_q, χ_q)`` (or at the start, anywhere in
+    ``[Δ_q, Δ_{q+1})``) and left when ``s`` rises to ``Δ_{q+1}`` or falls below ``χ_{q-1}``, so
+    ``θ_q`` runs while ``s ∈ [χ_{q-1}, Δ_{q+1}]`` (``[0, Δ_1]`` for ``q = 0``,
+    ``[χ_{M-1}, ∞)`` for ``q = M``).  This is the set of the paper's Remark after Theorem 2
+    (``rmk50``): the mode's estimate is needed only there.
+    """
+    M = partition.M
+    lo = 0.0 if q == 0 else float(partition.entry[q - 1])
+    hi = math.inf if q == M else float(partition.levels[q + 1])
+    return lo, hi
+
+
+def check_assumption2_local(partition: Partition, bounds: Mapping[str, KLBound],
+                            domains: Mapping[str, float], *, rtol: float = 1e-12) -> Assumption2Report:
+    """Assumption 2 for the hysteresis supervisor (28) with *local* estimates (Remark ``rmk50``).
+
+    The conditions of :func:`check_assumption2` (without dwell times: the hysteresis supervisor
+    has none), plus, per interval ``q``:
+
+    5. the estimate of ``θ_q`` is valid wherever ``θ_q`` can be active: ``domains[θ_q] >= Δ_{q+1}``
+       for ``q < M`` (the mode runs while ``s <= Δ_{q+1}``, see :func:`active_outputs`) and
+       ``domains[θ_M] = inf`` (the top interval is unbounded).
+
+    Parameters
+    ----------
+    partition, bounds
+        As for :func:`check_assumption2`.
+    domains
+        Mode name → the largest output norm ``ε`` such that the mode's estimate holds for
+        trajectories staying in ``{|y| <= ε}`` (``math.inf`` for a global estimate).  A domain
+        given as a set of outputs is the local property Remark ``rmk50`` allows; it is the
+        caller's claim (checked here only against where the mode is active).
+    """
+    if not isinstance(domains, Mapping):
+        raise ConfigError("domains", "must be a mapping mode name -> largest valid output norm")
+    base = check_assumption2(partition, bounds, None, rtol=rtol)
+    verdicts = []
+    all_reasons = list(base.reasons)
+    for v in base.verdicts:
+        if v.mode not in domains:
+            raise ConfigError(f"domains[{v.mode!r}]", "no domain of validity for this mode")
+        dom = float(domains[v.mode])
+        if not dom > 0.0:
+            raise ConfigError(f"domains[{v.mode!r}]", f"must be > 0, got {dom}")
+        act = active_outputs(partition, v.q)
+        extra = []
+        if dom < act[1] * (1.0 - rtol):
+            extra.append(
+                f"the estimate of {v.mode} holds only for |y| <= {dom:g} but θ_{v.q} is active up to "
+                f"{'∞' if not math.isfinite(act[1]) else f'{act[1]:g}'}"
+            )
+        reasons = tuple(v.reasons) + tuple(extra)
+        all_reasons += [f"interval {v.q} ({v.mode}): {r}" for r in extra]
+        verdicts.append(IntervalVerdict(v.q, v.mode, v.lower, v.upper, v.overshoot, v.next_level, v.entry,
+                                        v.entry_bound, v.dwell_inf, v.dwell_sup, not reasons, reasons,
+                                        act, dom))
+    return Assumption2Report(not all_reasons, tuple(verdicts), base.t_min, tuple(all_reasons))

@@ -2,7 +2,8 @@
 
 :func:`certify` evaluates the bound of Theorem 1, of Theorem 2 or a fixed mode's own estimate
 along a :class:`~supervisory.SimulationResult`, with the margin over time, the smallest margin
-and the violations; :func:`certify_sampled` does so for many initial states.  The bound is
+and the violations; :func:`certify_sampled` does so for many initial states; :func:`certify_batch` checks the
+peak of every run of a :func:`~supervisory.scale.batch.simulate_batch` against the bound.  The bound is
 evaluated whether or not Assumption 2 holds, and the certificate says whether the theorem
 actually guarantees it.
 """
@@ -27,6 +28,7 @@ __all__ = [
     "SampledCertificate",
     "certify_sampled",
     "first_time_below",
+    "certify_batch",
 ]
 
 
@@ -287,3 +289,78 @@ def certify_sampled(system, supervisor, bounds: Mapping[str, KLBound], x0s, t_sp
         raise ConfigError("x0s", "is empty")
     return SampledCertificate(kind, len(s0s), n_viol, float(min_m), float(min_rel), worst,
                               (float(min(s0s)), float(max(s0s))), guaranteed, tuple(bad), tuple(reach))
+
+
+def certify_batch(batch, system, supervisor, bounds: Mapping[str, KLBound], *, gamma: Gain | None = None,
+                  S=0.0, offset=0.0, assumption2: Assumption2Report | None = None,
+                  tol: float = 1e-9) -> SampledCertificate:
+    """Check every run of a batch against the bound of Theorem 1 or 2 at its peak.
+
+    A :class:`~supervisory.scale.batch.BatchResult` keeps no trajectory, only the peak
+    ``max_t |y(t)|`` (maximised on the integrator's dense output).  The bounds of Theorems 1
+    and 2 are ``c(s0) + g(S[d, 0, t])`` with ``g`` non-decreasing and ``S[d, 0, t]``
+    non-decreasing in ``t``, so ``sup_t |y(t)| <= c(s0) + g(S[d, 0, T])`` is what the theorem
+    implies for the peak: for ``d ≡ 0`` this is exactly the pointwise bound; for ``d ≠ 0`` it
+    is weaker than the pointwise check of :func:`certify` (use that one on a few runs).
+
+    Parameters
+    ----------
+    batch
+        The :class:`~supervisory.scale.batch.BatchResult`.
+    system
+        The :class:`~supervisory.SwitchedSystem` (its output gives ``s0 = |h(x0)|``).
+    supervisor
+        :class:`~supervisory.HysteresisSupervisor` (Theorem 2, eq. (29)) or
+        :class:`~supervisory.DwellTimeSupervisor` (Theorem 1, eq. (6a)).
+    bounds
+        Mode name → :class:`KLBound` (all the family's modes).
+    gamma, S
+        The gain and ``S[d, 0, T]`` (a scalar, or one value per run); ``S = 0`` needs no gain.
+    offset
+        A constant (or one per run) added to the bound: the contribution ``max_i γ_i(B_i)`` of
+        modes whose estimates act on a "new disturbance" ``D_i`` bounded by ``B_i`` instead of
+        on ``d`` (Section 5.2 of the paper; zero when every estimate acts on ``d``).
+    assumption2
+        The Assumption 2 report that makes the bound a theorem (``guaranteed``); by default
+        :func:`~supervisory.analysis.assumption2.check_assumption2` on the partition (with the
+        dwell time for Theorem 1).
+    tol
+        Absolute tolerance for a violation.
+
+    Returns
+    -------
+    SampledCertificate
+        ``kind`` is ``"theorem1"`` or ``"theorem2"``; margins are ``bound - peak``.
+    """
+    from ..core.supervisors import DwellTimeSupervisor, HysteresisSupervisor
+
+    x0 = np.asarray(batch.x0, dtype=float)
+    peaks = np.asarray(batch.metrics["peak_y"], dtype=float)
+    n = x0.shape[0]
+    if n == 0:
+        raise ConfigError("batch", "has no runs")
+    s0 = np.array([float(np.linalg.norm(np.asarray(system.output(x), dtype=float))) for x in x0])
+    Sa = np.broadcast_to(np.asarray(S, dtype=float), (n,))
+    off = np.broadcast_to(np.asarray(offset, dtype=float), (n,))
+    if np.any(Sa > 0) and gamma is None:
+        raise ConfigError("gamma", "a disturbed batch (S > 0) needs the gain gamma")
+    g = gamma if np.any(Sa > 0) else None
+    if isinstance(supervisor, HysteresisSupervisor):
+        kind = "theorem2"
+        bound = np.array([theorem2_bound(a, b, supervisor.partition, bounds, g) for a, b in zip(s0, Sa)])
+        rep = assumption2 if assumption2 is not None else check_assumption2(supervisor.partition, bounds, None)
+    elif isinstance(supervisor, DwellTimeSupervisor):
+        kind = "theorem1"
+        bound = np.array([theorem1_bound(a, b, supervisor.partition, bounds, g) for a, b in zip(s0, Sa)])
+        rep = assumption2 if assumption2 is not None else check_assumption2(supervisor.partition, bounds,
+                                                                           supervisor.dwell)
+    else:
+        raise ConfigError("supervisor", f"certify_batch needs a supervisor with a theorem, got {type(supervisor).__name__}")
+    bound = bound + off
+    margin = bound - peaks
+    j = int(np.argmin(margin))
+    rel = np.where(bound > 0, margin / np.where(bound > 0, bound, 1.0), np.inf)
+    status = np.asarray(batch.status).astype(str)
+    bad = tuple((int(i), str(status[i])) for i in np.nonzero(status != "completed")[0])
+    return SampledCertificate(kind, int(n), int(np.count_nonzero(margin < -tol)), float(margin[j]),
+                              float(np.min(rel)), j, (float(s0.min()), float(s0.max())), bool(rep.holds), bad)
