@@ -215,24 +215,36 @@ class AttractorEstimate:
                     t_transient=self.t_transient, t_long=self.t_long, n_samples=self.n_samples)
 
 
-def attractor_sphere(params: Mapping[str, float] | None = None, *, x0=(0.1, 0.0, 0.0), t_transient: float = 50.0,
-                     t_long: float = 500.0, dt: float = 0.005, ball: AbsorbingBall | None = None) -> AttractorEstimate:
-    """Bounding sphere of the attractor from one long trajectory (scipy DOP853, rtol 1e-10).
+def attractor_sphere(params: Mapping[str, float] | None = None, *, x0=(0.1, 0.0, 0.0), n_starts: int = 6,
+                     t_transient: float = 50.0, t_long: float = 500.0, dt: float = 0.005, seed: int = 0,
+                     ball: AbsorbingBall | None = None) -> AttractorEstimate:
+    """Bounding sphere of the attractor from long trajectories (scipy DOP853, rtol 1e-10).
 
-    The samples ``t ∈ [t_transient, t_transient + t_long]`` every ``dt`` approximate the attractor;
-    the sphere contains them all (it is an estimate of the attractor's size, not a bound).
+    ``n_starts`` trajectories (``x0`` and further starts uniform in the absorbing ball), each
+    sampled every ``dt`` on ``[t_transient, t_transient + t_long/n_starts]``, approximate the
+    attractor; the sphere contains all samples.  It is an *estimate* of the attractor's size,
+    not a bound: rare excursions of other trajectories reach a few per cent beyond a sphere
+    fitted to a finite sample (tests/test_lorenz_analysis.py measures this).
     """
     from scipy.integrate import solve_ivp
 
     p = _params(params)
     s, r, b = float(p["sigma"]), float(p["rho"]), float(p["beta"])
     ball = ball or absorbing_ball(p)
-    tt = np.arange(t_transient, t_transient + t_long + 0.5 * dt, dt)
-    sol = solve_ivp(_lorenz_rhs(s, r, b), (0.0, tt[-1]), list(map(float, x0)), method="DOP853", t_eval=tt,
-                    rtol=1e-10, atol=1e-12)
-    if not sol.success:
-        raise ConfigError("attractor", f"integration failed: {sol.message}")
-    X = sol.y.T
+    n_starts = max(1, int(n_starts))
+    seg = float(t_long) / n_starts
+    tt = np.arange(t_transient, t_transient + seg + 0.5 * dt, dt)
+    starts = [np.asarray(x0, dtype=float)]
+    if n_starts > 1:
+        starts += list(sample_initial_states(n_starts - 1, ball, seed=seed)[:, 3:])
+    parts = []
+    for u0 in starts:
+        sol = solve_ivp(_lorenz_rhs(s, r, b), (0.0, tt[-1]), list(map(float, u0)), method="DOP853", t_eval=tt,
+                        rtol=1e-10, atol=1e-12)
+        if not sol.success:
+            raise ConfigError("attractor", f"integration failed: {sol.message}")
+        parts.append(sol.y.T)
+    X = np.vstack(parts)
     sph = bounding_sphere(X)
     ratio = float(np.sqrt(np.max(ball.V(X)))) / ball.radius
     shifted = X - np.array([0.0, 0.0, r])
