@@ -73,7 +73,11 @@ class IntervalVerdict:
     domain: float = math.nan
 
     def as_dict(self) -> dict[str, Any]:
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+        d = {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+        if math.isnan(self.domain):  # only check_assumption2_local fills them: keep other reports unchanged
+            d.pop("active")
+            d.pop("domain")
+        return d
 
 
 @dataclass(frozen=True)
