@@ -354,3 +354,21 @@ def test_lorenz_analysis_is_json_friendly():
     with pytest.raises(Exception):
         a.eps = 2.0  # frozen
     assert isinstance(a.estimates["linear"].kl, ExponentialKL)
+
+
+def test_no_common_quadratic_lyapunov_function_over_the_attractor_box():
+    """Why (37) needs D: LMI (31) for the frozen Jacobians A + N(m) at the attractor box's vertices is infeasible."""
+    import itertools
+
+    from supervisory.analysis.observers import solve_lmi9
+
+    A = la.lorenz_matrices()["linear"]
+
+    def J(m):
+        x, y, z = m
+        return A + np.array([[0, 0, 0], [-z, 0, -x], [y, x, 0]])
+
+    box = ((-20.0, 20.0), (-27.0, 27.0), (0.0, 48.0))
+    assert not solve_lmi9([J(m) for m in itertools.product(*box)], 1e-3).feasible
+    small = ((-5.0, 5.0), (-5.0, 5.0), (20.0, 30.0))  # the same LMI is feasible near the fixed points' height
+    assert solve_lmi9([J(m) for m in itertools.product(*small)], 1e-3).feasible
