@@ -17,6 +17,7 @@ from supervisory.analysis.absorbing import ComparisonBound, bounding_sphere
 from supervisory.analysis.assumption2 import active_outputs, check_assumption2_local
 from supervisory.analysis.estimates import ExponentialKL
 from supervisory.cases import lorenz as lc
+from supervisory.core.supervisors import HysteresisSupervisor
 from supervisory.errors import ConfigError
 from supervisory.paper import lorenz_analysis as la
 
@@ -372,3 +373,35 @@ def test_no_common_quadratic_lyapunov_function_over_the_attractor_box():
     assert not solve_lmi9([J(m) for m in itertools.product(*box)], 1e-3).feasible
     small = ((-5.0, 5.0), (-5.0, 5.0), (20.0, 30.0))  # the same LMI is feasible near the fixed points' height
     assert solve_lmi9([J(m) for m in itertools.product(*small)], 1e-3).feasible
+
+
+def test_d_only_violation_is_real_on_the_scipy_engine(est):
+    """The worst violation of (29)-on-d found by the batch (numba) is reproduced pointwise by the scipy engine."""
+    from supervisory.analysis.certificates import certify
+    from supervisory.simulation import simulate
+
+    part = la.nearest_partition(lc.lorenz_partition(0.99), est)
+    res = la.theorem2_certificates(part, est, n_runs=1000, t_final=20.0, seed=0)
+    worst = res["none"]["eq29_d_only"]["worst_run"]
+    x0 = la.sample_initial_states(1000, la.absorbing_ball(), seed=0)[worst]
+    sup = HysteresisSupervisor(part)
+    r = simulate(lc.lorenz_system(False), sup, x0, (0.0, 20.0), engine="scipy", rtol=1e-10, atol=1e-12,
+                 n_samples=8001)
+    c = certify(r, {m: e.kl for m, e in est.items()}, sup, disturbance=None)
+    assert not c.ok and c.min_margin < -10.0  # the chaotic no-control error really exceeds β̄(|e0|, 0)
+    assert float(np.max(r.s)) <= res["none"]["a_priori"]["bound"]
+
+
+def test_lyapunov_variant_of_the_iss_estimate():
+    from supervisory.analysis.lti import lti_iss_estimate
+
+    A = la.lorenz_matrices()["no_control"]
+    ly = lti_iss_estimate(A, method="lyapunov")
+    lmi = lti_iss_estimate(A, method="lmi")
+    # shifted Lyapunov equation: AᵀP + PA + aP = -I exactly
+    L = A.T @ ly.P + ly.P @ A + ly.decay * ly.P
+    np.testing.assert_allclose(L, -np.eye(3), atol=1e-9)
+    assert ly.residual == pytest.approx(-1.0, abs=1e-9)
+    assert lmi.condition <= ly.condition * (1 + 1e-6)  # the LMI minimises κ(P) at the same decay
+    with pytest.raises(ConfigError):
+        lti_iss_estimate(A, decay=2.5)  # beyond 2σ_min = 2
