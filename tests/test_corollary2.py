@@ -14,7 +14,7 @@ from supervisory.analysis.theorems import corollary2_check
 from supervisory.cases import pendulum as pc
 from supervisory.core.partition import Partition
 from supervisory.core.supervisors import HysteresisSupervisor
-from supervisory.paper import pendulum_certificates as pcert
+from supervisory.analysis import pendulum_study as pcert
 
 
 def _two_mode(k_up, r_up, k_lo, r_lo, d1=1.0):

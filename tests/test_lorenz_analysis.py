@@ -19,7 +19,8 @@ from supervisory.analysis.estimates import ExponentialKL
 from supervisory.cases import lorenz as lc
 from supervisory.core.supervisors import HysteresisSupervisor
 from supervisory.errors import ConfigError
-from supervisory.paper import lorenz_analysis as la
+from supervisory.analysis import lorenz_estimates as le
+from supervisory.analysis import lorenz_study as la
 
 S, R_, B = 10.0, 28.0, 8.0 / 3.0
 C = S + R_
@@ -37,7 +38,7 @@ def _d41(t):
 
 @pytest.fixture(scope="module")
 def ball():
-    return la.absorbing_ball()
+    return le.absorbing_ball()
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +50,7 @@ def attractor_points():
 
 @pytest.fixture(scope="module")
 def est(ball):
-    return la.mode_estimates(ball=ball, eps=1.0)
+    return le.mode_estimates(ball=ball, eps=1.0)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -95,21 +96,21 @@ def test_ball_radius_is_the_max_of_V_on_the_ellipsoid(ball):
 
 
 def test_disturbed_comparison_inequality_holds_pointwise():
-    bd = la.absorbing_ball(disturbance_sup=la.DISTURBANCE_SUP)
+    bd = le.absorbing_ball(disturbance_sup=le.DISTURBANCE_SUP)
     a, b = bd.comparison.a, bd.comparison.b
     rhs = lc.lorenz_system(True).modes["no_control"].rhs
     rng = np.random.default_rng(5)
     for _ in range(200):
         m = np.array([0, 0, C]) + rng.normal(scale=40.0, size=3)
         d = rng.normal(size=3)
-        d *= la.DISTURBANCE_SUP * rng.random() / np.linalg.norm(d)
+        d *= le.DISTURBANCE_SUP * rng.random() / np.linalg.norm(d)
         f = np.asarray(rhs(0.0, np.concatenate([m, m]), d))[:3]
         V = float(np.sum((m - [0, 0, C]) ** 2))
         Vdot = 2 * float(np.dot(m - [0, 0, C], f))
         assert Vdot <= -a * V + b + 1e-8
     # the bound on |d(t)| of (41)
     t = np.linspace(0, 200, 200001)
-    assert max(np.linalg.norm(_d41(tt)) for tt in t[::50]) <= la.DISTURBANCE_SUP
+    assert max(np.linalg.norm(_d41(tt)) for tt in t[::50]) <= le.DISTURBANCE_SUP
 
 
 def test_ball_invariant_and_absorbing_along_long_simulations(ball):
@@ -130,14 +131,14 @@ def test_ball_invariant_and_absorbing_along_long_simulations(ball):
         first = np.nonzero(V <= lvl)[0][0]
         assert t[first] <= cb.entry_time(V[0], lvl) + (t[1] - t[0])
     # the disturbed master from (39) never leaves its ball
-    bd = la.absorbing_ball(disturbance_sup=la.DISTURBANCE_SUP)
+    bd = le.absorbing_ball(disturbance_sup=le.DISTURBANCE_SUP)
     sol = solve_ivp(lambda t, u: _lorenz(t, u, _d41), (0, 60), list(lc.MASTER0), method="DOP853",
                     t_eval=np.linspace(0, 60, 6001), rtol=1e-9, atol=1e-10)
     assert np.max(bd.V(sol.y.T)) <= bd.radius ** 2
 
 
 def test_attractor_sphere_contains_an_independent_trajectory(ball, attractor_points):
-    a = la.attractor_sphere(t_long=300.0, ball=ball)
+    a = le.attractor_sphere(t_long=300.0, ball=ball)
     c = np.asarray(a.sphere.center)
     dist = np.linalg.norm(attractor_points - c, axis=1)
     # another trajectory (LSODA, another start) on the same attractor: within a few per cent of the estimate
@@ -185,12 +186,12 @@ def test_cancellation_estimate_along_simulation(est, disturbed):
 
 
 def test_printed_matrices_and_hurwitz_threshold():
-    mats = la.lorenz_matrices()
+    mats = le.lorenz_matrices()
     A = mats["linear"]
     assert A[1, 0] == pytest.approx(lc.PARAMS["rho"] - lc.PARAMS["alpha"])
     # "A is Hurwitz for α > 27": the 2x2 block has trace -11 and determinant 10 - 10(ρ - α)
     for al, hurwitz in ((27.5, True), (26.5, False)):
-        Aa = la.lorenz_matrices(dict(alpha=al))["linear"]
+        Aa = le.lorenz_matrices(dict(alpha=al))["linear"]
         assert (np.max(np.linalg.eigvals(Aa).real) < 0) == hurwitz
 
 
@@ -214,7 +215,7 @@ def test_lmi_estimates_have_valid_lyapunov_residual(est, mode):
 
 def test_D_identity_norm_identity_and_bounds(ball):
     rhs = lc.lorenz_system(False).modes["linear"].rhs
-    A = la.lorenz_matrices()["linear"]
+    A = le.lorenz_matrices()["linear"]
     rng = np.random.default_rng(7)
     for _ in range(300):
         v = rng.normal(size=3)
@@ -236,7 +237,7 @@ def test_D_identity_norm_identity_and_bounds(ball):
 def test_printed_D_bound_fails_on_the_attractor(ball, attractor_points):
     # independent counterexample: a master state with large |m| and e along N(m)'s top direction
     rhs = lc.lorenz_system(False).modes["linear"].rhs
-    A = la.lorenz_matrices()["linear"]
+    A = le.lorenz_matrices()["linear"]
     m = attractor_points[int(np.argmax(np.linalg.norm(attractor_points, axis=1)))]
     x, y, z = m
     N = np.array([[0, 0, 0], [-z, 0, -x], [y, x, 0]])
@@ -245,7 +246,7 @@ def test_printed_D_bound_fails_on_the_attractor(ball, attractor_points):
     f = np.asarray(rhs(0.0, np.concatenate([m, m - e]), np.zeros(3)))
     D = (f[:3] - f[3:]) - A @ e
     assert np.linalg.norm(D) > 4 * eps ** 2 * 5  # more than five times the printed bound
-    chk = la.check_paper_D_bound(attractor_points[::50], eps, ball=ball,
+    chk = le.check_paper_D_bound(attractor_points[::50], eps, ball=ball,
                                  attractor_max_norm=float(np.max(np.linalg.norm(attractor_points, axis=1))))
     assert not chk.paper_holds
     assert chk.max_D <= chk.sharp_bound + 1e-9 <= chk.ball_bound + 1e-9
@@ -276,7 +277,7 @@ def test_iss_estimates_along_simulation(est, mode, disturbed):
 
 
 # ----------------------------------------------------------------------------------------------
-# 3. Assumption 2 under Remark rmk50
+# 3. Assumption 2 under the remark after Theorem 2
 # ----------------------------------------------------------------------------------------------
 
 
@@ -363,7 +364,7 @@ def test_no_common_quadratic_lyapunov_function_over_the_attractor_box():
 
     from supervisory.analysis.observers import solve_lmi9
 
-    A = la.lorenz_matrices()["linear"]
+    A = le.lorenz_matrices()["linear"]
 
     def J(m):
         x, y, z = m
@@ -383,7 +384,7 @@ def test_d_only_violation_is_real_on_the_scipy_engine(est):
     part = la.nearest_partition(lc.lorenz_partition(0.99), est)
     res = la.theorem2_certificates(part, est, n_runs=1000, t_final=20.0, seed=0)
     worst = res["none"]["eq29_d_only"]["worst_run"]
-    x0 = la.sample_initial_states(1000, la.absorbing_ball(), seed=0)[worst]
+    x0 = le.sample_initial_states(1000, le.absorbing_ball(), seed=0)[worst]
     sup = HysteresisSupervisor(part)
     r = simulate(lc.lorenz_system(False), sup, x0, (0.0, 20.0), engine="scipy", rtol=1e-10, atol=1e-12,
                  n_samples=8001)
@@ -395,7 +396,7 @@ def test_d_only_violation_is_real_on_the_scipy_engine(est):
 def test_lyapunov_variant_of_the_iss_estimate():
     from supervisory.analysis.lti import lti_iss_estimate
 
-    A = la.lorenz_matrices()["no_control"]
+    A = le.lorenz_matrices()["no_control"]
     ly = lti_iss_estimate(A, method="lyapunov")
     lmi = lti_iss_estimate(A, method="lmi")
     # shifted Lyapunov equation: AᵀP + PA + aP = -I exactly

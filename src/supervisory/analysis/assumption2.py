@@ -221,7 +221,7 @@ def active_outputs(partition: Partition, q: int) -> tuple[float, float]:
     ``[Δ_q, Δ_{q+1})``) and left when ``s`` rises to ``Δ_{q+1}`` or falls below ``χ_{q-1}``, so
     ``θ_q`` runs while ``s ∈ [χ_{q-1}, Δ_{q+1}]`` (``[0, Δ_1]`` for ``q = 0``,
     ``[χ_{M-1}, ∞)`` for ``q = M``).  This is the set of the paper's Remark after Theorem 2
-    (``rmk50``): the mode's estimate is needed only there.
+    (the remark after Theorem 2): the mode's estimate is needed only there.
     """
     M = partition.M
     lo = 0.0 if q == 0 else float(partition.entry[q - 1])
@@ -231,7 +231,7 @@ def active_outputs(partition: Partition, q: int) -> tuple[float, float]:
 
 def check_assumption2_local(partition: Partition, bounds: Mapping[str, KLBound],
                             domains: Mapping[str, float], *, rtol: float = 1e-12) -> Assumption2Report:
-    """Assumption 2 for the hysteresis supervisor (28) with *local* estimates (Remark ``rmk50``).
+    """Assumption 2 for the hysteresis supervisor (28) with *local* estimates (the remark after Theorem 2).
 
     The conditions of :func:`check_assumption2` (without dwell times: the hysteresis supervisor
     has none), plus, per interval ``q``:
@@ -247,7 +247,7 @@ def check_assumption2_local(partition: Partition, bounds: Mapping[str, KLBound],
     domains
         Mode name → the largest output norm ``ε`` such that the mode's estimate holds for
         trajectories staying in ``{|y| <= ε}`` (``math.inf`` for a global estimate).  A domain
-        given as a set of outputs is the local property Remark ``rmk50`` allows; it is the
+        given as a set of outputs is the local property the remark after Theorem 2 allows; it is the
         caller's claim (checked here only against where the mode is active).
     """
     if not isinstance(domains, Mapping):

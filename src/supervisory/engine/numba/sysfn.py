@@ -23,7 +23,7 @@ from numba import types
 from ...errors import ConfigError
 from .. import frozen
 from ..problem import Problem
-from . import rewrite
+from .rewrite import allocation_notice, tuple_returns
 from .primitives import (
     ENGINE_STAMP, FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, KIND_DWELL, SYSFN_SIG, norm2, raised_code,
 )
@@ -119,7 +119,7 @@ def _python_function(fn):
 
 def _as_tuples(fn, argtypes):
     """The dispatcher and return type of ``fn`` rewritten to return tuples (:mod:`.rewrite`), or ``None``."""
-    alt = rewrite.tuple_returns(_python_function(fn))
+    alt = tuple_returns(_python_function(fn))
     if alt is None:
         return None
     try:
@@ -176,7 +176,7 @@ def _compile_user(fn, argtypes, field, want_array=True):
             raise ConfigError(field, f"must return a 1-D float array or a tuple of numbers for the numba engine, "
                                      f"returns {rt}; use engine='scipy' otherwise")
         if vk[0] == "array" and fn is not _no_disturbance:
-            rewrite.allocation_notice(field, _python_function(fn))
+            allocation_notice(field, _python_function(fn))
     elif not isinstance(rt, (types.Float, types.Integer)):
         raise ConfigError(field, f"must return a number for the numba engine, returns {rt}")
     return disp, rt

@@ -23,13 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.assumption2 import check_assumption2
-from ..analysis.certificates import certify_batch, first_time_below
-from ..analysis.design import certified_levels
-from ..analysis.dwell import DwellTimeFunction
-from ..analysis.levels import partition_from_bounds
-from ..analysis.observers import pendulum_family
-from ..analysis.theorems import corollary2_check
+from .assumption2 import check_assumption2
+from .certificates import certify_batch, first_time_below
+from .design import certified_levels
+from .dwell import DwellTimeFunction
+from .levels import partition_from_bounds
+from .observers import pendulum_family
+from .theorems import corollary2_check
 from ..cases import pendulum as pc
 from ..core.supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor
 from ..errors import ConfigError
