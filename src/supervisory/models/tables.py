@@ -1,0 +1,1 @@
+def system_from_table(table, field="scenario.system"): raise NotImplementedError
