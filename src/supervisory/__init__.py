@@ -58,6 +58,8 @@ _LAZY = {
     **{n: "scale.sensitivity" for n in ("perturbation_ensemble", "perturbed_states", "Ensemble", "MetricSpread")},
     **{n: "analysis.design" for n in ("optimal_switching_level", "certified_levels", "design_partition")},
     **{n: "paper.report" for n in ("analyze_case", "render")},
+    **{n: "models" for n in ("linear_family", "symbolic_family", "LinearPlant", "StateFeedback", "OutputFeedback",
+                             "DynamicController", "ObserverGain", "system_from_table")},
 }
 
 __all__ += sorted(n for n in _LAZY if n not in __all__)

@@ -152,6 +152,28 @@ class SimulationResult:
 
         return plot_result(self, ax=ax, what=what, levels=levels)
 
+    def to_control(self, *, state_labels=None, output_labels=None):
+        """The run as a python-control ``TimeResponseData`` (outputs ``y``, states ``x``; python-control imported here only).
+
+        ``control``'s plotting and analysis then apply (``resp.plot()``, ``control.step_info`` on
+        ``resp.outputs``...).  The switching signal is kept in ``resp.params``: ``"interval"`` and
+        ``"mode"`` (one entry per sample), ``"switch_times"``, and ``"status"``.
+        """
+        import control
+
+        y = np.asarray(self.y, dtype=float)
+        if y.ndim == 1:
+            y = y.reshape(-1, 1)
+        x = np.asarray(self.x, dtype=float)
+        return control.TimeResponseData(
+            np.asarray(self.t, dtype=float), y.T, states=x.T, issiso=False,
+            output_labels=output_labels or [f"y[{j}]" for j in range(y.shape[1])],
+            state_labels=state_labels or [f"x[{j}]" for j in range(x.shape[1])],
+            title=f"supervisory run ({self.status.value})", sysname="supervisory", plot_inputs=False,
+            params={"interval": np.asarray(self.interval), "mode": tuple(self.mode),
+                    "switch_times": np.asarray(self.switches.t), "status": self.status.value},
+            success=self.ok, message=self.message)
+
     def summary(self) -> dict[str, Any]:
         """JSON-friendly summary: status, metrics and counters."""
         return {
