@@ -83,7 +83,8 @@ def load(source: str, extra_globals: Mapping[str, object] | None = None) -> pyty
     """Import generated ``source`` as a module (written to a file named by its hash; reused when present).
 
     ``extra_globals`` (the user's functions of a nonlinear plant) make the functions uncacheable for numba
-    (they read a global that is not a module); the module is still a real file.
+    (they read a global that is not a module): such a module lives in memory only (no file), under a
+    name of its own.
     """
     src = HEADER + source
     digest = hashlib.sha256(src.encode()).hexdigest()[:32]
@@ -95,6 +96,8 @@ def load(source: str, extra_globals: Mapping[str, object] | None = None) -> pyty
         modname = f"supervisory_models_gen_{digest}" + (f"_{len(_MODULES)}" if extra_globals else "")
         path = os.path.join(_folder(), f"gen_{digest}.py")
         try:
+            if extra_globals:  # uncacheable anyway; a file would let numba cache it under a per-process name
+                raise OSError
             os.makedirs(os.path.dirname(path), exist_ok=True)
             ok = os.path.isfile(path)
             if ok:

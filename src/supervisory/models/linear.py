@@ -182,10 +182,11 @@ def as_plant(plant, E=None, field: str = "plant"):
     if is_control_system(plant):
         import control as ct
 
+        if isinstance(plant, (ct.StateSpace, ct.TransferFunction)):  # (a StateSpace is a NonlinearIOSystem too)
+            p = LinearPlant.from_control(plant, field=field)
+            return LinearPlant(p.A, p.B, p.C, E) if E is not None else p
         if isinstance(plant, ct.NonlinearIOSystem):
             return NonlinearPlant(plant, E)
-        p = LinearPlant.from_control(plant, field=field)
-        return LinearPlant(p.A, p.B, p.C, E) if E is not None else p
     if isinstance(plant, Mapping):
         unknown = sorted(set(plant) - {"A", "B", "C", "E"})
         if unknown:
