@@ -213,8 +213,9 @@ def _spec(value, name):
                                           f"got {type(value).__name__}")
 
 
-def _controller_ss(ctrl: DynamicController, field: str, p: int, m: int):
+def _controller_ss(ctrl: DynamicController, where: str, p: int, m: int):
     sysv = ctrl.system
+    field = f"{where}.system"
     if is_control_system(sysv):
         Ac, Bc, Cc, Dc = state_space(sysv, field)
     elif isinstance(sysv, (tuple, list)) and len(sysv) == 4:
@@ -237,10 +238,10 @@ def _controller_ss(ctrl: DynamicController, field: str, p: int, m: int):
     if Dc.shape[0] != m:
         raise ConfigError(field, f"has {Dc.shape[0]} outputs, the plant has {m} inputs")
     if ctrl.input not in ("error", "output"):
-        raise ConfigError(f"{field}.input", f"must be 'error' or 'output', got {ctrl.input!r}")
-    r = np.zeros(p) if ctrl.reference is None else vector(ctrl.reference, f"{field}.reference", p)
+        raise ConfigError(f"{where}.input", f"must be 'error' or 'output', got {ctrl.input!r}")
+    r = np.zeros(p) if ctrl.reference is None else vector(ctrl.reference, f"{where}.reference", p)
     if ctrl.input == "output" and ctrl.reference is not None:
-        raise ConfigError(f"{field}.reference", "needs input='error' (e = r - y)")
+        raise ConfigError(f"{where}.reference", "needs input='error' (e = r - y)")
     return Ac, Bc, Cc, Dc, r
 
 

@@ -77,7 +77,7 @@ def check_names(groups: Mapping[str, Sequence[str]], field: str = "") -> dict[st
         if isinstance(names, (str, bytes)) or not isinstance(names, (list, tuple)):
             raise ConfigError(f"{pre}{group}", f"must be a list of names, got {names!r}")
         for i, nm in enumerate(names):
-            f = f"{pre}{group}[{i}]"
+            f = f"{pre}{group}.{nm}" if group == "params" and isinstance(nm, str) else f"{pre}{group}[{i}]"
             if not isinstance(nm, str) or not _NAME.match(nm) or keyword.iskeyword(nm):
                 raise ConfigError(f, f"must be a name (a letter, then letters, digits or _), got {nm!r}")
             if nm in RESERVED:

@@ -224,6 +224,10 @@ def system_from_table(table: Mapping[str, Any], field: str = "scenario.system") 
         f = exc.field
         if f.startswith("modes["):
             name, rest = f[len("modes['"):].split("']", 1)
+            if rest.startswith(".system"):
+                rest = ".controller" + rest[len(".system"):]
+            elif rest in (".input", ".reference"):
+                rest = ".controller" + rest
             f = f"modes.{name}{rest}"
         elif f.startswith("plant."):
             f = f.split(".", 1)[1]
