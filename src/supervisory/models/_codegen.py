@@ -12,7 +12,6 @@ functions as plain Python.
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import linecache
 import os
 import sys

@@ -23,13 +23,13 @@ line of numba from the user.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from ..core.system import Mode, SwitchedSystem
 from ..errors import ConfigError
-from . import _codegen as cg
+from ._codegen import affine, function, load, tuple_expr
 from ._checks import continuous, is_control_system, matrix, state_space, vector
 
 __all__ = [
@@ -360,18 +360,18 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
         for idx, name in enumerate(specs):
             M, c, Ed, U, u0 = _closed_loop(P, ctrl, name, blocks, N, convention)
             closed[name] = {"A": M, "c": c, "E": Ed, "U": U, "u0": u0}
-            rows = [cg.affine(np.concatenate([M[r], Ed[r]]), c[r], xs + ds) for r in range(N)]
-            src.append(cg.function(f"rhs_{idx}", "t, x, d", rows))
+            rows = [affine(np.concatenate([M[r], Ed[r]]), c[r], xs + ds) for r in range(N)]
+            src.append(function(f"rhs_{idx}", "t, x, d", rows))
             if U is not None:
-                src.append(cg.function(f"ctrl_{idx}", "t, x", [cg.affine(U[j], u0[j], xs)
+                src.append(function(f"ctrl_{idx}", "t, x", [affine(U[j], u0[j], xs)
                                                                for j in range(U.shape[0])]))
         extra = None
     else:
         extra = _nonlinear_sources(P, ctrl, specs, blocks, N, convention, src)
     if Cs is not None:
-        src.append(cg.function("output", "x", [cg.affine(Cs[r], -offset[r], xs) for r in range(q)]))
+        src.append(function("output", "x", [affine(Cs[r], -offset[r], xs) for r in range(q)]))
     src.append(dist_src)
-    mod = cg.load("\n".join(s for s in src if s), extra)
+    mod = load("\n".join(s for s in src if s), extra)
     fmodes = {}
     for idx, name in enumerate(specs):
         ctl = getattr(mod, f"ctrl_{idx}", None)
@@ -394,7 +394,7 @@ def _disturbance(disturbance, k, dparams):
     if disturbance is None:
         if k == 0:
             return None, ""
-        return None, cg.function("disturbance", "t", ["0.0"] * k)
+        return None, function("disturbance", "t", ["0.0"] * k)
     if k == 0:
         raise ConfigError("disturbance", "is given but the plant has no disturbance input (E has no columns)")
     if callable(disturbance):
@@ -491,16 +491,16 @@ def _nonlinear_sources(P: NonlinearPlant, ctrl, specs, blocks, N, convention, sr
     def u_exprs(name):
         kind, data = ctrl[name]
         if kind == "sf":
-            return [cg.affine(-data[j], 0.0, xs[:n]) for j in range(m)]
+            return [affine(-data[j], 0.0, xs[:n]) for j in range(m)]
         if kind == "of":
-            return [cg.affine(-data[j], 0.0, ys) for j in range(m)]
+            return [affine(-data[j], 0.0, ys) for j in range(m)]
         if kind == "dyn":
             Ac, Bc, Cc, Dc, r, sign = data
             a, b = blocks[f"controller:{name}"]
             # u = sign (Cc xc + Dc e), e = r - y (sign +1) or y (sign -1)
             De = -Dc if sign > 0 else Dc
             const = Dc @ r if sign > 0 else np.zeros(m)
-            return [cg.affine(sign * np.concatenate([Cc[j], De[j]]), sign * const[j], xs[a:b] + ys)
+            return [affine(sign * np.concatenate([Cc[j], De[j]]), sign * const[j], xs[a:b] + ys)
                     for j in range(m)]
         return None
 
@@ -511,7 +511,7 @@ def _nonlinear_sources(P: NonlinearPlant, ctrl, specs, blocks, N, convention, sr
         lines.append(f"    u = np.array([{uarr}{',' if m == 1 else ''}], dtype=np.float64)" if m else
                      "    u = U0")
         lines.append(f"    f = UPD(t, x[0:{n}], u, PAR)")
-        rows = [cg.affine(np.concatenate([[1.0], P.E[i]]), 0.0, [f"f[{i}]"] + ds) for i in range(n)]
+        rows = [affine(np.concatenate([[1.0], P.E[i]]), 0.0, [f"f[{i}]"] + ds) for i in range(n)]
         for other, (kd, dd) in ctrl.items():
             if kd != "dyn":
                 continue
@@ -523,16 +523,16 @@ def _nonlinear_sources(P: NonlinearPlant, ctrl, specs, blocks, N, convention, sr
                     continue
                 Be = -Bc[i] if sign > 0 else Bc[i]
                 const = float(Bc[i] @ r) if sign > 0 else 0.0
-                rows.append(cg.affine(np.concatenate([Ac[i], Be]), const, xs[a:b] + ys))
-        lines.append(f"    return {cg.tuple_expr(rows)}")
+                rows.append(affine(np.concatenate([Ac[i], Be]), const, xs[a:b] + ys))
+        lines.append(f"    return {tuple_expr(rows)}")
         src.append("\n".join(lines) + "\n")
         if ue:
             src.append("\n".join([f"def ctrl_{idx}(t, x):", "    " + y_line,
-                                  f"    return {cg.tuple_expr(ue)}"]) + "\n")
+                                  f"    return {tuple_expr(ue)}"]) + "\n")
     if s.outfcn is not None:
         # the plant output (the supervised one unless output= is given: replaced by the matrix form then)
         src.append("\n".join(["def output(x):", "    " + y_line,
-                              f"    return {cg.tuple_expr(ys)}"]) + "\n")
+                              f"    return {tuple_expr(ys)}"]) + "\n")
     else:
-        src.append(cg.function("output", "x", [f"x[{i}]" for i in range(n)]))
+        src.append(function("output", "x", [f"x[{i}]" for i in range(n)]))
     return g

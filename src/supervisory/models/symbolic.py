@@ -30,7 +30,7 @@ import numpy as np
 
 from ..core.system import Mode, SwitchedSystem
 from ..errors import ConfigError
-from . import _codegen as cg
+from ._codegen import function, load, literal
 
 __all__ = ["FUNCTIONS", "MAX_EXPRESSION_LENGTH", "check_names", "parse_expression", "parse_expressions",
            "symbolic_family", "disturbance_source"]
@@ -279,7 +279,7 @@ class _Printer:
                 return names.get(e.name, e.name)
 
             def _print_Float(self, e):
-                return cg.literal(float(e))
+                return literal(float(e))
 
         self._p = P({"fully_qualified_modules": True})
 
@@ -291,7 +291,7 @@ def _function_source(name: str, args: str, exprs: Sequence, names: Mapping[str, 
     sp = _sympy()
     pr = _Printer(names)
     temps, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("_c"), optimizations=None)
-    return cg.function(name, args, [pr(e) for e in reduced], [(str(s), pr(v)) for s, v in temps])
+    return function(name, args, [pr(e) for e in reduced], [(str(s), pr(v)) for s, v in temps])
 
 
 def _param_values(params: Mapping[str, Any], field: str) -> dict:
@@ -428,7 +428,7 @@ def symbolic_family(states: Sequence[str], modes: Mapping[str, Any], *, output: 
     src = [_function_source("output", "x", y, names)]
     if disturbances:
         if disturbance is None:
-            src.append(cg.function("disturbance", "t", ["0.0"] * len(disturbances)))
+            src.append(function("disturbance", "t", ["0.0"] * len(disturbances)))
         else:
             d_exprs = parse_list(disturbance, scope("params"), f"{pre}disturbance",
                                  "the symbols of the disturbance are the params and t")
@@ -446,7 +446,7 @@ def symbolic_family(states: Sequence[str], modes: Mapping[str, Any], *, output: 
         if cc is not None:
             src.append(_function_source(f"ctrl_{idx}", "t, x", cc, names))
         has_ctrl[name] = cc is not None
-    mod = cg.load("\n".join(src))
+    mod = load("\n".join(src))
     fmodes = {name: Mode(getattr(mod, f"rhs_{idx}"), getattr(mod, f"ctrl_{idx}", None), name)
               for idx, name in enumerate(mtables)}
     model = {"kind": "symbolic", "states": tuple(states), "inputs": tuple(inputs),
