@@ -55,6 +55,7 @@ def sentinel(tmp_path, monkeypatch):
     ("exp(1000)", "constant part"),
     ("log(0)", "constant part"),
     ("1/0", "constant part"),
+    ("1e400*x1", "not finite"),
     ("x1 x2", "not a valid expression"),
     ("sin(x1, x2)", "not a valid expression"),
     ("(" * 70 + "x1" + ")" * 70, "nested"),

@@ -129,6 +129,8 @@ def _check_tokens(text, allowed: Mapping[str, Any], field: str, where: str) -> N
         elif tk.type == tokenize.NUMBER:
             if not _NUMBER.match(s) or len(s) > 40:
                 raise ConfigError(field, f"only decimal numbers are allowed, got {s!r}")
+            if not math.isfinite(float(s)):
+                raise ConfigError(field, f"the number {s} is not finite in double precision")
         elif tk.type == tokenize.OP:
             if s == ".":
                 raise ConfigError(field, "attribute access ('.') is not allowed in an expression")
@@ -237,9 +239,11 @@ def _num(e, field):
     return v
 
 
-def _number(v: float):
+def _number(v: float, field: str = "expression"):
     """A folded constant: an Integer when it is an integer of at most 2**53 (so ``x**2.0`` prints ``x**2``)."""
     sp = _sympy()
+    if not math.isfinite(v):
+        raise ConfigError(field, f"a constant is not finite ({v})")
     if v.is_integer() and abs(v) <= 2 ** 53:
         return sp.Integer(int(v))
     return sp.Float(v)
@@ -252,12 +256,12 @@ def _fold(e, field):
         if e.is_Integer and abs(int(e)) > 2 ** 53:
             return sp.Float(float(int(e)))
         if e.is_Rational and not e.is_Integer:
-            return _number(float(e))
+            return _number(float(e), field)
         if e.is_Float:
-            return _number(float(e))
+            return _number(float(e), field)
         return e
     if not e.free_symbols:
-        return _number(_num(e, field))
+        return _number(_num(e, field), field)
     return e.func(*[_fold(a, field) for a in e.args])
 
 
