@@ -298,3 +298,30 @@ def test_bad_input(plant, modes, kw, field, text):
     with pytest.raises(sv.ConfigError, match=text) as ei:
         linear_family(plant, modes, **kw)
     assert ei.value.field == field
+
+
+# -- property: the generated functions are the matrices' affine maps ------------------------------------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_f = st.floats(-5.0, 5.0, allow_nan=False).map(lambda v: round(v, 3))
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(1, 4), m=st.integers(1, 2), k=st.integers(0, 2), data=st.data())
+def test_generated_rhs_is_the_closed_loop(n, m, k, data):
+    def mat(r, c):
+        return np.array(data.draw(st.lists(st.lists(_f, min_size=c, max_size=c), min_size=r, max_size=r)),
+                        dtype=float).reshape(r, c)
+
+    Ap, Bp, Cp = mat(n, n), mat(n, m), mat(1, n)
+    Ep = mat(n, k) if k else None
+    K = mat(m, n)
+    fam = linear_family((Ap, Bp, Cp, Ep), {"k": StateFeedback(K), "off": None})
+    x, d = mat(1, n)[0], (mat(1, k)[0] if k else np.zeros(0))
+    Ed = (Ep @ d) if k else 0.0
+    np.testing.assert_allclose(fam.modes["k"].rhs(0.0, x, d), (Ap - Bp @ K) @ x + Ed, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fam.modes["off"].rhs(0.0, x, d), Ap @ x + Ed, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fam.modes["k"].control(0.0, x), -K @ x, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fam.output(x), Cp @ x, rtol=1e-12, atol=1e-12)
