@@ -328,7 +328,12 @@ def run(
                                                       "call its function (runs that code; see docs/scenarios.md, "
                                                       "Security)."),
 ) -> None:
-    """Run a TOML scenario: one simulation, or a sweep when the file has a sweep table."""
+    """Run a TOML scenario: one simulation, or a sweep when the file has a sweep table.
+
+    A case study or a system declared in the file (expressions or matrices) is data and runs as
+    is; a factory = "module:function" system imports that module and calls the function, which
+    runs its code: only with --trust.
+    """
     fmt = _choice(fmt, FORMATS, "--format")
     _scheduler(scheduler)
     from rich.markup import escape

@@ -194,6 +194,10 @@ def _case_system(sec: SystemSection):
 
 
 def _system(sec: SystemSection, trust: bool):
+    if sec.declared is not None:  # data only: parsed with a whitelist, nothing imported or run
+        from ..models.tables import system_from_table
+
+        return system_from_table(sec.declared, field="scenario.system")
     if sec.case is not None:
         return _case_system(sec)
     if not trust:
@@ -310,7 +314,7 @@ def _static(scn: Scenario):
 
         x0 = np.asarray(get_case(case).x0, dtype=float)
     else:
-        raise ConfigError("scenario.run.x0", "a system from a factory needs 'x0'")
+        raise ConfigError("scenario.run.x0", "a declared system or a system from a factory needs 'x0'")
     if x0.size == 0:
         raise ConfigError("scenario.run.x0", "must not be empty")
     _check_finite(x0.tolist(), "scenario.run.x0")

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Annotated, Literal, Optional, Union
+from typing import Any, Annotated, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, ValidationError, field_validator, \
     model_validator
@@ -99,6 +99,8 @@ class SystemSection(_Model):
     factory: Optional[str] = Field(None, description="'module:function' returning a SwitchedSystem (needs trust)")
     disturbed: Optional[bool] = None
     params: dict[str, Scalar] = Field(default_factory=dict)
+    declared: Optional[dict[str, Any]] = Field(
+        None, description="a symbolic or linear system declared in the file (docs/models.md): data, never code")
 
     @field_validator("factory")
     @classmethod
@@ -107,8 +109,10 @@ class SystemSection(_Model):
 
     @model_validator(mode="after")
     def _one_source(self):
+        if self.declared is not None:
+            return self  # load_scenario moved the whole declarative table here
         if (self.case is None) == (self.factory is None):
-            raise ValueError("give exactly one of 'case' and 'factory'")
+            raise ValueError("give exactly one of 'case', 'factory', or a declared system ('states' or 'A')")
         return self
 
 
@@ -289,6 +293,11 @@ def load_scenario(source: Union[str, Path, dict]) -> Scenario:
         except RecursionError:
             raise ConfigError("scenario", f"invalid TOML: nested more than {MAX_NESTING} levels deep") from None
     _check_data(data)
+    if isinstance(data, dict) and isinstance(data.get("system"), dict):
+        from ..models.tables import is_declarative
+
+        if is_declarative(data["system"]):  # checked key by key when the system is built (models.tables)
+            data = {**data, "system": {"declared": data["system"]}}
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
