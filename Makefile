@@ -10,9 +10,11 @@ MUTATION_JOBS ?= 2
 .PHONY: demo test install bench clean mutation mutation-clean
 
 $(BIN)/python:
+	@echo "==> creating the virtual environment $(VENV)"
 	$(PY) -m venv $(VENV)
 
 $(STAMP): $(BIN)/python pyproject.toml
+	@echo "==> installing supervisory and its dependencies into $(VENV) (first time: a few minutes)"
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e ".[test]"
 	touch $(STAMP)
@@ -20,9 +22,11 @@ $(STAMP): $(BIN)/python pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
+	@echo "==> the paper's Lorenz Tables 1-2 with figures into out/lorenz (the first numba run on a machine compiles the engine: 1-3 min)"
 	$(BIN)/supervisory reproduce lorenz --out out/lorenz
 
 test: $(STAMP)
+	@echo "==> the test suite (the first run on a machine compiles the numba engine first)"
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)

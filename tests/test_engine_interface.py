@@ -132,3 +132,21 @@ def test_no_module_outside_engine_numba_reaches_inside_it():
                     "run", "run_batch", "check", "COMPILE_STATS"):
                 offenders.append(f"{path.relative_to(SRC)}: {name}")
     assert offenders == []
+
+
+def test_a_slow_first_compile_says_so(caplog):
+    """The notice: one line when the work takes longer than its threshold, one with the time; none when quick."""
+    import logging
+    import time as _time
+
+    from supervisory.engine.notice import compiling
+
+    with caplog.at_level(logging.WARNING, logger="supervisory"):
+        with compiling("a thing", "slow the first time", after=0.05):
+            _time.sleep(0.3)
+        with compiling("a quick thing", "fast", after=5.0):
+            pass
+    msgs = [r.getMessage() for r in caplog.records]
+    assert msgs[0].startswith("supervisory: compiling a thing (slow the first time")
+    assert msgs[1].startswith("supervisory: compiled a thing in ")
+    assert len(msgs) == 2

@@ -14,6 +14,7 @@ from ...core.result import SimulationResult, Status, SwitchLog
 from ...errors import ConfigError
 from .. import status as messages
 from ..assemble import BatchColumns, batch_metrics, metrics_from
+from ..notice import compiling
 from ..problem import Problem
 from ..tableaux import get_tableau
 from .layout import (
@@ -120,7 +121,9 @@ def _entry(name):
             if e is None:
                 t_start = time.perf_counter()
                 fn, sig = {"core": (simulate_core, CORE_SIG), "batch": (batch_core, BATCH_SIG)}[name]
-                fn.compile(sig)
+                with compiling(f"the numba engine's {'batch ' if name == 'batch' else ''}kernel",
+                               "first run on this machine: 1-3 min on 2 cores"):
+                    fn.compile(sig)
                 fn.disable_compile()
                 e = fn
                 COMPILE_STATS[f"kernel_{name}"] = time.perf_counter() - t_start

@@ -22,6 +22,7 @@ from numba import types
 
 from ...errors import ConfigError
 from .. import frozen
+from ..notice import compiling
 from ..problem import Problem
 from .rewrite import allocation_notice, tuple_returns
 from .primitives import (
@@ -429,60 +430,67 @@ def compile_system(P: Problem, guarded: bool = False):
             return hit[0]
         frozen_now = frozen.snapshot(fns)
         t_start = time.perf_counter()
-        n = system.n_state
-        g: dict[str, Any] = {"math": math, "np": np, "carray": nb.carray}
-        kinds: dict[str, Any] = {}
-        g["OUT"], rt = _compile_user(system.output, (_A1C,), "system.output")
-        kinds["OUT"] = _vector_kind(rt)
-        g["DIST"], d_type = _compile_user(dist, (_F8,), "system.disturbance")
-        kinds["DIST"] = _vector_kind(d_type) or ("array", None)
-        g["NORM"] = norm2 if norm2 is not None else _norm_sqrt
-        ctrl_of = {}
-        rhs_kinds = {}
-        for i in used:
-            md = system.modes[names[i]]
-            g[f"RHS_{i}"], rt = _compile_user(md.rhs, (_F8, _A1C, d_type), f"system.modes[{names[i]!r}].rhs")
-            vk = _vector_kind(rt)
-            rhs_kinds[i] = vk
-            if vk[0] == "tuple" and vk[1] != n:
-                raise ConfigError(f"system.modes[{names[i]!r}].rhs", f"returns {vk[1]} values, the state has {n}")
-            ctrl_of[i] = md.control is not None
-            if md.control is not None:
-                g[f"CTRL_{i}"], rt = _compile_user(md.control, (_F8, _A1C), f"system.modes[{names[i]!r}].control")
-                kinds[f"CTRL_{i}"] = _vector_kind(rt)
-        if dwell_fn is not None:
-            g["DWELL"], _ = _compile_user(dwell_fn, (types.int64, _F8), "supervisor.dwell", want_array=False)
-        for i in used:
-            kinds[f"RHS_{i}"] = rhs_kinds[i]
-        lengths = {"OUT": P.n_output, "DIST": P.n_disturbance, **{f"RHS_{i}": n for i in used},
-                   **{f"CTRL_{i}": int(P.control_lengths[i]) for i in used if ctrl_of[i]}}
-        for fname_, vk in kinds.items():
-            if vk[0] == "tuple" and fname_ in lengths and vk[1] != lengths[fname_]:
-                raise ConfigError(_KIND_FIELDS.get(fname_[:4], "system"), f"returns {vk[1]} values in numba, "
-                                  f"{lengths[fname_]} in Python at (t0, x0)")
-        src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds, lengths, guarded)
-        fname = _sysfn_file(src, fns, kinds, ENGINE_STAMP)
-        cache = fname is not None
-        if fname is None:
-            fname = f"<supervisory-sysfn-{len(_SYS_CACHE)}>"
-            linecache.cache[fname] = (len(src), None, src.splitlines(True), fname)
-        modname = "supervisory_sysfn_" + (os.path.basename(fname)[6:-3] if cache else str(len(_SYS_CACHE)))
-        mod = pytypes.ModuleType(modname)
-        mod.__dict__.update(g)
-        mod.__file__ = fname
-        sys.modules[modname] = mod  # a cached sysfn finds its module (and globals) by name
-        g = mod.__dict__
-        exec(compile(src, fname, "exec"), g)
-        try:
-            sysfn = nb.njit(cache=cache, nogil=True)(g["sysfn"])
-            sysfn.compile(SYSFN_SIG)
-        except Exception as exc:
-            raise ConfigError("system", f"numba cannot combine the system's functions ({type(exc).__name__}: "
-                                        f"{str(exc).strip().splitlines()[0][:200]}); use engine='scipy'") from None
-        _addresses(sysfn)
+        with compiling("the system's functions for numba", "once per system"):
+            sysfn = _build(P, system, names, used, dist, dwell_fn, fns, guarded)
         COMPILE_STATS["system"] = time.perf_counter() - t_start
         _SYS_CACHE[key] = (sysfn, fns, frozen_now)
         return sysfn
+
+
+def _build(P, system, names, used, dist, dwell_fn, fns, guarded):
+    """Compile the user's functions and the generated ``sysfn`` of ``P``'s system (:func:`compile_system`)."""
+    n = system.n_state
+    g: dict[str, Any] = {"math": math, "np": np, "carray": nb.carray}
+    kinds: dict[str, Any] = {}
+    g["OUT"], rt = _compile_user(system.output, (_A1C,), "system.output")
+    kinds["OUT"] = _vector_kind(rt)
+    g["DIST"], d_type = _compile_user(dist, (_F8,), "system.disturbance")
+    kinds["DIST"] = _vector_kind(d_type) or ("array", None)
+    g["NORM"] = norm2 if norm2 is not None else _norm_sqrt
+    ctrl_of = {}
+    rhs_kinds = {}
+    for i in used:
+        md = system.modes[names[i]]
+        g[f"RHS_{i}"], rt = _compile_user(md.rhs, (_F8, _A1C, d_type), f"system.modes[{names[i]!r}].rhs")
+        vk = _vector_kind(rt)
+        rhs_kinds[i] = vk
+        if vk[0] == "tuple" and vk[1] != n:
+            raise ConfigError(f"system.modes[{names[i]!r}].rhs", f"returns {vk[1]} values, the state has {n}")
+        ctrl_of[i] = md.control is not None
+        if md.control is not None:
+            g[f"CTRL_{i}"], rt = _compile_user(md.control, (_F8, _A1C), f"system.modes[{names[i]!r}].control")
+            kinds[f"CTRL_{i}"] = _vector_kind(rt)
+    if dwell_fn is not None:
+        g["DWELL"], _ = _compile_user(dwell_fn, (types.int64, _F8), "supervisor.dwell", want_array=False)
+    for i in used:
+        kinds[f"RHS_{i}"] = rhs_kinds[i]
+    lengths = {"OUT": P.n_output, "DIST": P.n_disturbance, **{f"RHS_{i}": n for i in used},
+               **{f"CTRL_{i}": int(P.control_lengths[i]) for i in used if ctrl_of[i]}}
+    for fname_, vk in kinds.items():
+        if vk[0] == "tuple" and fname_ in lengths and vk[1] != lengths[fname_]:
+            raise ConfigError(_KIND_FIELDS.get(fname_[:4], "system"), f"returns {vk[1]} values in numba, "
+                              f"{lengths[fname_]} in Python at (t0, x0)")
+    src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds, lengths, guarded)
+    fname = _sysfn_file(src, fns, kinds, ENGINE_STAMP)
+    cache = fname is not None
+    if fname is None:
+        fname = f"<supervisory-sysfn-{len(_SYS_CACHE)}>"
+        linecache.cache[fname] = (len(src), None, src.splitlines(True), fname)
+    modname = "supervisory_sysfn_" + (os.path.basename(fname)[6:-3] if cache else str(len(_SYS_CACHE)))
+    mod = pytypes.ModuleType(modname)
+    mod.__dict__.update(g)
+    mod.__file__ = fname
+    sys.modules[modname] = mod  # a cached sysfn finds its module (and globals) by name
+    g = mod.__dict__
+    exec(compile(src, fname, "exec"), g)
+    try:
+        sysfn = nb.njit(cache=cache, nogil=True)(g["sysfn"])
+        sysfn.compile(SYSFN_SIG)
+    except Exception as exc:
+        raise ConfigError("system", f"numba cannot combine the system's functions ({type(exc).__name__}: "
+                                    f"{str(exc).strip().splitlines()[0][:200]}); use engine='scipy'") from None
+    _addresses(sysfn)
+    return sysfn
 
 
 def _addresses(sysfn):
