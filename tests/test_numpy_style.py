@@ -53,7 +53,8 @@ def test_filled_arrays_give_the_same_run_and_one_notice_per_function():
     got, notices = _run(system)
     _same(ref, got)
     fields = sorted(str(n.message).split(" returns ")[0] for n in notices)
-    assert fields == sorted(["system.output", "system.disturbance", "system.modes['cancellation'].rhs",
+    # (not the disturbance: its result is an argument of the right-hand sides, kept as the user wrote it)
+    assert fields == sorted(["system.output", "system.modes['cancellation'].rhs",
                              "system.modes['cancellation'].control", "system.modes['linear'].rhs",
                              "system.modes['linear'].control", "system.modes['no_control'].rhs"])
     _, again = _run(system)
@@ -105,3 +106,21 @@ def test_a_constant_array_is_not_an_allocation():
 
     assert not allocates(d)
     assert allocates(y)
+
+
+def test_an_array_disturbance_stays_an_array_for_the_modes():
+    """A right-hand side computing with ``d`` as an array (``-x + d``) compiles: the disturbance is not rewritten."""
+
+    @nb.njit
+    def dist(t):
+        return np.array([0.5 * math.sin(t)])
+
+    @nb.njit
+    def rhs(t, x, d):
+        return -x + d
+
+    sysm = sv.SwitchedSystem({"a": sv.Mode(rhs)}, output=lambda x: x, n_state=1, disturbance=dist)
+    res = sv.simulate(sysm, sv.FixedMode("a"), [1.0], (0.0, 2.0), engine="numba", rtol=1e-10, atol=1e-12)
+    # x' = -x + 0.5 sin t: x(t) = (1 + 0.25) e^{-t} + 0.25 (sin t - cos t)
+    t = 2.0
+    assert abs(res.x[-1, 0] - (1.25 * math.exp(-t) + 0.25 * (math.sin(t) - math.cos(t)))) < 1e-8

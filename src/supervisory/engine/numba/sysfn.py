@@ -142,16 +142,17 @@ def _vector_kind(rt):
     return None
 
 
-def _compile_user(fn, argtypes, field, want_array=True):
+def _compile_user(fn, argtypes, field, want_array=True, rewrite=True):
     """Compile one user function for ``argtypes``; ``ConfigError`` naming ``field`` if numba cannot.
 
     Returns ``(dispatcher, return_type)``.  Vector results may be 1-D arrays or
     tuples of numbers; tuples need no heap allocation, so they are the fast choice: a function
     whose every ``return`` is one ``np.array([...])`` literal is compiled as returning a tuple
     (:func:`.rewrite.tuple_returns`, the same numbers), and one that still returns an array gets an
-    :class:`.rewrite.AllocationWarning` (once).
+    :class:`.rewrite.AllocationWarning` (once).  ``rewrite=False`` for the disturbance: its result is
+    an argument of the user's right-hand sides, which may compute with it as an array.
     """
-    if want_array:
+    if want_array and rewrite:
         fast = _as_tuples(fn, argtypes)
         if fast is not None:
             return fast
@@ -176,7 +177,7 @@ def _compile_user(fn, argtypes, field, want_array=True):
         if vk is None:
             raise ConfigError(field, f"must return a 1-D float array or a tuple of numbers for the numba engine, "
                                      f"returns {rt}; use engine='scipy' otherwise")
-        if vk[0] == "array" and fn is not _no_disturbance:
+        if vk[0] == "array" and rewrite:
             allocation_notice(field, _python_function(fn))
     elif not isinstance(rt, (types.Float, types.Integer)):
         raise ConfigError(field, f"must return a number for the numba engine, returns {rt}")
@@ -444,7 +445,7 @@ def _build(P, system, names, used, dist, dwell_fn, fns, guarded):
     kinds: dict[str, Any] = {}
     g["OUT"], rt = _compile_user(system.output, (_A1C,), "system.output")
     kinds["OUT"] = _vector_kind(rt)
-    g["DIST"], d_type = _compile_user(dist, (_F8,), "system.disturbance")
+    g["DIST"], d_type = _compile_user(dist, (_F8,), "system.disturbance", rewrite=False)
     kinds["DIST"] = _vector_kind(d_type) or ("array", None)
     g["NORM"] = norm2 if norm2 is not None else _norm_sqrt
     ctrl_of = {}
