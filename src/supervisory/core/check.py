@@ -62,7 +62,8 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
     beyond the active interval's guards.  Dwell time: every gap at least the dwell
     of the interval left (``T_q(s(t_j))``), the switch lands in the entry band of
     the new interval either at the end of the dwell or on the band's boundary, and
-    no sample lies inside another interval's band after the dwell has ended.
+    no sample lies inside another interval's band after the dwell has ended
+    (without a sample at ``t_0`` the first dwell's end is unknown and not checked).
     """
     v: list[str] = []
     log = result.switches
@@ -159,8 +160,8 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
         dwell_end = np.empty(starts.size)
         for j in range(starts.size):
             sj = s_start[j]
-            if np.isnan(sj):
-                dwell_end[j] = starts[j]
+            if np.isnan(sj):  # no sample at t0: the first dwell's end is unknown, its rules are not checked
+                dwell_end[j] = np.nan
                 continue
             dwell_end[j] = starts[j] + supervisor.dwell_time(int(q_start[j]), float(sj))
         for j in range(ts.size):
@@ -172,7 +173,7 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
             s = s_sw[j]
             if s < lo - st(lo) or s > hi + st(hi if np.isfinite(hi) else 1.0):
                 v.append(f"switch {j} at t={_num(ts[j])}: s={_num(s)} not in the band [{_num(lo)}, {_num(hi)}) of interval {k}")
-            at_end = abs(ts[j] - dwell_end[j]) <= tt(dwell_end[j])
+            at_end = np.isnan(dwell_end[j]) or abs(ts[j] - dwell_end[j]) <= tt(dwell_end[j])
             on_edge = abs(s - lo) <= st(lo) or (np.isfinite(hi) and abs(s - hi) <= st(hi))
             if not (at_end or on_edge):
                 v.append(f"switch {j} at t={_num(ts[j])}: neither at the end of the dwell nor on a band boundary")
@@ -181,7 +182,7 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
         for k in range(result.t.size):
             t = result.t[k]
             j = int(np.searchsorted(ts, t, side="right"))  # segment index
-            if t <= dwell_end[j] + tt(dwell_end[j]) or t >= ends[j]:
+            if np.isnan(dwell_end[j]) or t <= dwell_end[j] + tt(dwell_end[j]) or t >= ends[j]:
                 continue
             q = int(result.interval[k])
             s = result.s[k]
