@@ -170,3 +170,99 @@ def test_interval_and_band():
     assert [logic.interval_of(LEVELS, s) for s in (0.0, 0.99, 1.0, 1.99, 2.0, 9.0)] == [0, 0, 1, 1, 2, 2]
     assert [logic.band_of(LEVELS, ENTRY, s) for s in (0.0, 0.49, 0.5, 1.0, 1.49, 1.5, 2.0, 9.0)] == \
         [0, 0, -1, 1, 1, -1, 2, 2]
+
+
+# --- run 5 (docs/testing.md): the boundaries of the detectors and of norm2's range ------------------------
+# Exact parabolas through (0, 1, 2): s = 1 - t²/4 (vertex at t0, value 1), its mirror image (vertex at
+# t2), s = t²/4 and its mirror image (convex, vertex value 0), s = (1/2, 1, 1/2) and (3/2, 1, 3/2)
+# (vertex at t1, value 1, margin 1).  Every number below is a short binary fraction, so the detectors'
+# arithmetic is exact and the reference values are the closed forms.
+
+
+def test_peak_detectors_with_the_guard_off():
+    """A guard that is off (level ``±inf``) never asks for a refinement, whatever the samples.
+
+    Kills: ``peak_candidate``'s ``if not math.isfinite(level): return False`` → ``return True``.
+    """
+    assert logic.peak_candidate(0.0, 1.0, 2.0, 0.5, 1.0, 0.5, math.inf, 1) is False
+    assert logic.peak_candidate(0.0, 1.0, 2.0, 1.5, 1.0, 1.5, -math.inf, -1) is False
+    # convex samples with the lo guard off and the hi guard on: neither detector holds
+    assert logic.peak_candidates(0.0, 1.0, 2.0, 2.0, 1.0, 2.0, -math.inf, 1.5) == (False, False)
+
+
+def test_peak_detectors_on_degenerate_triples():
+    """Two equal times (``h0 = 0`` or ``h1 = 0``) or collinear samples (no vertex): no candidate, no error.
+
+    Kills: ``h0 <= 0.0`` → ``h0 < 0.0`` in ``peak_candidate`` and ``h1 <= 0.0`` → ``h1 < 0.0`` in
+    ``peak_candidates`` (a division by the zero spacing), and ``not c < 0.0`` → ``not c <= 0.0``, ``not c > 0.0``
+    → ``not c >= 0.0`` in ``peak_candidate`` (a division by the zero curvature of collinear samples).
+    """
+    assert logic.peak_candidate(0.0, 0.0, 2.0, 1.0, 2.0, 1.0, 1.5, 1) is False
+    assert logic.peak_candidate(0.0, 0.0, 2.0, 2.0, 1.0, 2.0, 1.5, -1) is False
+    assert logic.peak_candidates(0.0, 1.0, 1.0, 1.0, 2.0, 1.0, 0.5, 1.5) == (False, False)
+    for sign in (1, -1):
+        assert logic.peak_candidate(0.0, 1.0, 2.0, 0.0, 1.0, 2.0, 1.5, sign) is False
+        assert logic.peak_candidate(0.0, 1.0, 2.0, 2.0, 1.0, 0.0, 0.5, sign) is False
+
+
+@pytest.mark.parametrize("s, sign", [((1.0, 0.75, 0.0), 1), ((0.0, 0.75, 1.0), 1),
+                                     ((0.0, 0.25, 1.0), -1), ((1.0, 0.25, 0.0), -1)],
+                         ids=["max at t0", "max at t2", "min at t0", "min at t2"])
+def test_peak_detectors_vertex_on_the_ends_of_the_window(s, sign):
+    """The vertex may lie anywhere in the closed ``[t0, t2]`` (docstring), its ends included.
+
+    ``1 - t²/4`` on ``t = 0, 1, 2`` has its maximum 1 at ``t0``; the detector (margin 1) flags it for a
+    level up to 2.  The same for the mirror image (vertex at ``t2``) and the convex ``t²/4`` (minimum 0,
+    flagged for a lo level down to -1).
+
+    Kills: ``tv < t0`` → ``tv <= t0`` and ``tv > t2`` → ``tv >= t2`` in ``peak_candidate`` and ``peak_candidates``.
+    """
+    level = 1.5 if sign > 0 else -0.5
+    assert logic.peak_candidate(0.0, 1.0, 2.0, *s, level, sign) is True
+    lo, hi = (-math.inf, level) if sign > 0 else (level, math.inf)
+    assert logic.peak_candidates(0.0, 1.0, 2.0, *s, lo, hi) == ((True, False) if sign > 0 else (False, True))
+    # beyond the reach of the margin it is no candidate (the rule is live on these samples)
+    far = 2.5 if sign > 0 else -1.5
+    assert logic.peak_candidate(0.0, 1.0, 2.0, *s, far, sign) is False
+
+
+def test_peak_detectors_value_on_the_margin():
+    """A vertex value exactly ``level ∓ margin`` is a candidate: the detector is conservative (a false
+    candidate costs one refinement, a missed one a missed switch), so its boundary is included.
+
+    ``(1/2, 1, 1/2)``: vertex value 1, margin 1, a candidate for the hi level 2 and not for ``2 + 2⁻⁴⁰``;
+    ``(3/2, 1, 3/2)``: vertex value 1, a candidate for the lo level 0 and not for ``-2⁻⁴⁰``.
+
+    Kills: ``v >= level - margin`` → ``>``, ``v <= level + margin`` → ``<`` in ``peak_candidate``, and the same
+    two in ``peak_candidates``.
+    """
+    eps = 2.0 ** -40
+    hump, dip = (0.5, 1.0, 0.5), (1.5, 1.0, 1.5)
+    assert logic.peak_candidate(0.0, 1.0, 2.0, *hump, 2.0, 1) is True
+    assert logic.peak_candidate(0.0, 1.0, 2.0, *hump, 2.0 + eps, 1) is False
+    assert logic.peak_candidate(0.0, 1.0, 2.0, *dip, 0.0, -1) is True
+    assert logic.peak_candidate(0.0, 1.0, 2.0, *dip, -eps, -1) is False
+    assert logic.peak_candidates(0.0, 1.0, 2.0, *hump, -math.inf, 2.0) == (True, False)
+    assert logic.peak_candidates(0.0, 1.0, 2.0, *hump, -math.inf, 2.0 + eps) == (False, False)
+    assert logic.peak_candidates(0.0, 1.0, 2.0, *dip, 0.0, math.inf) == (False, True)
+    assert logic.peak_candidates(0.0, 1.0, 2.0, *dip, -eps, math.inf) == (False, False)
+
+
+def _scaled_norm(y):
+    m = max(abs(v) for v in y)
+    return m * math.sqrt(sum((v / m) * (v / m) for v in y))
+
+
+@pytest.mark.parametrize("y", [(4.028121134904342e-146, 9.152826892416187e-146),
+                               (6.014590623519218e+144, 7.9890362141797e+144)], ids=["1e-290", "1e290"])
+def test_norm2_on_the_ends_of_the_normal_range(y):
+    """``Σ y_i²`` exactly ``1e-290`` (resp. ``1e290``): outside the open range ``(1e-290, 1e290)`` where the
+    plain formula is used (docstring), so the result is the scaled formula, which differs from the plain
+    ``sqrt(Σ y_i²)`` in the last bit for these two vectors.
+
+    Kills: ``acc > 1e-290`` → ``acc >= 1e-290`` and ``acc < 1e290`` → ``acc <= 1e290`` in ``norm2``.
+    """
+    acc = y[0] * y[0] + y[1] * y[1]
+    assert acc in (1e-290, 1e290)
+    assert _scaled_norm(y) != math.sqrt(acc)
+    assert logic.norm2(np.array(y)) == _scaled_norm(y)
