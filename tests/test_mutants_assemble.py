@@ -39,7 +39,7 @@ def test_n_switches_defaults_to_the_number_of_switch_times():
 
 def _int_output(x):
     """An integer-valued output (a quantiser): Python ints, not floats."""
-    return [int(round(4 * x[0])), 1]
+    return [int(np.rint(4 * x[0])), 1]
 
 
 def test_an_integer_valued_output_gives_float_samples():
@@ -57,5 +57,5 @@ def test_an_integer_valued_output_gives_float_samples():
     sysm = sv.SwitchedSystem({"decay": sv.Mode(_decay)}, output=_int_output, n_state=1)
     res = sv.simulate(sysm, sv.FixedMode("decay"), [1.0], (0.0, 1.0), engine="scipy", n_samples=5)
     assert res.y.dtype == np.float64 and res.s.dtype == np.float64
-    ref = np.array([[round(4 * np.exp(-t)), 1] for t in res.t], float)
+    ref = np.array([[np.rint(4 * np.exp(-t)), 1] for t in res.t], float)
     np.testing.assert_array_equal(res.y, ref)
