@@ -149,8 +149,8 @@ def _compile_user(fn, argtypes, field, want_array=True, rewrite=True):
     tuples of numbers; tuples need no heap allocation, so they are the fast choice: a function
     whose every ``return`` is one ``np.array([...])`` literal is compiled as returning a tuple
     (:func:`.rewrite.tuple_returns`, the same numbers), and one that still returns an array gets an
-    :class:`.rewrite.AllocationWarning` (once).  ``rewrite=False`` for the disturbance: its result is
-    an argument of the user's right-hand sides, which may compute with it as an array.
+    :class:`.rewrite.AllocationWarning` (once).  ``rewrite=False``: the function as written, no
+    notice (the disturbance when a right-hand side needs its result as an array, :func:`_build`).
     """
     if want_array and rewrite:
         fast = _as_tuples(fn, argtypes)
@@ -438,18 +438,10 @@ def compile_system(P: Problem, guarded: bool = False):
         return sysfn
 
 
-def _build(P, system, names, used, dist, dwell_fn, fns, guarded):
-    """Compile the user's functions and the generated ``sysfn`` of ``P``'s system (:func:`compile_system`)."""
-    n = system.n_state
-    g: dict[str, Any] = {"math": math, "np": np, "carray": nb.carray}
-    kinds: dict[str, Any] = {}
-    g["OUT"], rt = _compile_user(system.output, (_A1C,), "system.output")
-    kinds["OUT"] = _vector_kind(rt)
-    g["DIST"], d_type = _compile_user(dist, (_F8,), "system.disturbance", rewrite=False)
-    kinds["DIST"] = _vector_kind(d_type) or ("array", None)
-    g["NORM"] = norm2 if norm2 is not None else _norm_sqrt
-    ctrl_of = {}
-    rhs_kinds = {}
+def _compile_modes(g, system, names, used, dist, n, rewrite_dist):
+    """Compile the disturbance, then every used mode's right-hand side and control for its result type."""
+    g["DIST"], d_type = _compile_user(dist, (_F8,), "system.disturbance", rewrite=rewrite_dist)
+    ctrl_of, rhs_kinds, ctrl_kinds = {}, {}, {}
     for i in used:
         md = system.modes[names[i]]
         g[f"RHS_{i}"], rt = _compile_user(md.rhs, (_F8, _A1C, d_type), f"system.modes[{names[i]!r}].rhs")
@@ -460,7 +452,30 @@ def _build(P, system, names, used, dist, dwell_fn, fns, guarded):
         ctrl_of[i] = md.control is not None
         if md.control is not None:
             g[f"CTRL_{i}"], rt = _compile_user(md.control, (_F8, _A1C), f"system.modes[{names[i]!r}].control")
-            kinds[f"CTRL_{i}"] = _vector_kind(rt)
+            ctrl_kinds[f"CTRL_{i}"] = _vector_kind(rt)
+    return d_type, (ctrl_of, rhs_kinds, ctrl_kinds)
+
+
+def _build(P, system, names, used, dist, dwell_fn, fns, guarded):
+    """Compile the user's functions and the generated ``sysfn`` of ``P``'s system (:func:`compile_system`)."""
+    n = system.n_state
+    g: dict[str, Any] = {"math": math, "np": np, "carray": nb.carray}
+    kinds: dict[str, Any] = {}
+    g["OUT"], rt = _compile_user(system.output, (_A1C,), "system.output")
+    kinds["OUT"] = _vector_kind(rt)
+    g["NORM"] = norm2 if norm2 is not None else _norm_sqrt
+    # the disturbance as a tuple when it is one np.array literal, unless a right-hand side then fails to
+    # compile (it may compute with d as an array, e.g. ``-x + d``): then the disturbance as written
+    fast_dist = dist is not _no_disturbance and _as_tuples(dist, (_F8,)) is not None
+    try:
+        d_type, rhs = _compile_modes(g, system, names, used, dist, n, rewrite_dist=fast_dist)
+    except ConfigError:
+        if not fast_dist:
+            raise
+        d_type, rhs = _compile_modes(g, system, names, used, dist, n, rewrite_dist=False)
+    kinds["DIST"] = _vector_kind(d_type) or ("array", None)
+    ctrl_of, rhs_kinds, ctrl_kinds = rhs
+    kinds.update(ctrl_kinds)
     if dwell_fn is not None:
         g["DWELL"], _ = _compile_user(dwell_fn, (types.int64, _F8), "supervisor.dwell", want_array=False)
     for i in used:
