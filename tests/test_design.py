@@ -181,10 +181,19 @@ def test_analyze_pendulum_report_renders():
 
 
 def test_analyze_lorenz_report():
-    rep = analyze_case("lorenz", quick=True, n_samples=201, rtol=1e-9, atol=1e-11)
+    """analyze lorenz: estimates for all three modes, an Assumption 2 verdict, Theorem 2 along runs (quick)."""
+    rep = analyze_case("lorenz", quick=True, n_runs=60)
     c = rep["modes"]["cancellation"]["rate"]
     # λmin([[σ, -√((1-λ)σ)], [.., 1]]) with σ = 10, λ = 0.1: (11 - √117)/2
     assert c == pytest.approx((11.0 - math.sqrt(117.0)) / 2.0)
-    assert all(v["n_violations"] == 0 for v in rep["certificate"].values())
-    assert rep["assumption2"]["checkable"] is False
-    json.loads(render(rep, "json"))
+    assert set(rep["modes"]) == {"cancellation", "linear", "no_control"}
+    assert all(math.isfinite(m["gain"]) and m["rate"] > 0 for m in rep["modes"].values())
+    assert rep["assumption2"]["checkable"] is True
+    assert rep["assumption2"]["paper"] is False and rep["assumption2"]["nearest"] is True
+    assert all(v["violations"] == 0 for v in rep["certificate"].values())
+    assert rep["analysis"]["certificates"]["paper"]["none"]["n_runs"] == 60
+    text = render(rep, "json")
+    assert "Infinity" not in text and "NaN" not in text  # strict JSON
+    json.loads(text)
+    md = render(rep, "markdown")
+    assert "Assumption 2" in md and "Theorem 2" in md

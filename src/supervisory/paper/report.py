@@ -301,70 +301,79 @@ def _pendulum(options: dict) -> dict:
 
 
 def _lorenz(options: dict) -> dict:
-    from ..analysis.certificates import certify
-    from ..analysis.estimates import ExponentialKL
-    from ..analysis.gains import LinearGain, SNorm
+    """The Lorenz report: the analysis of Section 5.2 as :func:`supervisory.analysis.lorenz_study.lorenz_analysis` argues it."""
+    from ..analysis.lorenz_study import lorenz_analysis
     from ..cases import lorenz as lc
-    from ..analysis.observers import lyapunov_certificate
-    from ..simulation import simulate
-    from ..core.supervisors import FixedMode
 
-    known = dict(t_final=lc.T_FINAL, rtol=1e-10, atol=1e-12, n_samples=601, quick=False)
+    known = dict(entry_ratio=lc.DEFAULT_ENTRY_RATIO, n_runs=1000, t_final=20.0, seed=0, attractor_time=500.0,
+                 ball_runs=24, quick=False)
     unknown = set(options) - set(known)
     if unknown:
         raise ConfigError("options", f"unknown option(s) {sorted(unknown)}; known: {sorted(known)}")
     o = {**known, **options}
+    if o["quick"]:  # a short look (the CLI's --quick, tests): fewer and shorter runs
+        o.update(n_runs=min(int(o["n_runs"]), 100), t_final=min(float(o["t_final"]), 10.0),
+                 attractor_time=min(float(o["attractor_time"]), 100.0), ball_runs=min(int(o["ball_runs"]), 6))
     t_start = time.perf_counter()
-    p = lc.PARAMS
-    sigma, beta, rho, lam, alpha = p["sigma"], p["beta"], p["rho"], p["lam"], p["alpha"]
-    # cancellation (4): V = |e|²/2, V' <= -eᵀ W e + eᵀ d with W = [[σ, -√((1-λ)σ), 0], [.., 1, 0], [0, 0, β]]
-    k = math.sqrt((1 - lam) * sigma)
-    W = np.array([[sigma, -k, 0.0], [-k, 1.0, 0.0], [0.0, 0.0, beta]])
-    c = float(np.linalg.eigvalsh(W)[0])
-    b_cancel = ExponentialKL(1.0, c, name="cancellation")
-    g_cancel = LinearGain(1.0 / c)
-    # linear (5): LTI part e' = A e + D(t), local (|e| <= ε) with D containing quadratic terms
-    A = np.array([[-sigma, sigma, 0.0], [rho - alpha, -1.0, 0.0], [0.0, 0.0, -beta]])
-    lin = lyapunov_certificate(A)
-    b_lin = lin.kl_bound("linear (local)")
-    rows = [
-        ["cancellation (4)", "global", b_cancel.gain, b_cancel.rate, f"{g_cancel.coefficient:.4g}·ess sup|d|",
-         "V = |e|²/2, |e|' ≤ -c|e| + |d|, c = λmin(W)"],
-        ["linear (5)", "local, |e| ≤ ε", b_lin.gain, b_lin.rate, "w.r.t. D(t) = d + quadratic terms (state-dependent)",
-         f"Section 5.1 form on A (eig {np.round(np.linalg.eigvals(A).real, 3).tolist()})"],
-        ["no control (6)", "none w.r.t. d", math.nan, math.nan, "—",
-         "A' Hurwitz but D'(t) contains ρ e1 and the attractor's states: no SIIOS estimate in d alone"],
-    ]
-    tables = [_table("Lorenz: KL estimates per mode (what is known)", ["mode", "validity", "gain", "rate", "γ", "source"],
-                     rows, ["Assumption 2 / Theorem 2 cannot be checked for the paper's partition: the no_control mode "
-                            "(θ_0, θ_3) has no estimate and the linear mode's is local.",
-                            "Certified below: the cancellation mode's own estimate |e(t)| ≤ |e0| e^(-ct) + ess sup|d|/c "
-                            "along its runs (Assumption 1 for that mode)."])]
-    sup = FixedMode("cancellation")
-    crow = []
-    certs = {}
-    T = float(o["t_final"]) if not o["quick"] else min(float(o["t_final"]), 10.0)
-    for ic in ("ic7", "ic8"):
-        for dist in (False, True):
-            sy = lc.lorenz_system(dist)
-            r = simulate(sy, sup, lc.initial_state(ic), (0.0, T), rtol=o["rtol"], atol=o["atol"],
-                         n_samples=int(o["n_samples"]))
-            cert = certify(r, {"cancellation": b_cancel}, sup, disturbance=sy, gamma=g_cancel, norm=SNorm.sup())
-            certs[f"{ic}|{'eq9' if dist else 'none'}"] = cert.summary()
-            m1 = float(np.min(cert.margin[1:])) if cert.margin.size > 1 else math.nan
-            crow.append([ic, "eq. (9)" if dist else "none", cert.s0, cert.min_margin, m1, cert.min_relative_margin,
-                         len(cert.violations)])
-    tables.append(_table(f"Certificate of the cancellation mode's estimate (T = {T:g})",
-                         ["ic", "disturbance", "|e(0)|", "min margin", "min margin, t > 0", "min rel. margin",
-                          "violations"], crow,
-                         ["gain 1: the bound equals |e(0)| at t = 0, so the smallest margin is 0 there."]))
+    a = lorenz_analysis(entry_ratio=float(o["entry_ratio"]), n_runs=int(o["n_runs"]), t_final=float(o["t_final"]),
+                        seed=int(o["seed"]), attractor_time=float(o["attractor_time"]), ball_runs=int(o["ball_runs"]))
+    d = a.to_dict()
+    ball, balld, att, bc = d["ball"], d["ball_disturbed"], d["attractor"], d["ball_check"]
+    tables = [_table("Lorenz: absorbing ball and attractor (Section 5.2's footnote)", ["quantity", "value", "note"], [
+        ["absorbing ball radius R (d = 0)", ball["radius"], ball["formula"]],
+        ["absorbing ball radius, disturbance (41)", balld["radius"], balld["conditions"]],
+        ["attractor sphere radius (numerical)", att["sphere"]["radius"], f"{att['n_samples']} samples after "
+                                                                         f"t = {att['t_transient']:g}"],
+        ["attractor / ball radius", att["max_ball_ratio"], "the attractor inside the ball"],
+        ["long runs: max V/R² after entry", bc["max_V_over_R2_after_entry"], f"{bc['n_runs']} runs, "
+                                                                             f"T = {bc['t_final']:g}"],
+    ], [ball["source"]])]
+    rows = []
+    for key, est in d["estimates"].items():
+        estd = d["estimates_disturbed"][key]
+        rows.append([f"{key} {est['equation']}", est["input"], "global" if est["domain"] == math.inf else
+                     f"|e| <= {est['domain']:g}", est["gain"], est["rate"], est["gamma"], est["nu"], estd["nu"],
+                     est["residual"]])
+    tables.append(_table("Lorenz: estimates of the three modes (sup norm)",
+                         ["mode", "input", "domain", "β gain", "β rate", "γ", "ν (d = 0)", "ν (41)",
+                          "Lyapunov residual"], rows,
+                         ["β(s, t) = gain·s·e^(−rate·t), γ(S) = γ·S on each mode's own input; |input| <= |d| + ν|e| "
+                          "+ |e|²/2 (ν: the master's largest norm on the ball).",
+                          f"The paper's bound ‖D‖ <= ‖d‖ + 4ε² does not hold: max |D − d| = "
+                          f"{d['D_check']['max_D']:.4g} on the attractor with ε = {d['D_check']['eps']:g} "
+                          f"(the paper's bound: {d['D_check']['paper_bound']:g})."]))
+    rows = []
+    for name, rep, entry in (("paper", d["assumption2_paper"], None), ("nearest", d["assumption2_nearest"],
+                                                                      d["nearest_entry"])):
+        for v in rep["verdicts"]:
+            rows.append([name, v["q"], v["mode"], v["entry"], v["entry_bound"], "yes" if v["ok"] else "no",
+                         "; ".join(v["reasons"]) or "—"])
+    tables.append(_table("Lorenz: Assumption 2 for the hysteresis supervisor (28), each mode where it is active",
+                         ["partition", "q", "mode", "entry χ_q", "needs <=", "ok", "reason"], rows,
+                         [f"paper's partition (entry ratio {o['entry_ratio']:g}): "
+                          f"{'holds' if d['assumption2_paper']['holds'] else 'fails'}; nearest partition that "
+                          f"passes: the same levels, entry levels {', '.join(f'{x:.4g}' for x in d['nearest_entry'])}"]))
+    rows = []
+    for part, by_d in d["certificates"].items():
+        for dist, c in by_d.items():
+            rows.append([part, "(41)" if dist != "none" else "none", c["n_runs"], c["eq29"]["n_violations"],
+                         c["eq29"]["min_margin"], c["a_priori"]["n_violations"], c["a_priori"]["min_margin"],
+                         c["peak_max"], c["max_switches"]])
+    tables.append(_table(f"Lorenz: Theorem 2's bound (29) along {int(o['n_runs'])} runs (T = {float(o['t_final']):g})",
+                         ["partition", "disturbance", "runs", "violations (29)", "min margin (29)",
+                          "violations (ball)", "min margin (ball)", "max |e|", "max switches"], rows,
+                         ["(ball): the a-priori bound 2R + Δ_M of the absorbing ball."] + list(d["notes"])))
+    c_paper = d["certificates"]["paper"]
     report = dict(case="lorenz", options=o, elapsed=time.perf_counter() - t_start,
-                  modes=dict(cancellation=dict(gain=1.0, rate=c, gamma=1.0 / c, norm="sup", validity="global"),
-                             linear=dict(gain=b_lin.gain, rate=b_lin.rate, alpha=lin.alpha, condition=lin.condition,
-                                         validity="local"),
-                             no_control=dict(validity="none")),
-                  assumption2=dict(checkable=False, reason="no estimate for no_control; linear mode local only"),
-                  certificate=certs, tables=tables)
+                  modes={k: dict(gain=v["gain"], rate=v["rate"], gamma=v["gamma"], input=v["input"],
+                                 validity="global" if v["domain"] == math.inf else f"|e| <= {v['domain']:g}")
+                         for k, v in d["estimates"].items()},
+                  assumption2=dict(checkable=True, paper=d["assumption2_paper"]["holds"],
+                                   nearest=d["assumption2_nearest"]["holds"], failures=d["failures"],
+                                   nearest_entry=d["nearest_entry"]),
+                  certificate={k: dict(violations=v["eq29"]["n_violations"], min_margin=v["eq29"]["min_margin"])
+                               for k, v in c_paper.items()},
+                  analysis=d, tables=tables)
     return _clean(report)
 
 
