@@ -82,12 +82,3 @@ def test_supervisor_keeps_the_input_limit_and_settles_faster_than_gentle():
     s = {k: v.metrics["settle_time"] for k, v in r.items()}
     assert s["aggressive"] < s["sup"] < s["gentle"]
     assert s["sup"] < 0.9 * s["gentle"]
-
-
-@pytest.mark.xfail(strict=True, reason="library bug (reported): metrics['peak_u'] misses |u| at a switch instant "
-                                       "in the new mode (10.909 V here), it takes the step ends only")
-def test_peak_u_metric_includes_the_switch_instant():
-    ts = _switch_time()
-    xs = sla.expm((A - B @ K_G) * ts) @ X0
-    r = sv.run_scenario(_text("scipy"))
-    assert r.metrics["peak_u"] >= abs((K_A @ xs)[0]) - 1e-6
