@@ -438,9 +438,13 @@ def compile_system(P: Problem, guarded: bool = False):
         return sysfn
 
 
-def _compile_modes(g, system, names, used, dist, n, rewrite_dist):
-    """Compile the disturbance, then every used mode's right-hand side and control for its result type."""
-    g["DIST"], d_type = _compile_user(dist, (_F8,), "system.disturbance", rewrite=rewrite_dist)
+def _compile_modes(g, system, names, used, dist, n, fast_dist):
+    """Every used mode's right-hand side and control, for the disturbance's result type.
+
+    ``fast_dist``: the disturbance already compiled as returning a tuple (:func:`_as_tuples`), or
+    ``None``: the disturbance as written.
+    """
+    g["DIST"], d_type = fast_dist or _compile_user(dist, (_F8,), "system.disturbance", rewrite=False)
     ctrl_of, rhs_kinds, ctrl_kinds = {}, {}, {}
     for i in used:
         md = system.modes[names[i]]
@@ -466,13 +470,13 @@ def _build(P, system, names, used, dist, dwell_fn, fns, guarded):
     g["NORM"] = norm2 if norm2 is not None else _norm_sqrt
     # the disturbance as a tuple when it is one np.array literal, unless a right-hand side then fails to
     # compile (it may compute with d as an array, e.g. ``-x + d``): then the disturbance as written
-    fast_dist = dist is not _no_disturbance and _as_tuples(dist, (_F8,)) is not None
+    fast_dist = None if dist is _no_disturbance else _as_tuples(dist, (_F8,))
     try:
-        d_type, rhs = _compile_modes(g, system, names, used, dist, n, rewrite_dist=fast_dist)
+        d_type, rhs = _compile_modes(g, system, names, used, dist, n, fast_dist)
     except ConfigError:
-        if not fast_dist:
+        if fast_dist is None:
             raise
-        d_type, rhs = _compile_modes(g, system, names, used, dist, n, rewrite_dist=False)
+        d_type, rhs = _compile_modes(g, system, names, used, dist, n, None)
     kinds["DIST"] = _vector_kind(d_type) or ("array", None)
     ctrl_of, rhs_kinds, ctrl_kinds = rhs
     kinds.update(ctrl_kinds)
