@@ -40,8 +40,8 @@ _HEADER = """\
 # `python tools/gen_dop853.py --write`): the step, error norm and dense output with the tableau as
 # literals (zero coefficients dropped, the operations in the order of the generic kernels; the same
 # values up to where the compiler fuses a multiply-add, see FASTMATH).  simulate_core uses them only
-# when dop853_matches() confirms that the kernel arrays are exactly this tableau (checked once per
-# run); any other tableau takes the generic kernels. ----
+# when dop853_matches() confirms that the kernel arrays are exactly this tableau (checked in Python
+# once per problem); any other tableau takes the generic kernels. ----
 """
 
 _DECO = "@_jit_inline"
@@ -168,26 +168,20 @@ def _rows(tab) -> list[str]:
 
 def _matches(tab) -> list[str]:
     A, C, B, E0, E1, D = tab.A, tab.C, tab.B, tab.E[0], tab.E[1], tab.dense
-    ns, S = tab.n_stages, tab.n_all_stages
+    ns = tab.n_stages
     out = [
-        _DECO,
-        "def dop853_matches(A, C, B, E0, E1, Dn, ns):",
-        '    """Whether the kernel arrays are exactly the DOP853 tableau of the generated code (checked once per run)."""',
-        f"    if ns != {ns} or A.shape != ({S}, {S}) or C.shape[0] != {S} or B.shape[0] != {ns}:",
-        "        return False",
-        f"    if E0.shape[0] != {E0.shape[0]} or E1.shape[0] != {E1.shape[0]} or Dn.shape != ({D.shape[0]}, {D.shape[1]}):",
+        "def dop853_matches(A, C, B, E0, E1, Dn, ns) -> bool:",
+        '    """Whether the kernel arrays are exactly the DOP853 tableau of the generated code.',
+        "",
+        "    Plain Python, run once per problem when the kernel's arrays are built (compiled, the",
+        '    comparison of ~400 literals took ~6 s of the kernel\'s first compile)."""',
+        f"    if ns != {ns}:",
         "        return False",
     ]
     for name, arr in (("A", A), ("C", C), ("B", B), ("E0", E0), ("E1", E1), ("Dn", D)):
-        out.append(f"    ref_{name} = {_flat(arr)}")
-        out.append(f"    for k, v in enumerate(ref_{name}):")
-        if arr.ndim == 2:
-            w = arr.shape[1]
-            out.append(f"        if {name}[k // {w}, k % {w}] != v:")
-        else:
-            out.append(f"        if {name}[k] != v:")
-        out.append("            return False")
-    out.append("    return True")
+        out.append(f"    ref_{name} = np.array({_flat(arr)}).reshape({arr.shape})")
+    out.append("    return all(np.shape(a) == r.shape and bool(np.all(np.asarray(a) == r))")
+    out.append("               for a, r in ((A, ref_A), (C, ref_C), (B, ref_B), (E0, ref_E0), (E1, ref_E1), (Dn, ref_Dn)))")
     return out
 
 

@@ -17,16 +17,17 @@ from ..assemble import BatchColumns, batch_metrics, metrics_from
 from ..notice import compiling
 from ..problem import Problem
 from ..tableaux import get_tableau
+from .dop853 import dop853_matches
 from .layout import (
     F_BADS, F_BADVAL, F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL,
     F_TLAST, I_BADQ, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS,
     I_STATUS, I_STEPS, NFO, NIO, NOF, NOI, OF_BLOW, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_RTOL, OF_SETTLE,
-    OF_T0, OF_T1, OF_TAIL, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS, OI_ORDER_E,
-    OI_RESTART, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
+    OF_T0, OF_T1, OF_TAIL, OI_GEN, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS,
+    OI_ORDER_E, OI_RESTART, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
     ST_USER_ERROR, UE_DWELL, new_outputs, work_size,
 )
 from .loop import batch_core, simulate_core
-from .primitives import FN_CONTROL, FN_OUTPUT, FN_RHS, RAISED, decode_length_code
+from .primitives import FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, RAISED, decode_length_code
 from .sysfn import COMPILE_STATS, _addresses, compile_system
 
 _TAB_CACHE: dict = {}
@@ -91,6 +92,7 @@ def prepare_arrays(P: Problem) -> dict:
     opt_i[OI_KEEP_LOG] = 1 if P.options.keep_log else 0
     opt_i[OI_RESTART] = RESTART_CODES[P.options.restart_step]
     opt_i[OI_LAZY] = 1 if P.options.lazy_dense else 0
+    opt_i[OI_GEN] = 1 if kind == KIND_DOP853 and dop853_matches(*tab, ns) else 0
     levels, entry, mode_index, has_ctrl, dwell = _spec_arrays(P)
     return dict(tab=tab, opt_f=opt_f, opt_i=opt_i, atol=atol, levels=levels, entry=entry, mode_index=mode_index,
                 has_ctrl=has_ctrl, dwell=dwell, bps=np.array(P.breakpoints, float), method_name=name, kind=kind, ns=ns,

@@ -17,7 +17,7 @@ from .layout import (
 )
 from .primitives import (
     EPS, KIND_DWELL, KIND_HYSTERESIS, SEG_CODE, _jit_inline, band_of, dwell_guards, hysteresis_guards,
-    next_sample_level, peak_window, ptr, ptr_at,
+    next_sample_level, peak_window, ptr, ptr_at, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
 
@@ -73,7 +73,7 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
             hi_t = -1
             T = dwell[q]
             if math.isnan(T):
-                T = sysfn(3, q, s, ptr(buf), ptr(buf))
+                T = sys_call(sysfn, 3, q, s, ptr(buf), ptr(buf))
                 if not (math.isfinite(T) and T >= 0.0 and (T > 0.0 or q == 0)):
                     status = ST_USER_ERROR
                     io[I_MSG] = UE_DWELL
@@ -118,14 +118,14 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
     peak_y = _window_max(sysfn, 1, m, kind, ta, h, y_old, F, nF, buf, n, tl, sv, cnt, peak_y)
     if has_ctrl and cnt > 1:
         # the max over the samples in one sysfn call (op 6): the same peak as one op-2 call per sample
-        v = sysfn(6, m, float(cnt), ptr(Xbf), ptr(tl))
+        v = sys_call(sysfn, 6, m, float(cnt), ptr(Xbf), ptr(tl))
         N = Xbf.shape[0] // tl.shape[0]
-        u0 = sysfn(2, m, tl[0], ptr(y_old), ptr(buf))
+        u0 = sys_call(sysfn, 2, m, tl[0], ptr(y_old), ptr(buf))
         if v >= peak_u or u0 >= peak_u:
             # a new peak of |u| in this step or at its start: the values at its points, and the window
             uv[0] = u0
             for j in range(1, cnt):
-                uv[j] = sysfn(2, m, tl[j], ptr_at(Xbf, j * N), ptr(buf))
+                uv[j] = sys_call(sysfn, 2, m, tl[j], ptr_at(Xbf, j * N), ptr(buf))
             v = _window_max(sysfn, 2, m, kind, ta, h, y_old, F, nF, buf, n, tl, uv, cnt, max(v, peak_u))
         if v > peak_u:
             peak_u = v
@@ -233,11 +233,11 @@ def _lazy_calibrate(sysfn, m, hc, ta, h, y_old, F, sv, tl, Xbf, buf, n_ev, n, N,
     du = 0.0
     for j in range(1, n_ev):
         hermite_eval(ta, h, y_old, F, tl[j], buf, n)
-        g = abs(sv[j] - sysfn(1, m, tl[j], ptr(buf), ptr(buf)))
+        g = abs(sv[j] - sys_call(sysfn, 1, m, tl[j], ptr(buf), ptr(buf)))
         if not g <= ds:
             ds = g
         if hc:
-            g = abs(sysfn(2, m, tl[j], ptr_at(Xbf, j * N), ptr(buf)) - sysfn(2, m, tl[j], ptr(buf), ptr(buf)))
+            g = abs(sys_call(sysfn, 2, m, tl[j], ptr_at(Xbf, j * N), ptr(buf)) - sys_call(sysfn, 2, m, tl[j], ptr(buf), ptr(buf)))
             if not g <= du:
                 du = g
     r = ds / h4 if h4 > 0.0 else math.inf

@@ -41,8 +41,10 @@ NIO_ALL = NIO + 11
 OF_T0, OF_T1, OF_RTOL, OF_MAX_STEP, OF_FIRST_STEP, OF_SETTLE, OF_TAIL, OF_BLOW, OF_ERR_EXP = range(9)
 NOF = 9
 (OI_KIND, OI_NS, OI_ORDER_E, OI_MAX_SWITCHES, OI_MAX_STEPS, OI_NEV, OI_SUP_KIND, OI_KEEP_LOG,
- OI_RESTART, OI_LAZY) = range(10)
-NOI = 10
+ OI_RESTART, OI_LAZY, OI_GEN) = range(11)
+NOI = 11
+# OI_GEN: 1 when the tableau arrays are exactly DOP853's (dop853.dop853_matches, checked in Python):
+# the generated kernels with literal coefficients run
 #: lazy dense output (DOP853): a step is screened on the Hermite part only within ``LZ_AGE`` steps of
 #: the last calibration, with the calibrated gap to the full dense output times ``LZ_SF``
 LZ_AGE = 16

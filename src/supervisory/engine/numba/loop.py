@@ -14,7 +14,6 @@ import math
 import numpy as np
 
 from .. import dense_check
-from .dop853 import dop853_matches
 from .events import _copy, _lazy_calibrate, _lazy_quiet, _length_error, _retry, _supervise, _track
 from .kernel import (
     STEP_NON_FINITE, STEP_TOO_SMALL, dense_eval, dense_prepare, dense_rows, hermite_eval, select_initial_step,
@@ -25,14 +24,14 @@ from .layout import (
     FS_DWELL_END, FS_H_PREV, FS_HI, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
     FS_T_RUN, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS, I_STATUS,
     I_STEPS, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS, IS_STEPS, IS_TAIL, LZ_AGE, LZ_SF, NFO,
-    NIO, OF_BLOW, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_KEEP_LOG,
+    NIO, OF_BLOW, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_GEN, OI_KEEP_LOG,
     OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS, OI_ORDER_E, OI_RESTART, OI_SUP_KIND,
     RESTART_PREVIOUS, ST_BLOW_UP, ST_COMPLETED, ST_LOG_FULL, ST_NON_FINITE, ST_STEP_SIZE,
 )
 from .primitives import (
     EPS, FLAG_CLAMP, FLAG_TAIL, KIND_DOP853, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, SEG_CODE, SEG_SIZE, SEG_THI,
-    SEG_TLO, _jit, atomic_next, dense_consistent, eval_aug, first_crossing, fnval, hermite_rows, hysteresis_guards,
-    interval_of, peak_candidates, ptr,
+    SEG_TLO, _jit, atomic_next, dense_consistent, eval_aug, first_crossing, hermite_rows, hysteresis_guards,
+    interval_of, peak_candidates, ptr, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
 
@@ -42,7 +41,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                   dwell, bps, te, work, fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last, ys, ss):
     """One run of the hybrid loop, written into the caller's arrays (nothing is allocated here).
 
-    ``sysc``, ``sysj``: the addresses of the compiled ``sysfn`` (:func:`supervisory.engine.fnval`).
+    ``sysc``, ``sysj``: the addresses of the compiled ``sysfn`` (its cfunc and jit entries; calls go
+    through ``sysj``, :func:`~.primitives.sys_call`).
     ``opt_f``, ``opt_i``: the scalar options (``OF_*``, ``OI_*``); ``first_step`` and
     ``settle`` are NaN when not given; ``dwell[q]`` is NaN where the dwell time comes
     from ``sysfn(3, q, s)``.  ``bps``: the declared breakpoints inside ``(t0, t1)``, increasing
@@ -56,7 +56,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     arrays (holding the entries so far) with ``io[I_RESUME] = 1`` and the run continues
     exactly where it stopped (the same numbers as with a large enough log at once).
     """
-    sysfn = fnval(sysc, sysj)
+    sysfn = sysj  # the jit entry address of the system function (primitives.sys_call)
     t0 = opt_f[OF_T0]
     t1 = opt_f[OF_T1]
     rtol = opt_f[OF_RTOL]
@@ -81,7 +81,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     S = A.shape[0]
     nF = 7 if kind == KIND_DOP853 else Dn.shape[1]
     # DOP853's tableau: the generated kernels with literal coefficients
-    gen = kind == KIND_DOP853 and dop853_matches(A, C, B, E0, E1, Dn, ns)
+    gen = opt_i[OI_GEN] != 0
     # work arrays: views of the caller's block
     o = 0
     K = work[o:o + S * N].reshape((S, N))
@@ -165,7 +165,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         for j in range(n_ev):
             frac[j] = (j + 1) / n_ev
         t = t0
-        s_cur = sysfn(1, 0, t0, ptr(z), ptr(buf))
+        s_cur = sys_call(sysfn, 1, 0, t0, ptr(z), ptr(buf))
         q = 0 if sup_kind == KIND_FIXED else interval_of(levels, s_cur)
         io[I_Q0] = q
         tail_on = t >= tail_start
@@ -184,7 +184,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         h_prev = math.nan
         dir0 = 0
         peak_y = s_cur
-        peak_u = sysfn(2, mode_index[q], t0, ptr(z), ptr(buf)) if has_ctrl[mode_index[q]] else 0.0
+        peak_u = sys_call(sysfn, 2, mode_index[q], t0, ptr(z), ptr(buf)) if has_ctrl[mode_index[q]] else 0.0
         settle_t = math.nan
         if settle_on and s_cur < settle:
             settle_t = t0
@@ -347,14 +347,14 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 svH[0] = s_prev
                 for j in range(n_ev):
                     hermite_eval(ta, h, y, Fd, tl[j + 1], Xb[j + 1], n)
-                sysfn(5, m, float(n_ev), ptr(Xbf1), ptr(svH1))
+                sys_call(sysfn, 5, m, float(n_ev), ptr(Xbf1), ptr(svH1))
                 h4 = h * h * h * h
                 quiet = _lazy_quiet(svH, Xb, n_ev, n, lo, hi, peak_y, blow, LZ_SF * lz_rs * h4)
                 if quiet and hc:
-                    vu = sysfn(6, m, float(n_ev + 1), ptr(Xbf), ptr(tl))
+                    vu = sys_call(sysfn, 6, m, float(n_ev + 1), ptr(Xbf), ptr(tl))
                     quiet = vu + LZ_SF * lz_ru * h4 + 64.0 * EPS * abs(vu) < peak_u
                     if quiet:  # (and |u| at the start below its peak: _track searches after a record there)
-                        quiet = sysfn(2, m, ta, ptr(y), ptr(buf)) < peak_u
+                        quiet = sys_call(sysfn, 2, m, ta, ptr(y), ptr(buf)) < peak_u
             finished = t_new - nb_ >= 0
             if quiet:
                 lz_age += 1
@@ -400,7 +400,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     io[I_FAILMODE] = m
                     break
                 # |y| at the n_ev points in one sysfn call (op 5: the same values as one op-1 call per point)
-                sysfn(5, m, float(n_ev), ptr(Xbf1), ptr(sv1))
+                sys_call(sysfn, 5, m, float(n_ev), ptr(Xbf1), ptr(sv1))
                 fin = True
                 for j in range(n_ev):
                     if not math.isfinite(sv[j + 1]):
@@ -494,7 +494,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     dense_rows(kind, h, y, y_new, K, Dn, ns, Fd, n, N, gen)
                     dense_eval(kind, ta, h, y, Fd, nF, r, work2, N)
                     if t_sr != r:
-                        sr = sysfn(1, m, r, ptr(work2), ptr(buf))
+                        sr = sys_call(sysfn, 1, m, r, ptr(work2), ptr(buf))
                     while ie < nte and te[ie] < r:
                         samp_t[ie] = te[ie]
                         dense_eval(kind, ta, h, y, Fd, nF, te[ie], buf, n)
@@ -595,7 +595,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     io[I_NLOG] = nsw if keep_log else 0
     # the sampled outputs and their norms (sysfn op 4), in the same call
     for j in range(min(ie, ys.shape[0])):
-        ss[j] = sysfn(4, 0, 0.0, ptr(samp_x[j]), ptr(ys[j]))
+        ss[j] = sys_call(sysfn, 4, 0, 0.0, ptr(samp_x[j]), ptr(ys[j]))
 
 
 @_jit

@@ -12,7 +12,7 @@
   user-side ``sysfn`` (:mod:`.sysfn`) compiles in a new process.
 * :func:`cached_jit` and :data:`ENGINE_STAMP`: every cached engine function is stamped with a
   hash of all the engine's compiled sources.
-* the intrinsics :func:`fnval`, :func:`atomic_next`, :func:`ptr`, :func:`ptr_at`;
+* the intrinsics :func:`sys_call`, :func:`atomic_next`, :func:`ptr`, :func:`ptr_at`;
   :func:`eval_aug` (the augmented right-hand side) and :func:`hermite_rows`;
 * the supervisor rules of :mod:`supervisory.engine.logic`, compiled (one rule set, written once,
   run by both engines) and the dense-output consistency check of
@@ -137,32 +137,41 @@ def cached_jit(**opts):
 
 
 _jit = cached_jit()
-_jit_inline = cached_jit(inline="always")
+_jit_inline = cached_jit(forceinline=True)
+"""The per-step helpers: compiled once each, then inlined by LLVM (``alwaysinline``) into their callers.
+
+Not numba's ``inline="always"``, which copies the callee's IR into every call site before
+typing: the kernel's IR then grew so large that numba's own passes (SSA reconstruction,
+inlining, rewrites) took ~100 s of a ~120 s cold compile; inlined by LLVM the cold compile
+is ~40 s and the results are the same to the last bit (tools/digests.py, docs/engines.md,
+"Compile time")."""
 
 
 @intrinsic
-def fnval(typingctx, c_addr, jit_addr):
-    """The function value of :data:`SYSFN_TYPE` at the compiled addresses ``c_addr``, ``jit_addr``.
+def sys_call(typingctx, sys_addr, op, m, t, z, out):
+    """``sysfn(op, m, t, z, out)`` for the compiled ``sysfn`` at the jit entry address ``sys_addr``.
 
-    The kernels receive the user-side ``sysfn`` as two integers (its cfunc-wrapper
-    and its jit entry address, looked up once per compiled system) instead of a
-    function object: no per-call unboxing of a first-class function (which asks
-    numba and LLVM for the addresses on every call, ~20 µs), and the kernels'
-    signatures hold only plain types.  Calls go through ``jit_addr`` (numba's own
-    calling convention), exactly as for an unboxed dispatcher.  The caller keeps
-    the compiled ``sysfn`` alive.
+    The kernels receive the user-side ``sysfn`` as integers (its cfunc-wrapper and its jit
+    entry address, looked up once per compiled system) instead of a function object: no
+    per-call unboxing of a first-class function (~20 µs each), and the kernels' signatures
+    hold only plain types, so they compile once and are cached.  A call is one call through
+    numba's calling convention, as for a dispatcher (an error status of ``sysfn`` propagates to
+    the caller).  Unlike a call of a first-class function value there is no fallback path that
+    looks the address up through the interpreter; that path, emitted at every call site, was
+    most of the kernel's machine code.  The caller keeps the compiled ``sysfn`` alive.
     """
-    if not (isinstance(c_addr, types.Integer) and isinstance(jit_addr, types.Integer)):
+    if not isinstance(sys_addr, types.Integer):
         return None
-    sig = SYSFN_TYPE(c_addr, jit_addr)
+    sig = types.float64(sys_addr, *SYSFN_SIG.args)
 
     def codegen(context, builder, sig, args):
-        sfunc = cgutils.create_struct_proxy(SYSFN_TYPE)(context, builder)
-        vp = context.get_value_type(types.voidptr)
-        sfunc.c_addr = builder.inttoptr(args[0], vp)
-        sfunc.py_addr = cgutils.get_null_value(vp)
-        sfunc.jit_addr = builder.inttoptr(args[1], vp)
-        return sfunc._getvalue()
+        fnty = context.call_conv.get_function_type(types.float64, SYSFN_SIG.args).as_pointer()
+        fptr = builder.inttoptr(args[0], fnty)
+        vals = [context.cast(builder, v, fr, to) for v, fr, to in zip(args[1:], sig.args[1:], SYSFN_SIG.args)]
+        status, res = context.call_conv.call_function(builder, fptr, types.float64, SYSFN_SIG.args, vals)
+        with cgutils.if_unlikely(builder, status.is_error):
+            context.call_conv.return_status_propagate(builder, status)
+        return res
 
     return sig, codegen
 
@@ -236,7 +245,7 @@ def eval_aug(sysfn, m, tail, seg, t, z, out):
             tt = seg[SEG_TLO]
         if tt > seg[SEG_THI]:
             tt = seg[SEG_THI]
-    r = sysfn(0, m, tt, ptr(z), ptr(out))
+    r = sys_call(sysfn, 0, m, tt, ptr(z), ptr(out))
     out[n + 2] = out[n] if tail & FLAG_TAIL else 0.0
     for i in range(z.shape[0]):
         if not math.isfinite(out[i]):
@@ -264,13 +273,19 @@ _LOGIC_GLOBALS = dict(vars(logic))
 
 
 def _logic_jit(name, inline=False):
-    """The compiled copy of ``logic.<name>``; ``inline``: inlined into its callers (the small per-step rules)."""
+    """The compiled copy of ``logic.<name>``; ``inline``: inlined into its callers (the small per-step rules).
+
+    ``inline="ir"`` (``norm2``): numba's IR inlining, so that the function takes the flags of the
+    code it is inlined into -- ``norm2`` is the user system's ``|y|``, compiled into ``sysfn`` with
+    the system's floating-point flags, not the engine's ``contract`` (an FMA there would move
+    ``s`` by an ulp).
+    """
     fn = getattr(logic, name)
     copy = pytypes.FunctionType(fn.__code__, _LOGIC_GLOBALS, fn.__name__, fn.__defaults__, fn.__closure__)
     copy.__qualname__ = fn.__qualname__
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
-    disp = (cached_jit(inline="always") if inline else _jit)(copy)
+    disp = (cached_jit(inline="always") if inline == "ir" else _jit_inline if inline else _jit)(copy)
     _LOGIC_GLOBALS[name] = disp
     return disp
 
@@ -281,7 +296,7 @@ hysteresis_guards = _logic_jit("hysteresis_guards")
 dwell_guards = _logic_jit("dwell_guards")
 first_crossing = _logic_jit("first_crossing", inline=True)
 next_sample_level = _logic_jit("next_sample_level")
-norm2 = _logic_jit("norm2", inline=True)
+norm2 = _logic_jit("norm2", inline="ir")
 peak_candidate = _logic_jit("peak_candidate")
 peak_candidates = _logic_jit("peak_candidates", inline=True)
 peak_window = _logic_jit("peak_window", inline=True)

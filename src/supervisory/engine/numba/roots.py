@@ -7,20 +7,20 @@ import math
 import numpy as np
 
 from .kernel import dense_eval
-from .primitives import _jit, _jit_inline, ptr
+from .primitives import _jit, _jit_inline, ptr, sys_call
 
 
 @_jit_inline
 def _s_at(sysfn, m, kind, ta, h, y_old, F, nF, tt, buf, n):
     dense_eval(kind, ta, h, y_old, F, nF, tt, buf, n)
-    return sysfn(1, m, tt, ptr(buf), ptr(buf))
+    return sys_call(sysfn, 1, m, tt, ptr(buf), ptr(buf))
 
 
 @_jit_inline
 def _f_at(sysfn, op, m, kind, ta, h, y_old, F, nF, tt, buf, n):
     """``s`` (``op = 1``) or ``|u|`` (``op = 2``) of mode ``m`` at ``tt`` on the dense output."""
     dense_eval(kind, ta, h, y_old, F, nF, tt, buf, n)
-    return sysfn(op, m, tt, ptr(buf), ptr(buf))
+    return sys_call(sysfn, op, m, tt, ptr(buf), ptr(buf))
 
 
 @_jit

@@ -514,7 +514,7 @@ def _build(P, system, names, used, dist, dwell_fn, fns, guarded):
 
 
 def _addresses(sysfn):
-    """``(c_addr, jit_addr)`` of the compiled ``sysfn`` (looked up once; see :func:`supervisory.engine.fnval`)."""
+    """``(c_addr, jit_addr)`` of the compiled ``sysfn`` (looked up once; the kernels call the jit entry, :func:`.primitives.sys_call`)."""
     addrs = getattr(sysfn, "_supervisory_addrs", None)
     if addrs is None:
         cres = sysfn.get_compile_result(SYSFN_SIG)
