@@ -146,7 +146,7 @@ def _dense(tab) -> list[str]:
         out.append(f"    ts = t_old + {_lit(C[s])} * h")
         out.append(f"    if not eval_aug(sysfn, m, tail, seg, ts, work, K[{s}]):")
         out.append("        return False, ts")
-    out.append("    dop853_rows(h, y_old, y_new, K, F, 0, nx)")
+    out.append("    dop853_rows(h, y_old, y_new, K, F, rt_int(0), nx)")
     out.append("    return True, t_old")
     return out
 
@@ -158,7 +158,7 @@ def _rows(tab) -> list[str]:
         "def dop853_rows(h, y_old, y_new, K, F, i0, i1):",
         f'    """Rows ``F[:, i0:i1]`` of DOP853\'s dense output (literal coefficients), once its {S} stages '
         'are in ``K``."""',
-        f"    hermite_rows(h, y_old, y_new, K, {ns}, F, i0, i1)",
+        f"    hermite_rows(h, y_old, y_new, K, rt_int({ns}), F, i0, i1)",
         "    for i in range(i0, i1):",
     ]
     for r in range(D.shape[0]):

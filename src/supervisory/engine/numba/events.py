@@ -17,7 +17,7 @@ from .layout import (
 )
 from .primitives import (
     EPS, KIND_DWELL, KIND_HYSTERESIS, SEG_CODE, _jit_inline, band_of, dwell_guards, hysteresis_guards,
-    next_sample_level, peak_window, ptr, ptr_at, sys_call,
+    next_sample_level, peak_window, ptr, ptr_at, rt_int, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
 
@@ -97,7 +97,7 @@ def _window_max(sysfn, op, m, kind, ta, h, y_old, F, nF, buf, n, tl, vals, cnt, 
     wa, wb = peak_window(tl, vals, cnt, level)
     if wa < wb:
         _tm, vm = _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, wa, wb, 1.0,
-                            4.0 * EPS * max(1.0, abs(wb)), 200, op)
+                            4.0 * EPS * max(1.0, abs(wb)), rt_int(200), op)
         if vm > level:
             return vm
     return level
@@ -115,7 +115,7 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
     for j in range(cnt):
         if sv[j] > peak_y:
             peak_y = sv[j]
-    peak_y = _window_max(sysfn, 1, m, kind, ta, h, y_old, F, nF, buf, n, tl, sv, cnt, peak_y)
+    peak_y = _window_max(sysfn, rt_int(1), m, kind, ta, h, y_old, F, nF, buf, n, tl, sv, cnt, peak_y)
     if has_ctrl and cnt > 1:
         # the max over the samples in one sysfn call (op 6): the same peak as one op-2 call per sample
         v = sys_call(sysfn, 6, m, float(cnt), ptr(Xbf), ptr(tl))
@@ -126,7 +126,7 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
             uv[0] = u0
             for j in range(1, cnt):
                 uv[j] = sys_call(sysfn, 2, m, tl[j], ptr_at(Xbf, j * N), ptr(buf))
-            v = _window_max(sysfn, 2, m, kind, ta, h, y_old, F, nF, buf, n, tl, uv, cnt, max(v, peak_u))
+            v = _window_max(sysfn, rt_int(2), m, kind, ta, h, y_old, F, nF, buf, n, tl, uv, cnt, max(v, peak_u))
         if v > peak_u:
             peak_u = v
     if settle_on:
@@ -144,7 +144,7 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
                 settle_t = a
             else:
                 r, _f, _ok = _brent(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, L, a, b, fa, fb,
-                                4.0 * 2.220446049250313e-16 * max(1.0, abs(b)), 4.0 * 2.220446049250313e-16, 100)
+                                4.0 * 2.220446049250313e-16 * max(1.0, abs(b)), 4.0 * 2.220446049250313e-16, rt_int(100))
                 settle_t = r
     return peak_y, peak_u, settle_t
 

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from .dop853 import dop853_dense, dop853_error, dop853_rows, dop853_step
-from .primitives import KIND_DOP853, _jit, _jit_inline, eval_aug, hermite_rows
+from .primitives import KIND_DOP853, _jit, _jit_inline, eval_aug, hermite_rows, rt_bool, rt_int
 
 SAFETY = 0.9
 MIN_FACTOR = 0.2
@@ -220,7 +220,7 @@ def dense_prepare(sysfn, m, tail, seg, kind, t_old, h, y_old, y_new, K, A, C, Dn
                 work[i] = y_old[i] + acc * h
             if not eval_aug(sysfn, m, tail, seg, t_old + C[s] * h, work, K[s]):
                 return False, t_old + C[s] * h
-    dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, 0, nx, False)
+    dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, rt_int(0), nx, rt_bool(False))
     return True, t_old
 
 

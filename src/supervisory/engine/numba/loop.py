@@ -31,7 +31,7 @@ from .layout import (
 from .primitives import (
     EPS, FLAG_CLAMP, FLAG_TAIL, KIND_DOP853, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, SEG_CODE, SEG_SIZE, SEG_THI,
     SEG_TLO, _jit, atomic_next, dense_consistent, eval_aug, first_crossing, hermite_rows, hysteresis_guards,
-    interval_of, peak_candidates, ptr, sys_call,
+    interval_of, peak_candidates, ptr, rt_int, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
 
@@ -196,7 +196,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             lo, lo_t, hi, hi_t = hysteresis_guards(levels, entry, q)
         elif sup_kind == KIND_DWELL:
             (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
-                0, -1, t0, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
+                rt_int(0), rt_int(-1), t0, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, rt_int(nsw), last_sw, min_gap,
                 keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
 
     while t < t1 and status == ST_COMPLETED:
@@ -297,7 +297,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     status = _length_error(seg, ts if math.isinf(t_bad) else t_bad, m, fo, io)
                     break
                 if not ok:
-                    t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_bad, ts, n_retry, max_step)
+                    t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_bad, ts, rt_int(n_retry), max_step)
                     if nf_stop:
                         break
                     need = True
@@ -309,7 +309,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 status = _length_error(seg, t_new, m, fo, io)
                 break
             if code == STEP_NON_FINITE:
-                t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_new, ts, n_retry, max_step)
+                t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_new, ts, rt_int(n_retry), max_step)
                 if nf_stop:
                     break
                 need = True
@@ -343,7 +343,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 # interior points on the cubic Hermite part of the dense output first (its first 3 rows),
                 # the full dense output only if a guard, a peak, the blow-up level or a sample is within
                 # reach of them (_lazy_quiet), with the gap calibrated on a full step of this segment
-                hermite_rows(h, y, y_new, K, ns, Fd, 0, n)
+                hermite_rows(h, y, y_new, K, ns, Fd, rt_int(0), n)
                 svH[0] = s_prev
                 for j in range(n_ev):
                     hermite_eval(ta, h, y, Fd, tl[j + 1], Xb[j + 1], n)
@@ -368,7 +368,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     status = _length_error(seg, t_stage, m, fo, io)
                     break
                 if not ok:  # DOP853's extra dense-output stages
-                    t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_stage, ts, n_retry, max_step)
+                    t_bad, n_retry, nf_stop, ms = _retry(t_bad, t_stage, ts, rt_int(n_retry), max_step)
                     if nf_stop:
                         break
                     need = True
@@ -423,8 +423,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     # V-shaped dip of |y| (y through 0) or a sharp peak shows at no point: searched there
                     sg = dir0
                     if ((sv[1] > sv[0]) if sg < 0 else (sv[1] < sv[0])) and math.isfinite(lo if sg < 0 else hi):
-                        tm, sm = _extremum(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl[0], tl[1], sg,
-                                           4.0 * EPS * max(1.0, abs(tl[1])), 200)
+                        tm, sm = _extremum(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl[0], tl[1], float(sg),
+                                           4.0 * EPS * max(1.0, abs(tl[1])), rt_int(200), rt_int(1))
                         if (sm < lo) if sg < 0 else (sm > hi):
                             i = 1
                             which = sg
@@ -437,8 +437,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     cand_hi, cand_lo = peak_candidates(tl[c - 1], tl[c], tl[c + 1], sv[c - 1], sv[c], sv[c + 1], lo, hi)
                     for sg in (1, -1):
                         if cand_hi if sg > 0 else cand_lo:
-                            tm, sm = _extremum(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl[c - 1], tl[c + 1], sg,
-                                               4.0 * EPS * max(1.0, abs(tl[c + 1])), 200)
+                            tm, sm = _extremum(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl[c - 1], tl[c + 1], float(sg),
+                                               4.0 * EPS * max(1.0, abs(tl[c + 1])), rt_int(200), rt_int(1))
                             if (sm > hi) if sg > 0 else (sm < lo):
                                 if hit == 0 or tm < b:
                                     hit = sg
@@ -469,7 +469,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                         fr = fa
                     else:
                         r, fr, ok = _brent(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, level, a, b, fa, fb,
-                                           4.0 * EPS * max(1.0, abs(b)), 4.0 * EPS, 200)
+                                           4.0 * EPS * max(1.0, abs(b)), 4.0 * EPS, rt_int(200))
                         if not ok:
                             status = ST_NON_FINITE
                             fo[F_TFAIL] = b
@@ -515,7 +515,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     t_run = r
                     _copy(z_run, work2, N)
                     (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
-                        1, target, r, sr, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
+                        rt_int(1), rt_int(target), r, sr, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
                         keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
                     dir0 = which
                     switched = True
@@ -532,7 +532,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     # calibrate on this full step (unless a sample lies within the next step's likely
                     # span): the largest gap between the Hermite part and the full dense output at the
                     # interior points, per h^4
-                    lz_rs, lz_ru = _lazy_calibrate(sysfn, m, hc, ta, h, y, Fd, sv, tl, Xbf, buf, n_ev, n, N, lz_ncal,
+                    lz_rs, lz_ru = _lazy_calibrate(sysfn, m, hc, ta, h, y, Fd, sv, tl, Xbf, buf, n_ev, n, N, rt_int(lz_ncal),
                                                    lz_rs, lz_ru)
                     lz_ncal += 1
                     lz_age = 0
@@ -568,7 +568,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             tail_on = True
         if dwell_end <= t:
             (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
-                2, -1, t, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
+                rt_int(2), rt_int(-1), t, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
                 keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
     if status != ST_COMPLETED:
         t = t_run

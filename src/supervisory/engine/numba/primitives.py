@@ -267,6 +267,16 @@ def hermite_rows(h, y_old, y_new, K, ns, F, i0, i1):
         F[1, i] = h * K[0, i] - dy
         F[2, i] = 2.0 * dy - h * (K[ns, i] + K[0, i])
 
+rt_int = np.int64
+"""``rt_int(200)`` in compiled code: the constant as a run-time ``int64``, not a literal type.
+
+numba compiles a separate overload of a called function for every literal value of an argument
+(``_brent(..., 100)`` and ``_brent(..., 200)`` were two compiles); passed through ``rt_int``
+the callee compiles once (docs/engines.md, "Compile time")."""
+rt_bool = np.bool_
+"""The same for a ``True`` / ``False`` argument."""
+
+
 # The supervisor rules: the very functions of logic.py, compiled.  They call each other by
 # global name, so each is compiled as a copy whose globals see the compiled versions.
 _LOGIC_GLOBALS = dict(vars(logic))
