@@ -82,3 +82,34 @@ def test_supervisor_keeps_the_input_limit_and_settles_faster_than_gentle():
     s = {k: v.metrics["settle_time"] for k, v in r.items()}
     assert s["aggressive"] < s["sup"] < s["gentle"]
     assert s["sup"] < 0.9 * s["gentle"]
+
+
+def _true_peak_u() -> float:
+    """sup |u| of the supervised loop from the closed form: the gentle law on [0, t_s), the aggressive after."""
+    from scipy.optimize import minimize_scalar
+
+    ts = _switch_time()
+    xs = sla.expm((A - B @ K_G) * ts) @ X0
+    ug = lambda t: abs((K_G @ sla.expm((A - B @ K_G) * t) @ X0)[0])  # noqa: E731
+    ua = lambda t: abs((K_A @ sla.expm((A - B @ K_A) * t) @ xs)[0])  # noqa: E731
+    best = max(ug(0.0), ua(0.0))  # at t = 0 and the right limit at the switch instant
+    for f, span in ((ug, ts), (ua, 5.0 - ts)):
+        grid = np.linspace(0.0, span, 2001)
+        vals = [f(t) for t in grid]
+        k = int(np.argmax(vals))
+        lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+        r = minimize_scalar(lambda t: -f(t), bounds=(lo, hi), method="bounded", options={"xatol": 1e-12})
+        best = max(best, vals[k], -r.fun)
+    return best
+
+
+@pytest.mark.parametrize("engine", ["scipy", "numba"])
+def test_peak_u_counts_the_new_mode_at_the_switch_instant(engine):
+    """peak |u| is attained at the switch (|K_A x(t_s)| = 10.909 V > |K_G x0| = 10 V): the metric must see it."""
+    res = sv.run_scenario(_text(engine))
+    ts = _switch_time()
+    at_switch = abs((K_A @ sla.expm((A - B @ K_G) * ts) @ X0)[0])
+    assert at_switch > abs((K_G @ X0)[0]) + 0.5  # the case really has its peak at the switch
+    true = _true_peak_u()
+    assert true == pytest.approx(at_switch, rel=1e-9)
+    assert res.metrics["peak_u"] == pytest.approx(true, rel=1e-7)

@@ -282,8 +282,10 @@ def run(P: Problem) -> SimulationResult:
         if ctrl_of[mi] is not None and len(ts_) > 1:
             x_start = xs_[0] if xs_[0] is not None else dense(ts_[0])[:n]
             uv = np.array([u_norm(mi, ts_[0], x_start)] + [u_norm(mi, ts_[j], xs_[j]) for j in range(1, len(ts_))])
-            v = float(np.max(uv[1:]))
-            if v >= peak_u or uv[0] >= peak_u:
+            # uv[0] counts: after a switch it is the new mode's |u| at the switch instant (u is
+            # right-continuous there), a value no earlier step has seen
+            v = float(np.max(uv))
+            if v >= peak_u:
                 v = window_max(uv, max(v, peak_u), lambda tt: u_norm(mi, tt, dense(tt)[:n]))
             if v > peak_u:
                 peak_u = v

@@ -121,7 +121,9 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
         v = sys_call(sysfn, 6, m, float(cnt), ptr(Xbf), ptr(tl))
         N = Xbf.shape[0] // tl.shape[0]
         u0 = sys_call(sysfn, 2, m, tl[0], ptr(y_old), ptr(buf))
-        if v >= peak_u or u0 >= peak_u:
+        if u0 > v:  # after a switch: the new mode's |u| at the switch instant (scipy engine's track)
+            v = u0
+        if v >= peak_u:
             # a new peak of |u| in this step or at its start: the values at its points, and the window
             uv[0] = u0
             for j in range(1, cnt):
