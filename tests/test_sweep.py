@@ -104,8 +104,8 @@ def test_interrupted_sweep_resumes_where_it_stopped(setup, local, tmp_path):
     seen = []
 
     def stop_after_two(done, total):
-        seen.append(done)
-        if len(seen) == 2:
+        seen.append((done, total))
+        if done == 2:
             raise _Stop()
 
     with pytest.raises(_Stop):
@@ -113,8 +113,12 @@ def test_interrupted_sweep_resumes_where_it_stopped(setup, local, tmp_path):
     import xarray as xr
 
     assert int(xr.open_zarr(store, consolidated=False)["done"].values.sum()) == 2
-    rest = sweep(system, sups, X, T_SPAN, chunk=8, store=store, **KW)
+    assert seen[0] == (0, 6)  # reported once before the first chunk
+    again = []
+    rest = sweep(system, sups, X, T_SPAN, chunk=8, store=store, progress=lambda d, t: again.append((d, t)), **KW)
     assert rest.chunks_skipped == 2 and rest.chunks_run == 4
+    # the resumed chunks count as done from the first report on; then one report per chunk computed
+    assert again == [(2, 6), (3, 6), (4, 6), (5, 6), (6, 6)]
     _same(rest, local)
 
 

@@ -58,6 +58,7 @@ def _optional_module(name: str, command: str):
 @app.callback()
 def _root(
     debug: bool = typer.Option(False, "--debug", help="Show the full traceback on errors."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress display on stderr (also after the command)."),
 ) -> None:
     """Supervisory switching control (Efimov, Panteley & Loría): dwell-time and hysteresis supervisors."""
 
@@ -100,30 +101,16 @@ def _writable_dir(path: Path, option: str) -> None:
         raise _UserError(f"{option}: the directory {str(path)!r} is not writable")
 
 
-class _Progress:
-    """A transient status line on stderr, only when stderr is a terminal."""
+#: ``--quiet`` anywhere before ``bench``/``--`` (like ``--debug``): no progress display, no notices.
+_QUIET = [False]
 
-    def __init__(self, title: str):
-        self.console = render.console(stderr=True)
-        self.title = title
-        self.status = None
-        self.n = 0
 
-    def __enter__(self) -> Callable[[str], None] | None:
-        if not self.console.is_terminal:
-            return None
-        self.status = self.console.status(self.title)
-        self.status.__enter__()
+def _progress(title: str, fmt: str = "table", unit: str = "steps"):
+    """The live progress line of a command (app/progress.py): on a terminal, for tables and Markdown, without --quiet."""
+    from .progress import QUIET_FORMATS, Progress
 
-        def update(msg: str) -> None:
-            self.n += 1
-            self.status.update(f"{self.title} [{self.n}] {msg}")
-
-        return update
-
-    def __exit__(self, *exc) -> None:
-        if self.status is not None:
-            self.status.__exit__(*exc)
+    return Progress(title, enabled=not _QUIET[0] and fmt not in QUIET_FORMATS, console=render.console(stderr=True),
+                    unit=unit)
 
 
 # ----------------------------------------------------------------------------- commands
@@ -165,32 +152,33 @@ def reproduce(
 
     console = render.console()
     written: list[Path] = []
-    if case == "lorenz" and entry_sweep:
-        with _Progress("entry sweep") as progress:
+    with _progress(f"reproduce {case}", fmt) as pr:
+        if case == "lorenz" and entry_sweep:
             rep = R.lorenz_entry_sweep(sweep_ratios or R.DEFAULT_SWEEP_RATIOS, engine=engine, rtol=rtol,
-                                       atol=atol, progress=progress,
+                                       atol=atol, progress=pr.stages(),
                                        ensemble=R.ENSEMBLE_SIZE if ensemble is None else ensemble)
-        if figures:
-            from ..paper.figures import write_sweep_figure
+            if figures:
+                from ..paper.figures import write_sweep_figure
 
-            written.append(write_sweep_figure(rep, out_dir))
-    elif case == "lorenz":
-        with _Progress("Lorenz runs") as progress:
+                pr.stage(f"writing the figure under {out_dir}")
+                written.append(write_sweep_figure(rep, out_dir))
+        elif case == "lorenz":
             rep = R.reproduce_lorenz(entry_ratio, engine=engine, rtol=rtol, atol=atol, convergence=convergence,
-                                     progress=progress,
+                                     progress=pr.stages(),
                                      ensemble=R.ENSEMBLE_SIZE if ensemble is None else ensemble)
-        if figures:
-            from ..paper.figures import write_lorenz_figures
+            if figures:
+                from ..paper.figures import write_lorenz_figures
 
-            written = write_lorenz_figures(rep, out_dir)
-    else:
-        with _Progress("pendulum runs") as progress:
+                pr.stage(f"writing the figures under {out_dir}")
+                written = write_lorenz_figures(rep, out_dir)
+        else:
             rep = R.reproduce_pendulum(entry_ratio, disturbed=disturbance, engine=engine, rtol=rtol, atol=atol,
-                                       progress=progress)
-        if figures:
-            from ..paper.figures import write_pendulum_figures
+                                       progress=pr.stages())
+            if figures:
+                from ..paper.figures import write_pendulum_figures
 
-            written = write_pendulum_figures(rep, out_dir)
+                pr.stage(f"writing the figures under {out_dir}")
+                written = write_pendulum_figures(rep, out_dir)
     render.reproduction(rep, fmt, console, written)
     if written and fmt in ("table", "markdown"):
         console.print(f"Figures written under {out_dir}: " + ", ".join(p.name for p in written), markup=False)
@@ -206,7 +194,8 @@ def analyze(
     fmt = _choice(fmt, ANALYZE_FORMATS, "--format")
     A = _optional_module("supervisory.paper.report", "analyze")
 
-    report = A.analyze_case(case)
+    with _progress(f"analyze {case}", fmt) as pr:
+        report = A.analyze_case(case, progress=pr.stages())
     text = A.render(report, fmt)
     sys.stdout.write(text if text.endswith("\n") else text + "\n")
 
@@ -303,11 +292,10 @@ def sweep(
     system = L.lorenz_system(disturbance)
     client, cluster = _dask_client(scheduler)
     try:
-        with _Progress(f"sweep {case}: {runs} runs x {len(sups)} supervisors") as update:
+        with _progress(f"sweep {case}: {runs} runs x {len(sups)} supervisors", fmt, unit="chunks") as pr:
             res = run_sweep(system, sups, X, (0.0, horizon), chunk=chunk,
                             store=None if store is None else str(store), client=client, engine=engine,
-                            progress=None if update is None else (lambda d, t: update(f"chunk {d}/{t}")),
-                            rtol=rtol, atol=atol)
+                            progress=pr.chunks(runs_per_step=min(chunk, runs)), rtol=rtol, atol=atol)
     finally:
         if client is not None:
             client.close()
@@ -349,9 +337,9 @@ def run(
     if scn.sweep is not None:
         client, cluster = _dask_client(scheduler)
         try:
-            with _Progress(f"{title}: sweep") as update:
+            with _progress(f"{scn.name or file.name}: sweep", fmt, unit="chunks") as pr:
                 res = run_scenario(built, client=client,
-                                   progress=None if update is None else (lambda d, t: update(f"chunk {d}/{t}")))
+                                   progress=pr.chunks(runs_per_step=min(scn.sweep.chunk, scn.sweep.runs)))
         finally:
             if client is not None:
                 client.close()
@@ -359,7 +347,7 @@ def run(
                 cluster.close()
         render.sweep_summary(res, fmt, title, dict(scenario=str(file), name=scn.name, runs=scn.sweep.runs))
         return
-    with _Progress(f"{title}: simulating"):
+    with _progress(f"{scn.name or file.name}: simulating", fmt):
         r = run_scenario(built)
     (sup_name,) = built.supervisors
     head = dict(scenario=str(file), name=scn.name, supervisor=sup_name, status=r.status.value, message=r.message,
@@ -412,11 +400,18 @@ class _argparse_one_line:
 
 
 def _split_debug(argv: list[str]) -> tuple[list[str], bool]:
-    """Remove ``--debug`` wherever it appears before ``bench`` (whose arguments are forwarded) or ``--``."""
+    """Remove ``--debug`` and ``--quiet`` wherever they appear before ``bench`` (whose arguments are forwarded) or ``--``.
+
+    ``--quiet`` sets :data:`_QUIET` (no progress display, no notices on stderr).
+    """
     out, debug, forwarding = [], False, False
+    _QUIET[0] = False
     for a in argv:
         if not forwarding and a == "--debug":
             debug = True
+            continue
+        if not forwarding and a == "--quiet":
+            _QUIET[0] = True
             continue
         if a in ("bench", "--"):
             forwarding = True
@@ -452,8 +447,11 @@ def main(argv: List[str] | None = None) -> int:
         argv = ["--help"]
     command = typer.main.get_command(app)
     err = sys.stderr
+    from .progress import quiet_notices
+
     try:
-        rv = command.main(args=argv, prog_name="supervisory", standalone_mode=False)
+        with quiet_notices(_QUIET[0]):
+            rv = command.main(args=argv, prog_name="supervisory", standalone_mode=False)
         return int(rv) if isinstance(rv, int) else 0
     except typer.Exit as exc:  # pragma: no cover - returned, not raised, in non-standalone mode
         return int(exc.exit_code)

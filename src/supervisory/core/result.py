@@ -8,6 +8,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .reprs import Summarized, Summary, value
+
 __all__ = ["Status", "STATUS_NAMES", "SwitchLog", "SimulationResult"]
 
 
@@ -35,8 +37,8 @@ STATUS_NAMES: tuple[str, ...] = tuple(s.value for s in Status)
 """The status names in code order (``status_code`` of batches and sweeps indexes this tuple)."""
 
 
-@dataclass(frozen=True)
-class SwitchLog:
+@dataclass(frozen=True, repr=False)
+class SwitchLog(Summarized):
     """The switches of one run, in time order.
 
     Attributes
@@ -61,6 +63,15 @@ class SwitchLog:
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
+    def _summary(self) -> Summary:
+        n = len(self)
+        span = f", t in [{value(self.t[0])}, {value(self.t[-1])}]" if n else ""
+        rows = [[value(r["t"]), f"{r['from']} -> {r['to']}", value(r["s"]),
+                 f"{r.get('from_mode', '')} -> {r.get('to_mode', '')}" if self.from_mode else ""]
+                for r in self.records()[:13]]
+        return Summary(f"SwitchLog: {n} switch{'es' if n != 1 else ''}{span}",
+                       columns=("t", "interval", "s = |y|", "mode") if n else (), rows=rows)
+
     @staticmethod
     def empty() -> "SwitchLog":
         z = np.zeros(0)
@@ -84,8 +95,8 @@ class SwitchLog:
         return out
 
 
-@dataclass(frozen=True)
-class SimulationResult:
+@dataclass(frozen=True, repr=False)
+class SimulationResult(Summarized):
     """Result of :func:`supervisory.simulate`: samples, switch log, metrics and status.
 
     Attributes
@@ -173,6 +184,26 @@ class SimulationResult:
             params={"interval": np.asarray(self.interval), "mode": tuple(self.mode),
                     "switch_times": np.asarray(self.switches.t), "status": self.status.value},
             success=self.ok, message=self.message)
+
+    def _summary(self) -> Summary:
+        # repr / _repr_html_ (core/reprs.py): status, switches, samples, settings and the metrics
+        t0, t1 = self.t_span
+        k = int(np.asarray(self.t).shape[0])
+        n_state = int(np.asarray(self.x).shape[1]) if np.ndim(self.x) == 2 else 0
+        info = self.info or {}
+        fields = [("status", self.status.value + ("" if self.ok else f": {self.message}")),
+                  ("switches", str(self.n_switches)),
+                  ("horizon", f"[{value(t0)}, {value(t1)}], reached t = {value(self.metrics.get('t_final', t1))}"),
+                  ("samples", f"{k} of x in R^{n_state}" if k else "none kept"),
+                  ("intervals", f"{self.initial_interval} -> {self.final_interval}"
+                   + (f" (modes {self.mode[0]} -> {self.mode[-1]})" if self.mode else "")),
+                  ("steps", f"{self.n_steps} accepted, {self.n_rhs} rhs evaluations")]
+        eng = ", ".join(f"{key}={value(info[key])}" for key in ("engine", "method", "rtol", "atol") if key in info)
+        if eng:
+            fields.append(("engine", eng))
+        rows = [[name, value(v)] for name, v in self.metrics.items() if name != "n_switches"]
+        return Summary(f"SimulationResult: {self.status.value}, {self.n_switches} switches", fields,
+                       ("metric", "value"), rows)
 
     def summary(self) -> dict[str, Any]:
         """JSON-friendly summary: status, metrics and counters."""

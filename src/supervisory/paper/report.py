@@ -79,6 +79,7 @@ def _pendulum(options: dict) -> dict:
     unknown = set(options) - set(known)
     if unknown:
         raise ConfigError("options", f"unknown option(s) {sorted(unknown)}; known: {sorted(known)}")
+    say = options.pop("progress", None) or (lambda _m: None)
     o = {**known, **options}
     if o["quick"]:
         o["n_runs"] = min(o["n_runs"], 40)
@@ -116,6 +117,7 @@ def _pendulum(options: dict) -> dict:
     tables.append(_table("KL estimates per mode (Section 5.1)", cols, rows, notes_modes))
 
     # empirical envelopes
+    say("KL estimates done; empirical envelopes")
     env = {}
     if o["envelope"]:
         from ..analysis.empirical import fit_exponential_envelope
@@ -133,6 +135,7 @@ def _pendulum(options: dict) -> dict:
                              erows, ["criterion 'area' (min gain/rate); a fit, not a certificate."]))
 
     # the paper's partition
+    say("Assumption 2 on the paper's partition")
     part = pc.pendulum_partition()
     chi_b = entry_levels(pc.LEVELS, pc.INTERVAL_MODES, bnds)
     a2 = check_assumption2(part, bnds, pc.T_MIN)
@@ -179,6 +182,7 @@ def _pendulum(options: dict) -> dict:
                           "T_min = 0.01 instead."]))
 
     # the case study's run
+    say("the case study's run and its certificate")
     x0 = np.asarray(pc.X0, float)
     s0 = float(np.hypot(x0[0] - x0[2], x0[1] - x0[3]))
     sysd = pc.pendulum_system(True)
@@ -210,6 +214,7 @@ def _pendulum(options: dict) -> dict:
         [f"Corollary 1 terms: {', '.join(f'{k} = {v:.4g}' for k, v in est_c.terms)}"]))
 
     # sampled certificates
+    say(f"sampled certificates ({int(o['n_runs'])} runs x 4)")
     x0s = pendulum_initial_states(int(o["n_runs"]), seed=int(o["seed"]))
     crow = []
     sampled = {}
@@ -242,6 +247,7 @@ def _pendulum(options: dict) -> dict:
                "checked at the samples."]))
 
     # design
+    say("partition design" if o["design"] else "no design")
     design_report = None
     if o["design"]:
         n_d = int(o["design_runs"])
@@ -310,11 +316,13 @@ def _lorenz(options: dict) -> dict:
     unknown = set(options) - set(known)
     if unknown:
         raise ConfigError("options", f"unknown option(s) {sorted(unknown)}; known: {sorted(known)}")
+    say = options.pop("progress", None) or (lambda _m: None)
     o = {**known, **options}
     if o["quick"]:  # a short look (the CLI's --quick, tests): fewer and shorter runs
         o.update(n_runs=min(int(o["n_runs"]), 100), t_final=min(float(o["t_final"]), 10.0),
                  attractor_time=min(float(o["attractor_time"]), 100.0), ball_runs=min(int(o["ball_runs"]), 6))
     t_start = time.perf_counter()
+    say(f"absorbing ball, mode estimates, Assumption 2, Theorem 2 along {int(o['n_runs'])} runs (one call)")
     a = lorenz_analysis(entry_ratio=float(o["entry_ratio"]), n_runs=int(o["n_runs"]), t_final=float(o["t_final"]),
                         seed=int(o["seed"]), attractor_time=float(o["attractor_time"]), ball_runs=int(o["ball_runs"]))
     d = a.to_dict()
@@ -396,6 +404,7 @@ def analyze_case(case: str, **options: Any) -> dict:
         ``design_runs`` (6), ``cost`` (``"settle+wJ_u"``), ``weight`` (0.05), ``eps``
         (0.05), ``lmi`` (True), ``envelope`` (True), ``quick`` (False: fewer runs).
         Lorenz: ``t_final``, ``rtol``, ``atol``, ``n_samples``, ``quick``.
+        Both: ``progress``, a callable given a short description at each stage.
 
     Returns
     -------

@@ -20,6 +20,7 @@ import numpy as np
 from .._validate import int_at_least
 from ..engine.options import check_engine
 from ..errors import ConfigError
+from ..core.reprs import Summarized
 from ..core.result import SimulationResult
 from ..core.system import SwitchedSystem
 from ..io.formats import json_safe
@@ -108,8 +109,8 @@ class LorenzRun:
     u_norm: np.ndarray
 
 
-@dataclass(frozen=True)
-class LorenzReproduction:
+@dataclass(frozen=True, repr=False)
+class LorenzReproduction(Summarized):  # repr / _repr_html_: paper/summaries.py
     """Tables 1–2 recomputed, compared cell by cell with the paper.
 
     Attributes
@@ -139,6 +140,10 @@ class LorenzReproduction:
     runs: Mapping[tuple[str, str, str], LorenzRun]
     convergence: Mapping[str, Any] | None = None
     ensembles: Mapping[tuple[str, str, str], Any] = field(default_factory=dict)
+
+    def _summary(self):
+        from .summaries import lorenz_summary
+        return lorenz_summary(self)
 
     def cell(self, table: str, controller: str, functional: str, ic: str) -> Cell:
         """The cell at that position."""
@@ -423,8 +428,8 @@ class SweepRow:
     mean_deviation: float
 
 
-@dataclass(frozen=True)
-class EntrySweep:
+@dataclass(frozen=True, repr=False)
+class EntrySweep(Summarized):  # repr / _repr_html_: paper/summaries.py
     """How the supervisory rows change with the entry ratio (:func:`lorenz_entry_sweep`)."""
 
     rows: tuple[SweepRow, ...]
@@ -433,6 +438,10 @@ class EntrySweep:
     rtol: float
     atol: float
     results: Mapping[tuple[float, str, str], SimulationResult] = field(default_factory=dict)
+
+    def _summary(self):
+        from .summaries import entry_sweep_summary
+        return entry_sweep_summary(self)
 
     @property
     def ratios(self) -> tuple[float, ...]:
@@ -546,8 +555,8 @@ class ObserverRow:
     peak_u: float
 
 
-@dataclass(frozen=True)
-class PendulumReproduction:
+@dataclass(frozen=True, repr=False)
+class PendulumReproduction(Summarized):  # repr / _repr_html_: paper/summaries.py
     """The pendulum hybrid-observer example (Section 5.1, Fig. 2) recomputed.
 
     Attributes
@@ -575,6 +584,10 @@ class PendulumReproduction:
     rows: tuple[ObserverRow, ...]
     runs: Mapping[str, SimulationResult]
     criteria: Mapping[str, Any]
+
+    def _summary(self):
+        from .summaries import pendulum_summary
+        return pendulum_summary(self)
 
     def row(self, observer: str) -> ObserverRow:
         """The row of ``observer``."""

@@ -8,6 +8,7 @@ that call the compiled kernel with the GIL released; ``workers=1`` runs on one c
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -16,18 +17,30 @@ import numpy as np
 
 from .._validate import initial_states
 from ..errors import ConfigError
+from ..core.reprs import Summarized, Summary, value
 from ..core.result import STATUS_NAMES
 from ..core.supervisors import Supervisor
 from ..core.system import SwitchedSystem
 from ..engine.assemble import METRIC_NAMES
 from ..engine.options import check_engine
 
-__all__ = ["BatchResult", "simulate_batch", "METRIC_NAMES", "parameter_groups"]
+__all__ = ["BatchResult", "simulate_batch", "METRIC_NAMES", "parameter_groups", "progress_pieces"]
 
 
 
-@dataclass(frozen=True)
-class BatchResult:
+def _quantile_rows(metrics: Mapping[str, np.ndarray], ok: np.ndarray) -> list[list[str]]:
+    """``[metric, q10, median, q90]`` over the completed runs (``ok``), for the reprs."""
+    rows = []
+    for name, v in metrics.items():
+        v = np.asarray(v, dtype=float)[ok]
+        v = v[np.isfinite(v)]
+        q = np.quantile(v, (0.1, 0.5, 0.9)) if v.size else (math.nan,) * 3
+        rows.append([name, *(value(x) for x in q)])
+    return rows
+
+
+@dataclass(frozen=True, repr=False)
+class BatchResult(Summarized):
     """Per-run results of :func:`simulate_batch` as arrays (run index first).
 
     Attributes
@@ -67,6 +80,27 @@ class BatchResult:
 
     def __len__(self) -> int:
         return int(self.x0.shape[0])
+
+    def _summary(self) -> Summary:
+        # repr / _repr_html_ (core/reprs.py): the status counts, switches and metric quantiles
+        status = np.asarray(self.status).astype(str)
+        names, counts = np.unique(status, return_counts=True)
+        ok = status == "completed"
+        nsw = np.asarray(self.n_switches)
+        info = self.info or {}
+        fields = [("runs", str(len(self))),
+                  ("status", ", ".join(f"{n}: {c}" for n, c in zip(names, counts)) or "none"),
+                  ("switches", f"min {nsw.min()}, median {value(np.median(nsw))}, max {nsw.max()}"
+                   if nsw.size else "none"),
+                  ("horizon", f"[{value(self.t_span[0])}, {value(self.t_span[1])}]")]
+        eng = ", ".join(f"{k}={value(info[k])}" for k in ("engine", "method", "rtol", "atol", "workers", "wall_s")
+                        if k in info)
+        if eng:
+            fields.append(("engine", eng))
+        if self.params:
+            fields.append(("params", ", ".join(self.params)))
+        return Summary(f"BatchResult: {len(self)} runs, {int(ok.sum())} completed", fields,
+                       ("metric (completed runs)", "q10", "median", "q90"), _quantile_rows(self.metrics, ok))
 
     def to_xarray(self):
         """The batch as an ``xarray.Dataset`` with dimension ``run`` (and ``state`` for ``x0``)."""
@@ -111,6 +145,7 @@ def simulate_batch(
     method: str = "DOP853",
     workers: int | None = None,
     keep_log: bool = False,
+    progress=None,
     **options: Any,
 ) -> BatchResult:
     """Simulate ``system`` under ``supervisor`` from every row of ``x0s``.
@@ -140,6 +175,10 @@ def simulate_batch(
         Accepted for symmetry with :func:`supervisory.simulate`; a batch keeps
         only per-run metrics, switch counts and statuses (memory flat in the
         number of switches) whatever its value.
+    progress : callable, optional
+        Called as ``progress(done, total)`` (runs) once before the first run and then as the runs
+        finish.  With it the runs are handed to the engine in pieces (:func:`progress_pieces`),
+        which changes nothing in the numbers: every run is computed alone, from its own state.
     **options
         Any option of :func:`supervisory.simulate` (``rtol``, ``atol``,
         ``max_switches``, ``settle_level``, …).
@@ -154,14 +193,48 @@ def simulate_batch(
         Invalid input (checked on the first initial state of every system and the shapes of
         ``x0s`` and ``params``), before any run starts.
     """
+    if progress is not None and not callable(progress):
+        raise ConfigError("progress", "must be callable or None")
     if params is None:
-        return _batch(system, supervisor, x0s, t_span, engine, method, workers, options)
+        return _batch(system, supervisor, x0s, t_span, engine, method, workers, options, progress)
     cols, X, groups = parameter_groups(system, params, x0s)
     for sysg, idx in groups:  # every system is validated (and compiled) before any run starts
         _check(sysg, supervisor, X[idx[0]], t_span, engine, method, workers, options)
-    parts = [(idx, _batch(sysg, supervisor, X[idx], t_span, engine, method, workers, options))
-             for sysg, idx in groups]
+    parts, done = [], 0
+    for sysg, idx in groups:
+        sub = None if progress is None else (lambda d, _t, done=done: progress(done + d, X.shape[0]))
+        parts.append((idx, _batch(sysg, supervisor, X[idx], t_span, engine, method, workers, options, sub)))
+        done += len(idx)
     return _merge(parts, X, cols)
+
+
+def progress_pieces(runs: int, workers: int, target: int = 100) -> list[slice]:
+    """The pieces a batch with ``progress`` is run in: about ``target`` of them, each of at least ``4·workers`` runs.
+
+    (Pieces of several runs per thread keep the threads busy; a run's numbers do not depend on
+    its piece.)
+    """
+    size = max(4 * int(workers), -(-int(runs) // int(target)), 1)
+    return [slice(a, min(runs, a + size)) for a in range(0, runs, size)]
+
+
+def _concat(parts: list) -> Any:
+    """The columns of the pieces of one batch, joined in run order (read-only, like an engine's)."""
+    from ..engine.assemble import BatchColumns
+
+    if len(parts) == 1:
+        return parts[0]
+
+    def cat(vs):
+        v = np.concatenate(vs)
+        v.setflags(write=False)
+        return v
+
+    return BatchColumns(
+        metrics={k: cat([p.metrics[k] for p in parts]) for k in parts[0].metrics},
+        **{f: cat([getattr(p, f) for p in parts]) for f in ("n_switches", "status_code", "n_steps", "n_rhs",
+                                                            "initial_interval", "final_interval")},
+        info=dict(parts[0].info))
 
 
 def parameter_groups(factory, params, x0s) -> tuple[dict[str, list], np.ndarray, list]:
@@ -263,7 +336,7 @@ def _merge(parts, X, cols) -> BatchResult:
                        info=info, params={k: np.asarray(v) for k, v in cols.items()}, **out)
 
 
-def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) -> BatchResult:
+def _batch(system, supervisor, x0s, t_span, engine, method, workers, options, progress=None) -> BatchResult:
     """One system: every row of ``x0s`` (the body of :func:`simulate_batch`)."""
     import time
 
@@ -276,7 +349,16 @@ def _batch(system, supervisor, x0s, t_span, engine, method, workers, options) ->
     P = prepare(system, supervisor, X[0], t_span, {**options, "keep_log": False, "n_samples": 0}, engine=engine,
                 method=method)
     t_start = time.perf_counter()
-    cols = engine_module(engine).run_batch(P, X, nw)
+    eng = engine_module(engine)
+    if progress is None:
+        cols = eng.run_batch(P, X, nw)
+    else:
+        progress(0, X.shape[0])
+        parts = []
+        for sl in progress_pieces(X.shape[0], nw):
+            parts.append(eng.run_batch(P, X[sl], nw))
+            progress(sl.stop, X.shape[0])
+        cols = _concat(parts)
     wall = time.perf_counter() - t_start
     for v in cols.metrics.values():
         v.setflags(write=False)

@@ -38,6 +38,7 @@ from .._validate import initial_states, int_at_least
 from .batch import METRIC_NAMES, _workers, check_engine, parameter_groups
 from .store import DTYPES, INT_FIELDS, RESULT_FIELDS, data_key, open_store
 from ..errors import ConfigError
+from ..core.reprs import Summarized, Summary, value
 from ..core.result import STATUS_NAMES
 from ..core.supervisors import Supervisor
 from ..core.system import SwitchedSystem
@@ -45,8 +46,8 @@ from ..core.system import SwitchedSystem
 __all__ = ["SweepResult", "sweep"]
 
 
-@dataclass(frozen=True)
-class SweepResult:
+@dataclass(frozen=True, repr=False)
+class SweepResult(Summarized):
     """The results of :func:`sweep`.
 
     Attributes
@@ -80,6 +81,26 @@ class SweepResult:
     def n_recomputed(self) -> int:
         """Number of damaged chunks computed again (``len(recomputed)``)."""
         return len(self.recomputed)
+
+    def _summary(self) -> Summary:
+        # repr / _repr_html_ (core/reprs.py): the per-supervisor summary (median and 10-90 % of the metrics)
+        ds = self.dataset
+        rows = []
+        for name, row in self.summary().items():
+            st = row["status"]
+            rows.append([name, str(row["runs"]), str(st.get("completed", 0)),
+                         *(f"{value(row[m][0.5])} [{value(row[m][0.1])}, {value(row[m][0.9])}]"
+                           for m in ("J_e", "J_a", "J_u", "n_switches"))])
+        info = self.info or {}
+        fields = [("runs", f"{ds.sizes['run']} per supervisor, {len(self.supervisors)} supervisors"),
+                  ("horizon", f"[{value(ds.attrs.get('t0'))}, {value(ds.attrs.get('t1'))}]"),
+                  ("chunks", f"{self.chunks_run} run, {self.chunks_skipped} resumed, {self.n_recomputed} recomputed"),
+                  ("engine", ", ".join(f"{k}={value(info[k])}" for k in ("engine", "method", "scheduler", "wall_s")
+                                       if k in info))]
+        if self.store:
+            fields.append(("store", self.store))
+        return Summary(f"SweepResult: {ds.sizes['run']} runs x {len(self.supervisors)} supervisors", fields,
+                       ("supervisor", "runs", "completed", "J_e median [q10, q90]", "J_a", "J_u", "switches"), rows)
 
     @property
     def supervisors(self) -> tuple[str, ...]:
@@ -221,7 +242,9 @@ def sweep(
         As for :func:`supervisory.simulate_batch` (``workers``: threads per chunk;
         default all cores locally, 1 on a Dask worker).
     progress : callable, optional
-        Called as ``progress(done, total)`` after every chunk.
+        Called as ``progress(done, total)`` (chunks, over all supervisors) once before the first
+        chunk, with the chunks resumed from ``store`` counted as done, and after every chunk
+        (locally and on Dask, as the chunks arrive).
 
     Returns
     -------
@@ -314,6 +337,8 @@ def _execute(system, sups, X, t_span, engine, method, workers, options, params, 
     total = len(names) * n_chunks
     finished = skipped
     t_start = time.perf_counter()
+    if progress is not None:  # the chunks resumed from the store count as done from the start
+        progress(finished, total)
     if client is None:
         for k, c in todo:
             sl = span(c)
