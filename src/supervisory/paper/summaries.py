@@ -7,12 +7,9 @@ its row, per entry ratio of the sweep its mean and largest deviation.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from ..core.reprs import Summary, value
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .reproduce import EntrySweep, LorenzReproduction, PendulumReproduction
+# (the reproduction types are not imported: reproduce.py imports this module when a repr is asked for)
 
 __all__ = ["lorenz_summary", "entry_sweep_summary", "pendulum_summary"]
 
