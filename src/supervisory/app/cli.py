@@ -2,7 +2,9 @@
 
 Commands: ``reproduce lorenz|pendulum`` (the paper's case studies: tables and
 figures), ``analyze pendulum|lorenz`` (the analysis toolkit's report), ``sweep``
-(Monte-Carlo sweeps), ``run`` (TOML scenarios) and ``bench`` (benchmarks).  What
+(Monte-Carlo sweeps), ``run`` (TOML scenarios), ``report`` (one self-contained HTML file
+of a case study or a scenario) and ``bench`` (benchmarks).  Long jobs show a live progress
+line on stderr (:mod:`supervisory.app.progress`).  What
 they print is drawn by :mod:`supervisory.app.render`.  User mistakes print one line
 ``error: ...`` on stderr and exit with code 2; ``--debug`` shows the traceback instead.
 
@@ -353,6 +355,43 @@ def run(
     head = dict(scenario=str(file), name=scn.name, supervisor=sup_name, status=r.status.value, message=r.message,
                 n_switches=int(r.metrics["n_switches"]), t_span=list(built.t_span), engine=scn.run.engine)
     render.run_metrics(r, fmt, title, head, scn.run.engine)
+
+
+@app.command()
+def report(
+    target: str = typer.Argument(..., metavar="TARGET", help="lorenz, pendulum, or a TOML scenario file."),
+    out: Path = typer.Option(Path("report.html"), "--out", "-o", help="The HTML file to write."),
+    quick: bool = typer.Option(False, "--quick", help="Fewer, shorter runs (no ensembles, the quick analysis)."),
+    engine: Optional[str] = typer.Option(None, "--engine", help="Case studies: numba or scipy [default: the "
+                                                                "reproduction's]; a scenario names its own."),
+    analysis: bool = typer.Option(True, "--analysis/--no-analysis", help="Add the analysis section (case studies "
+                                                                         "and scenarios of a case study)."),
+    trust: bool = typer.Option(False, "--trust", help="Allow a scenario's factory system (as `run --trust`)."),
+) -> None:
+    """Write one self-contained HTML report (tables, figures, analysis verdicts) of a case study or a scenario."""
+    from .html_report import TARGETS
+
+    if target.strip().lower() in TARGETS:
+        target = target.strip().lower()
+    elif not Path(target).is_file():
+        raise _UserError(f"TARGET: {target!r} is neither {' nor '.join(TARGETS)} nor a scenario file")
+    elif engine is not None:
+        raise _UserError("--engine: only for the case studies (a scenario names its engine in [run])")
+    if engine is not None:
+        engine = _engine(engine)
+    if out.exists() and out.is_dir():
+        raise _UserError(f"--out: {str(out)!r} is a directory; give the path of an .html file")
+    _writable_dir(out.parent if str(out.parent) else Path("."), "--out")
+    import time
+
+    from .html_report import write_report
+
+    t0 = time.perf_counter()
+    with _progress(f"report {target}") as pr:
+        path = write_report(target, out, quick=quick, engine=engine, analysis=analysis, trust=trust,
+                            progress=pr.stage)
+    size = path.stat().st_size
+    sys.stdout.write(f"wrote {path} ({size / 1024:.0f} kB, {time.perf_counter() - t0:.1f} s)\n")
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True,

@@ -2,7 +2,9 @@
 
 Figures are built on ``matplotlib.figure.Figure`` with the Agg canvas, without
 pyplot: nothing here touches the user's backend or pyplot's global state.
-:func:`plot_result` draws one run, :func:`plot_sweep` the histograms of a sweep;
+:func:`plot_result` draws one run, :func:`plot_switching` its output norm over the shaded bands
+of the partition above its switching signal (the HTML report), :func:`plot_sweep` the
+histograms of a sweep;
 :func:`new_figure` and :func:`save_png` are what other figures are built with (the
 paper's Figures 2–4 are in :mod:`supervisory.paper.figures`).
 """
@@ -17,7 +19,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from ..core.result import SimulationResult
 
-__all__ = ["new_figure", "save_png", "plot_result", "plot_sweep"]
+__all__ = ["new_figure", "save_png", "plot_result", "plot_sweep", "plot_switching"]
 
 
 def new_figure(figsize: tuple[float, float] = (8.0, 4.5), **kwargs: Any):
@@ -139,3 +141,61 @@ def plot_sweep(res, metric: str = "J_e", ax=None, bins: int = 40, log: bool = Tr
     ax.legend(loc="best", fontsize=8)
     ax.set_title(f"{metric} over {ds.sizes['run']} initial states")
     return ax
+
+
+def plot_switching(result: "SimulationResult", partition=None, fig=None, *, title: str | None = None):
+    """``|y(t)|`` over the shaded bands of the partition, and the active interval and mode against time.
+
+    The entry bands ``[Δ_q, χ_q)`` (the last one ``[Δ_M, ∞)``) are shaded in colour and the
+    hysteresis set ``[χ_q, Δ_{q+1})`` in grey (core/partition.py; eq. 7); the lower panel is the
+    switching signal ``q(t)`` labelled ``q: θ_q``.  Without a partition only the curves are drawn.
+    Returns the figure.
+    """
+    if fig is None:
+        fig = new_figure((9.0, 5.2))
+    ax, axq = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": (3, 2)})
+    t = np.asarray(result.t)
+    s = np.asarray(result.s)
+    pos = s[s > 0]
+    logy = pos.size > 0 and pos.max() / max(pos.min(), 1e-300) > 100
+    top = float(np.max(s)) * 1.5 if s.size else 1.0
+    modes = None
+    if partition is not None:
+        lv = list(partition.levels)
+        modes = list(partition.modes)
+        M = len(lv) - 1
+        top = max(top, lv[-1] * 1.5)
+        colours = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
+        bottom = max(pos.min() / 2, 1e-12) if logy and pos.size else 0.0
+        for q in range(M + 1):
+            lo = max(lv[q], bottom) if logy else lv[q]
+            chi = partition.entry[q] if q < M else top
+            hi = lv[q + 1] if q < M else top
+            ax.axhspan(lo, max(chi, lo), color=colours[q % len(colours)], alpha=0.15, lw=0,
+                       label=f"band {q}: {modes[q]}")
+            if q < M and hi > chi:
+                ax.axhspan(chi, hi, color="0.5", alpha=0.18, lw=0, hatch="//", label="hysteresis" if q == 0 else None)
+            if q:
+                ax.axhline(lv[q], ls="--", lw=0.7, color="k", alpha=0.6)
+    ax.plot(t, s, lw=1.0, color="k", label="|y(t)|")
+    sw = result.switches
+    if len(sw):
+        ax.plot(sw.t, sw.s, "o", ms=3, mfc="none", color="tab:red", label=f"switches ({len(sw)})")
+    if logy:
+        ax.set_yscale("log")
+    ax.set_ylim(top=top)
+    ax.set_ylabel("|y(t)|")
+    ax.legend(loc="upper right", fontsize=7, ncol=2)
+    if title:
+        ax.set_title(title, fontsize=10)
+    q = np.asarray(result.interval)
+    axq.plot(t, q, drawstyle="steps-post", lw=1.2, color="tab:red")
+    ticks = range(int(q.min()), int(q.max()) + 1) if modes is None and q.size else range(len(modes or ()))
+    axq.set_yticks(list(ticks))
+    if modes is not None:
+        axq.set_yticklabels([f"{k}: {modes[k]}" for k in ticks], fontsize=8)
+    axq.set_ylabel("interval q, mode")
+    axq.set_xlabel("t")
+    axq.grid(alpha=0.3)
+    fig.subplots_adjust(hspace=0.08)
+    return fig

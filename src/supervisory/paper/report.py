@@ -61,7 +61,7 @@ def pendulum_initial_states(n: int, *, seed: int = 0, radius: tuple[float, float
 # ---------------------------------------------------------------------------------------------
 
 
-def _pendulum(options: dict) -> dict:
+def _pendulum(options: dict, say=None) -> dict:
     from ..analysis.assumption2 import check_assumption2
     from ..analysis.certificates import certify, certify_sampled, first_time_below
     from ..analysis.dwell import DwellTimeFunction
@@ -79,7 +79,6 @@ def _pendulum(options: dict) -> dict:
     unknown = set(options) - set(known)
     if unknown:
         raise ConfigError("options", f"unknown option(s) {sorted(unknown)}; known: {sorted(known)}")
-    say = options.pop("progress", None) or (lambda _m: None)
     o = {**known, **options}
     if o["quick"]:
         o["n_runs"] = min(o["n_runs"], 40)
@@ -306,7 +305,7 @@ def _pendulum(options: dict) -> dict:
 # ---------------------------------------------------------------------------------------------
 
 
-def _lorenz(options: dict) -> dict:
+def _lorenz(options: dict, say=None) -> dict:
     """The Lorenz report: the analysis of Section 5.2 as :func:`supervisory.analysis.lorenz_study.lorenz_analysis` argues it."""
     from ..analysis.lorenz_study import lorenz_analysis
     from ..cases import lorenz as lc
@@ -316,7 +315,6 @@ def _lorenz(options: dict) -> dict:
     unknown = set(options) - set(known)
     if unknown:
         raise ConfigError("options", f"unknown option(s) {sorted(unknown)}; known: {sorted(known)}")
-    say = options.pop("progress", None) or (lambda _m: None)
     o = {**known, **options}
     if o["quick"]:  # a short look (the CLI's --quick, tests): fewer and shorter runs
         o.update(n_runs=min(int(o["n_runs"]), 100), t_final=min(float(o["t_final"]), 10.0),
@@ -416,10 +414,12 @@ def analyze_case(case: str, **options: Any) -> dict:
     ConfigError
         Unknown case or option.
     """
+    options = dict(options)
+    say = options.pop("progress", None) or (lambda _m: None)
     if case == "pendulum":
-        return _pendulum(dict(options))
+        return _pendulum(options, say)
     if case == "lorenz":
-        return _lorenz(dict(options))
+        return _lorenz(options, say)
     raise ConfigError("case", f"unknown case {case!r}; choose one of {list(CASES)}")
 
 
