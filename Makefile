@@ -13,17 +13,20 @@ $(BIN)/python:
 	@echo "==> creating the virtual environment $(VENV)"
 	$(PY) -m venv $(VENV)
 
+# tools/heartbeat.py prints "... still installing (N s)" while pip is silent (issue 18: a line at least every 5 s)
 $(STAMP): $(BIN)/python pyproject.toml
 	@echo "==> installing supervisory and its dependencies into $(VENV) (first time: a few minutes)"
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[test]"
-	touch $(STAMP)
+	@$(BIN)/python tools/heartbeat.py upgrading pip -- $(BIN)/python -m pip install -q --upgrade pip
+	@$(BIN)/python tools/heartbeat.py installing -- $(BIN)/python -m pip install --progress-bar off -e ".[test]"
+	@touch $(STAMP)
 
 install: $(STAMP)
 
 demo: $(STAMP)
-	@echo "==> the paper's Lorenz Tables 1-2 with figures into out/lorenz (the first numba run on a machine compiles the engine: 1-3 min)"
+	@echo "==> the paper's Lorenz Tables 1-2 with figures into out/lorenz (the first numba run on a machine compiles the engine: 1-3 min; the live line on stderr shows the stage)"
 	$(BIN)/supervisory reproduce lorenz --out out/lorenz
+	@echo "==> the same as one HTML file: out/lorenz/report.html (supervisory report, docs/report.md)"
+	$(BIN)/supervisory report lorenz --out out/lorenz/report.html
 
 test: $(STAMP)
 	@echo "==> the test suite (the first run on a machine compiles the numba engine first)"

@@ -158,15 +158,18 @@ def plot_switching(result: "SimulationResult", partition=None, fig=None, *, titl
     s = np.asarray(result.s)
     pos = s[s > 0]
     logy = pos.size > 0 and pos.max() / max(pos.min(), 1e-300) > 100
+    # levels a decade or more apart (the case studies: 0.1 ... 5) are only all visible on a log axis
+    logy = logy or (partition is not None and partition.levels[-1] >= 10 * partition.levels[1])
     top = float(np.max(s)) * 1.5 if s.size else 1.0
     modes = None
+    bottom = None
     if partition is not None:
         lv = list(partition.levels)
         modes = list(partition.modes)
         M = len(lv) - 1
         top = max(top, lv[-1] * 1.5)
         colours = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
-        bottom = max(pos.min() / 2, 1e-12) if logy and pos.size else 0.0
+        bottom = max(min(pos.min() / 2, lv[1] / 3) if pos.size else lv[1] / 3, 1e-12) if logy else 0.0
         for q in range(M + 1):
             lo = max(lv[q], bottom) if logy else lv[q]
             chi = partition.entry[q] if q < M else top
@@ -183,7 +186,7 @@ def plot_switching(result: "SimulationResult", partition=None, fig=None, *, titl
         ax.plot(sw.t, sw.s, "o", ms=3, mfc="none", color="tab:red", label=f"switches ({len(sw)})")
     if logy:
         ax.set_yscale("log")
-    ax.set_ylim(top=top)
+    ax.set_ylim(bottom=bottom if logy else None, top=top)
     ax.set_ylabel("|y(t)|")
     ax.legend(loc="upper right", fontsize=7, ncol=2)
     if title:
