@@ -154,3 +154,10 @@ def test_cli_shows_its_stages_on_a_terminal_stderr():
     assert term_q.strip() == "" and "hybrid" in out_q
     out_j, term_j = _cli_on_a_terminal(["reproduce", "pendulum", "--no-figures", "--format", "json"])
     assert term_j.strip() == "" and '"observers"' in out_j
+
+
+def test_cli_sweep_shows_chunks_and_rate_on_a_terminal():
+    out, term = _cli_on_a_terminal(["sweep", "lorenz", "--runs", "40", "--chunk", "10", "--horizon", "2"])
+    assert "r=0.99" in out
+    assert "sweep lorenz: 40 runs x 1 supervisors" in term
+    assert "/4 chunks" in term and "runs/s" in term, term[-2000:]
