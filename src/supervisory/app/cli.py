@@ -107,12 +107,12 @@ def _writable_dir(path: Path, option: str) -> None:
 _QUIET = [False]
 
 
-def _progress(title: str, fmt: str = "table", unit: str = "steps"):
+def _progress(title: str, fmt: str = "table", unit: str = "steps", capture_stderr: bool = False):
     """The live progress line of a command (app/progress.py): on a terminal, for tables and Markdown, without --quiet."""
     from .progress import QUIET_FORMATS, Progress
 
     return Progress(title, enabled=not _QUIET[0] and fmt not in QUIET_FORMATS, console=render.console(stderr=True),
-                    unit=unit)
+                    unit=unit, capture_stderr=capture_stderr)
 
 
 # ----------------------------------------------------------------------------- commands
@@ -402,8 +402,11 @@ def bench(
     """Run the benchmarks; all arguments are passed on to the benchmark runner (try `bench --help`)."""
     B = _optional_module("supervisory.app.bench", "bench")
 
-    with _argparse_one_line("supervisory bench"):
-        code = B.main(list(ctx.args))
+    args = list(ctx.args)
+    quiet = "--quiet" in args or "-h" in args or "--help" in args
+    with _argparse_one_line("supervisory bench"), _progress("bench", "json" if quiet else "table",
+                                                            capture_stderr=True):
+        code = B.main(args)
     raise typer.Exit(int(code or 0))
 
 

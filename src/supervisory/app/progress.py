@@ -14,6 +14,7 @@ where logging sends them (stderr), or nowhere with ``--quiet``.
 
 from __future__ import annotations
 
+import io
 import logging
 import time
 from typing import Any, Callable
@@ -57,6 +58,26 @@ def _counts(done: int, total: int, done0: int, elapsed: float, unit: str,
     return {"count": f"{done}/{total} {unit}, {rate}", "eta": eta}
 
 
+class _Lines(io.TextIOBase):
+    """``sys.stderr`` while a :class:`Progress` captures it: every line is printed above the display and is the stage."""
+
+    def __init__(self, owner: "Progress"):
+        self.owner = owner
+        self.buf = ""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        self.buf += text
+        while "\n" in self.buf:
+            line, self.buf = self.buf.split("\n", 1)
+            if line.strip():
+                self.owner.log(line)
+                self.owner.stage(line.strip())
+        return len(text)
+
+
 class Progress:
     """A live stage/progress line on stderr (a context manager).
 
@@ -70,6 +91,8 @@ class Progress:
         A rich console on stderr; the display is shown only when it is a terminal.
     unit
         What ``done/total`` counts (``"chunks"``, ``"runs"``, ``"steps"``).
+    capture_stderr
+        While shown, take the lines written to ``sys.stderr`` as stages (and print them above).
 
     Notes
     -----
@@ -78,8 +101,11 @@ class Progress:
     the callbacks the library's ``progress=`` parameters take.
     """
 
-    def __init__(self, title: str, *, enabled: bool = True, console=None, unit: str = "steps"):
+    def __init__(self, title: str, *, enabled: bool = True, console=None, unit: str = "steps",
+                 capture_stderr: bool = False):
         self.title = title
+        self.capture_stderr = capture_stderr
+        self._saved_stderr = None
         self.unit = unit
         self.console = console
         self.enabled = bool(enabled) and console is not None and console.is_terminal
@@ -110,9 +136,18 @@ class Progress:
         self._task = self._live.add_task(self.title, total=None, count="", eta="")
         self._handler = _ToDisplay(self)
         logging.getLogger(_LOG).addHandler(self._handler)
+        if self.capture_stderr:  # lines the work prints on stderr become stages (bench's own progress lines)
+            import sys
+
+            self.console.file = self._saved_stderr = sys.stderr  # the display keeps the real stderr
+            sys.stderr = _Lines(self)
         return self
 
     def __exit__(self, *exc) -> None:
+        if self._saved_stderr is not None:
+            import sys
+
+            sys.stderr, self._saved_stderr = self._saved_stderr, None
         if self._handler is not None:
             logging.getLogger(_LOG).removeHandler(self._handler)
             self._handler = None
