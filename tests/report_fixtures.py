@@ -1,4 +1,4 @@
-"""Short scenarios for the report tests (issue 18): a pendulum run and a small Lorenz sweep, written by ``supervisory report``."""
+"""Short scenarios for the report tests (issue 18): a pendulum run and a small Lorenz sweep."""
 
 from __future__ import annotations
 

@@ -13,7 +13,6 @@ import pytest
 
 import supervisory as sv
 from supervisory.cases import lorenz as L
-from supervisory.cases import pendulum as P
 from supervisory.core.reprs import MAX_COLUMNS, MAX_LINES, Summary, value
 
 NASTY = "<b>up&amp;\"x\"</b>"  # a mode name that is HTML

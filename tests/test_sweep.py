@@ -163,9 +163,12 @@ def test_dask_cluster_gives_the_same_numbers(setup, local, tmp_path):
     system, sups, X = setup
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None) as cl, \
             distributed.Client(cl) as client:
-        res = sweep(system, sups, X, T_SPAN, chunk=8, client=client, store=str(tmp_path / "d.zarr"), **KW)
+        seen = []
+        res = sweep(system, sups, X, T_SPAN, chunk=8, client=client, store=str(tmp_path / "d.zarr"),
+                    progress=lambda d, t: seen.append((d, t)), **KW)
     assert res.chunks_run == 6
     assert res.info["scheduler"].startswith("tcp://")
+    assert seen == [(k, 6) for k in range(7)]  # progress on Dask too: once at the start, then per chunk arrived
     _same(res, local)
 
 

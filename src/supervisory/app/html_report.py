@@ -109,6 +109,7 @@ def _switching_section(runs: list[tuple[str, Any]], partition, sid="switching") 
 
 
 def _analysis_section(case: str, quick: bool, say: _Say, of_scenario: bool = False) -> dict:
+    from ..core.reprs import value
     from ..paper.report import analyze_case
 
     rep = analyze_case(case, quick=quick, progress=say)
@@ -119,7 +120,22 @@ def _analysis_section(case: str, quick: bool, say: _Say, of_scenario: bool = Fal
                    ("Assumption 2, the nearest partition", "holds" if a2.get("nearest") else "fails")]
         for k, c in rep.get("certificate", {}).items():
             verdict.append((f"Theorem 2 bound (29), disturbance {k}", f"{c['violations']} violations, "
-                                                                       f"min margin {c['min_margin']}"))
+                                                                       f"min margin {value(c['min_margin'])}"))
+    if case == "pendulum":
+        for key, label in (("paper_partition", "the paper's partition"), ("certified_partition",
+                                                                         "the certified partition")):
+            a = rep.get(key, {}).get("assumption2", {})
+            verdict.append((f"Assumption 2, {label}", ("holds" if a.get("holds") else "fails")
+                            + (f" ({'; '.join(a['reasons'][:2])})" if a.get("reasons") else "")))
+        run = rep.get("certificate", {}).get("case_run", {})
+        if run:
+            verdict.append(("certificate of the case run", f"{run.get('n_violations')} violations, min margin "
+                                                           f"{value(run.get('min_margin'))}"))
+        for k, c in rep.get("certificate", {}).get("sampled", {}).items():
+            if "n_violations" in c:
+                verdict.append((f"Theorem 1 sampled: {k.replace('|', ', d = ')}",
+                                f"{c['n_violations']} violations in {c['n_runs']} runs, "
+                                f"min margin {value(c['min_margin'])}"))
     blocks = [fields(verdict)] if verdict else []
     blocks += [table(t["title"], t["columns"], t["rows"], t.get("notes", ())) for t in rep["tables"]]
     return section("analysis", "Analysis: Assumption 2, theorem bounds, certificates", blocks,

@@ -59,7 +59,7 @@ def _counts(done: int, total: int, done0: int, elapsed: float, unit: str,
 
 
 class _Lines(io.TextIOBase):
-    """``sys.stderr`` while a :class:`Progress` captures it: every line is printed above the display and is the stage."""
+    """``sys.stderr`` while a :class:`Progress` captures it: each line is printed above the display and is the stage."""
 
     def __init__(self, owner: "Progress"):
         self.owner = owner
@@ -179,7 +179,7 @@ class Progress:
             self._live.console.print(text, markup=False, highlight=False, style="dim")
 
     def stages(self) -> Callable[[str], None] | None:
-        """A ``progress(message)`` callback (:func:`supervisory.paper.reproduce.reproduce_lorenz`), or ``None`` when off."""
+        """A ``progress(message)`` callback (:func:`~supervisory.paper.reproduce.reproduce_lorenz`); None when off."""
         return self.stage if self._live is not None else None
 
     def chunks(self, runs_per_step: float | None = None) -> Callable[[int, int], None] | None:

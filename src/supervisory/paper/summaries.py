@@ -20,7 +20,7 @@ def _pct(d) -> str:
     return "—" if d is None else f"{100 * d:+.1f}%"
 
 
-def lorenz_summary(rep: "LorenzReproduction") -> Summary:
+def lorenz_summary(rep) -> Summary:
     """Per (table, controller): J_e, J_a, J_u ours (i.c. 7), the largest |deviation|, the switches."""
     nsw = rep.n_switches()
     rows = []
@@ -48,7 +48,7 @@ def lorenz_summary(rep: "LorenzReproduction") -> Summary:
                    ("table", "controller", "J_e (7)", "J_a (7)", "J_u (7)", "max |dev|", "switches (7, 8)"), rows)
 
 
-def entry_sweep_summary(sw: "EntrySweep") -> Summary:
+def entry_sweep_summary(sw) -> Summary:
     """Per entry ratio: mean and largest |deviation| of the supervisory rows, the switches."""
     rows = [[value(r.entry_ratio), f"{100 * r.mean_deviation:.1f}%", f"{100 * r.max_deviation:.1f}%",
              "; ".join(f"{_SHORT.get(t, t)}: {', '.join(map(str, n))}" for t, n in r.n_switches.items())]
@@ -59,7 +59,7 @@ def entry_sweep_summary(sw: "EntrySweep") -> Summary:
                    ("r", "mean |dev|", "max |dev|", "switches (7, 8)"), rows)
 
 
-def pendulum_summary(rep: "PendulumReproduction") -> Summary:
+def pendulum_summary(rep) -> Summary:
     """Per observer: peak |e|, settle time, switches, J_u; the two criteria."""
     c = rep.criteria
     rows = [[r.observer, value(r.peak_e), value(r.settle_time), str(r.n_switches), value(r.J_u), value(r.peak_u)]
