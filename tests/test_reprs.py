@@ -181,3 +181,21 @@ def test_lorenz_reproduction_repr():
     ok = all(c.ok for c in rep.cells if not c.chaotic)
     assert ("yes" if ok else "NO") in text
     _parse(rep._repr_html_())
+
+
+def test_entry_sweep_repr_names_the_best_ratio_and_every_row():
+    from supervisory.paper.reproduce import EntrySweep, SweepRow
+
+    def row(r, mean, worst, n):
+        vals = {"table1_no_disturbance": {"J_e": [1.0, 2.0]}}
+        return SweepRow(r, vals, vals, {"table1_no_disturbance": [n, n + 1]}, worst, mean)
+
+    sw = EntrySweep((row(0.9, 0.08, 0.2, 5), row(0.99, 0.03, 0.09, 40), row(0.5, 0.3, 0.6, 2)), {}, "numba",
+                    1e-9, 1e-12)
+    text = repr(sw)
+    _fits(text)
+    assert f"r = {value(sw.best.entry_ratio)}" in text and sw.best.entry_ratio == 0.99
+    for r in sw.rows:
+        line = next(s for s in text.splitlines() if s.split()[:1] == [value(r.entry_ratio)])
+        assert f"{100 * r.mean_deviation:.1f}%" in line and f"{r.n_switches['table1_no_disturbance'][0]}" in line
+    _parse(sw._repr_html_())

@@ -2,7 +2,7 @@
 
 ``python tools/heartbeat.py LABEL -- CMD ...`` runs ``CMD``, passes its output through line by
 line, and prints ``   ... still LABEL (N s)`` whenever it has printed nothing for
-``HEARTBEAT_S`` seconds (default 4), so a long quiet step (``pip install`` of numba and scipy
+``HEARTBEAT_S`` seconds (default 3), so a long quiet step (``pip install`` of numba and scipy
 on a fresh clone) shows it is alive (issue 18: a stage line at least every 5 s).  Exits with the
 command's exit code.  Standard library only.
 """
@@ -22,7 +22,7 @@ def main(argv: list[str]) -> int:
         return 2
     k = argv.index("--")
     label, cmd = " ".join(argv[:k]), argv[k + 1:]
-    every = float(os.environ.get("HEARTBEAT_S", "4"))
+    every = float(os.environ.get("HEARTBEAT_S", "3"))
     t0 = time.monotonic()
     last = [t0]
     done = threading.Event()
