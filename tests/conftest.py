@@ -61,3 +61,11 @@ def pytest_collection_modifyitems(session, config, items):
 def engine(request) -> str:
     """The engine under test (``"scipy"`` or ``"numba"``)."""
     return request.param
+
+
+@pytest.fixture(scope="session")
+def report_files(tmp_path_factory):
+    """The HTML reports of the short scenarios of tests/report_fixtures.py, written once per session."""
+    from report_fixtures import write_reports
+
+    return write_reports(tmp_path_factory.mktemp("reports"))

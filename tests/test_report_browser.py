@@ -17,13 +17,13 @@ from pathlib import Path
 import pytest
 
 from browser_helpers import browser_check, chromium, screenshot
-from report_fixtures import EXPECTED, write_reports
+from report_fixtures import EXPECTED
 
 
 @pytest.fixture(scope="module")
-def reports(tmp_path_factory):
+def reports(report_files):
     assert chromium() is not None, "no Chromium on PATH: apt-get install chromium (.ci/run does it)"
-    return write_reports(tmp_path_factory.mktemp("reports"))
+    return report_files
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))

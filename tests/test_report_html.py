@@ -25,7 +25,7 @@ from supervisory.app.cli import main
 from supervisory.core.reprs import value
 from supervisory.io.formats import value_text
 
-from report_fixtures import EXPECTED, write_reports
+from report_fixtures import EXPECTED
 
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "track", "wbr"}
 
@@ -93,8 +93,8 @@ def parse(path: Path) -> Page:
 
 
 @pytest.fixture(scope="module")
-def reports(tmp_path_factory):
-    return write_reports(tmp_path_factory.mktemp("reports"))
+def reports(report_files):
+    return report_files
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
