@@ -362,8 +362,8 @@ def report(
     target: str = typer.Argument(..., metavar="TARGET", help="lorenz, pendulum, or a TOML scenario file."),
     out: Path = typer.Option(Path("report.html"), "--out", "-o", help="The HTML file to write."),
     quick: bool = typer.Option(False, "--quick", help="Fewer, shorter runs (no ensembles, the quick analysis)."),
-    engine: Optional[str] = typer.Option(None, "--engine", help="Case studies: numba or scipy [default: the "
-                                                                "reproduction's]; a scenario names its own."),
+    engine: Optional[str] = typer.Option(None, "--engine", help="Case studies: numba or scipy (default: the "
+                                                                "reproduction's); a scenario names its own."),
     analysis: bool = typer.Option(True, "--analysis/--no-analysis", help="Add the analysis section (case studies "
                                                                          "and scenarios of a case study)."),
     trust: bool = typer.Option(False, "--trust", help="Allow a scenario's factory system (as `run --trust`)."),
