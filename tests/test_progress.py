@@ -105,6 +105,24 @@ def test_progress_draws_on_a_terminal_only():
         pr.log("a notice")
     out = buf.getvalue()
     assert "job [1] first stage" in out and "3/8 chunks" in out and "runs/s" in out and "a notice" in out
+
+
+def test_compile_notices_show_while_they_last_then_the_stage_again():
+    import logging
+
+    from supervisory.app.progress import Progress
+
+    con, buf = _console(True)
+    log = logging.getLogger("supervisory")
+    with Progress("job", console=con) as pr:
+        pr.stage("ensemble")
+        log.warning("supervisory: compiling the kernel (first run; cached) ...")
+        assert pr._live.tasks[0].description == "job: compiling the kernel ..."
+        log.warning("supervisory: compiled the kernel in 1.0 s")
+        assert pr._live.tasks[0].description == "job [1] ensemble"
+        assert pr.n_stages == 1
+    assert "compiled the kernel in 1.0 s" in buf.getvalue()
+    assert pr._handler is None and all(type(h).__name__ != "_ToDisplay" for h in log.handlers)  # removed
     for terminal, enabled in ((False, True), (True, False)):
         con, buf = _console(terminal)
         with Progress("job", console=con, enabled=enabled) as pr:

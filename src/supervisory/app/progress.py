@@ -41,8 +41,10 @@ class _ToDisplay(logging.Handler):
             return
         text = msg.removeprefix("supervisory: ")
         self.owner.log(text)
-        if text.startswith("compiling"):
-            self.owner.stage(text.split(" (")[0] + " ...")
+        if text.startswith("compiling"):  # shown while it lasts, then the stage it interrupted again
+            self.owner.note(text.split(" (")[0] + " ...")
+        elif text.startswith("compiled"):
+            self.owner.note(None)
 
 
 def _counts(done: int, total: int, done0: int, elapsed: float, unit: str,
@@ -113,6 +115,7 @@ class Progress:
         self._task = None
         self._handler = None
         self.n_stages = 0
+        self._description = title
         self._base: tuple[int, float] | None = None
         self.t0 = time.perf_counter()
 
@@ -159,8 +162,14 @@ class Progress:
     def stage(self, message: str) -> None:
         """Show ``title [k] message`` (``k`` counts the stages)."""
         self.n_stages += 1
+        self._description = f"{self.title} [{self.n_stages}] {message}"
         if self._live is not None:
-            self._live.update(self._task, description=f"{self.title} [{self.n_stages}] {message}")
+            self._live.update(self._task, description=self._description)
+
+    def note(self, message: str | None) -> None:
+        """Show ``message`` in place of the stage for a while (``None``: the stage again); no stage is counted."""
+        if self._live is not None:
+            self._live.update(self._task, description=f"{self.title}: {message}" if message else self._description)
 
     def update(self, done: int, total: int, *, runs_per_step: float | None = None) -> None:
         """Show ``done/total`` of :attr:`unit` with the rate (``runs_per_step``: also runs per second)."""
