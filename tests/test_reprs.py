@@ -106,7 +106,7 @@ def test_a_long_run_still_fits_one_screen():
     _fits(repr(r))
     log = sv.SwitchLog(np.arange(40.0), np.zeros(40, int), np.ones(40, int), np.ones(40))
     _fits(repr(log))
-    assert "40 switches" in repr(log)
+    assert "40 switches" in repr(log) and "30 more switches" in repr(log)
 
 
 def test_summary_clips_long_lines_and_many_rows():
@@ -147,6 +147,10 @@ def test_sweep_result_repr_has_one_row_per_supervisor():
     for name in sups:
         line = next(s for s in text.splitlines() if s.split()[:1] == [name])
         assert value(summ[name]["J_e"][0.5]) in line
+    assert not any(line.endswith("…") for line in text.splitlines())  # nothing clipped
+    for name in sups:  # the switches' median is the last column of the text
+        line = next(s for s in text.splitlines() if s.split()[:1] == [name])
+        assert line.split()[-1] == value(summ[name]["n_switches"][0.5])
     html = res._repr_html_()
     _parse(html)
     assert "&lt;r=0.99&gt;" in html and "<r=0.99>" not in html

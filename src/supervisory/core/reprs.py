@@ -60,6 +60,8 @@ class Summary:
         An optional table (rows of strings): per supervisor, per observer ...
     notes
         Lines under the table.
+    text_columns, text_rows
+        A narrower table for :meth:`text` (default the same as the HTML's).
     """
 
     title: str
@@ -67,19 +69,23 @@ class Summary:
     columns: Sequence[str] = ()
     rows: Sequence[Sequence[str]] = ()
     notes: Sequence[str] = field(default_factory=tuple)
+    text_columns: Sequence[str] | None = None
+    text_rows: Sequence[Sequence[str]] | None = None
 
     def text(self) -> str:
         """Plain text, at most :data:`MAX_LINES` lines of :data:`MAX_COLUMNS` characters."""
         lines = [_clip(self.title)]
         width = max((len(k) for k, _ in self.fields), default=0)
         lines += [_clip(f"  {k:<{width}}  {v}") for k, v in self.fields]
-        if self.columns:
-            shown = [list(map(str, r)) for r in self.rows[:MAX_ROWS]]
-            ws = [max([len(c)] + [len(r[j]) for r in shown if j < len(r)]) for j, c in enumerate(self.columns)]
-            lines.append(_clip("  " + "  ".join(c.ljust(w) for c, w in zip(self.columns, ws)).rstrip()))
+        columns = self.columns if self.text_columns is None else self.text_columns
+        rows = self.rows if self.text_rows is None else self.text_rows
+        if columns:
+            shown = [list(map(str, r)) for r in rows[:MAX_ROWS]]
+            ws = [max([len(c)] + [len(r[j]) for r in shown if j < len(r)]) for j, c in enumerate(columns)]
+            lines.append(_clip("  " + "  ".join(c.ljust(w) for c, w in zip(columns, ws)).rstrip()))
             lines += [_clip("  " + "  ".join(x.ljust(w) for x, w in zip(r, ws)).rstrip()) for r in shown]
-            if len(self.rows) > MAX_ROWS:
-                lines.append(f"  … {len(self.rows) - MAX_ROWS} more rows")
+            if len(rows) > MAX_ROWS:
+                lines.append(f"  … {len(rows) - MAX_ROWS} more rows")
         lines += [_clip("  " + n) for n in self.notes]
         if len(lines) > MAX_LINES:
             lines = lines[: MAX_LINES - 1] + [f"  … ({len(lines) - MAX_LINES + 1} more lines)"]

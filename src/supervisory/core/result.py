@@ -66,11 +66,12 @@ class SwitchLog(Summarized):
     def _summary(self) -> Summary:
         n = len(self)
         span = f", t in [{value(self.t[0])}, {value(self.t[-1])}]" if n else ""
-        rows = [[value(r["t"]), f"{r['from']} -> {r['to']}", value(r["s"]),
-                 f"{r.get('from_mode', '')} -> {r.get('to_mode', '')}" if self.from_mode else ""]
-                for r in self.records()[:13]]
+        k = 10  # the first switches (records() of a long log would be slow)
+        rows = [[value(self.t[j]), f"{self.from_interval[j]} -> {self.to_interval[j]}", value(self.s[j]),
+                 f"{self.from_mode[j]} -> {self.to_mode[j]}" if self.from_mode else ""] for j in range(min(n, k))]
         return Summary(f"SwitchLog: {n} switch{'es' if n != 1 else ''}{span}",
-                       columns=("t", "interval", "s = |y|", "mode") if n else (), rows=rows)
+                       columns=("t", "interval", "s = |y|", "mode") if n else (), rows=rows,
+                       notes=[f"… {n - k} more switches"] if n > k else ())
 
     @staticmethod
     def empty() -> "SwitchLog":

@@ -85,12 +85,13 @@ class SweepResult(Summarized):
     def _summary(self) -> Summary:
         # repr / _repr_html_ (core/reprs.py): the per-supervisor summary (median and 10-90 % of the metrics)
         ds = self.dataset
-        rows = []
+        rows, short = [], []
+        mets = ("J_e", "J_a", "J_u", "n_switches")
         for name, row in self.summary().items():
-            st = row["status"]
-            rows.append([name, str(row["runs"]), str(st.get("completed", 0)),
-                         *(f"{value(row[m][0.5])} [{value(row[m][0.1])}, {value(row[m][0.9])}]"
-                           for m in ("J_e", "J_a", "J_u", "n_switches"))])
+            done = str(row["status"].get("completed", 0))
+            rows.append([name, str(row["runs"]), done,
+                         *(f"{value(row[m][0.5])} [{value(row[m][0.1])}, {value(row[m][0.9])}]" for m in mets)])
+            short.append([name, done, *(value(row[m][0.5]) for m in mets)])
         info = self.info or {}
         fields = [("runs", f"{ds.sizes['run']} per supervisor, {len(self.supervisors)} supervisors"),
                   ("horizon", f"[{value(ds.attrs.get('t0'))}, {value(ds.attrs.get('t1'))}]"),
@@ -100,7 +101,9 @@ class SweepResult(Summarized):
         if self.store:
             fields.append(("store", self.store))
         return Summary(f"SweepResult: {ds.sizes['run']} runs x {len(self.supervisors)} supervisors", fields,
-                       ("supervisor", "runs", "completed", "J_e median [q10, q90]", "J_a", "J_u", "switches"), rows)
+                       ("supervisor", "runs", "completed", "J_e median [q10, q90]", "J_a", "J_u", "switches"), rows,
+                       ["medians over the completed runs (the 10-90 % band: summary(), or the HTML repr)"],
+                       ("supervisor", "completed", "J_e", "J_a", "J_u", "switches"), short)
 
     @property
     def supervisors(self) -> tuple[str, ...]:
