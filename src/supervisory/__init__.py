@@ -11,6 +11,7 @@ from .core.check import LogCheck, check_switch_log
 from .errors import ConfigError, SimulationError, SupervisoryError
 from .core.partition import Partition
 from .core.result import SimulationResult, Status, SwitchLog
+from .core.sampled import SampledSupervisor
 from .simulation import simulate
 from .core.supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor, Supervisor
 from .core.system import Mode, SwitchedSystem, closed_loop
@@ -25,6 +26,7 @@ __all__ = [
     "LogCheck",
     "Mode",
     "Partition",
+    "SampledSupervisor",
     "SimulationError",
     "SimulationResult",
     "Status",

@@ -138,7 +138,6 @@ def corollary1_time(dwell: DwellTimeFunction, s0: float) -> ConvergenceEstimate:
     P = dwell.partition
     s0 = float(s0)
     r = P.interval_of(s0)
-    lv = P.levels
     terms = [(f"T_{r}(s0={s0:.4g})", _first_dwell(dwell, r, s0))]
     for k in range(r - 1, -1, -1):
         terms.append((f"T_{k}(Δ_{k + 1})", dwell.sup(k) if k > 0 else dwell(0, 0.0)))

@@ -51,6 +51,10 @@ class SwitchLog(Summarized):
         ``|h(x(t_j))|`` at each switch.
     from_mode, to_mode : tuple of str
         Mode names before and after each switch.
+    t_sample, s_measured, s_true : ndarray or None
+        A sampled supervisor only (docs/sampled.md): the sample time ``t_k`` of the decision behind
+        each switch (the switch itself is at ``t_k + delay``), the measured ``ŝ_k`` it was taken on
+        and the true ``s(t_k)``.
     """
 
     t: np.ndarray
@@ -59,6 +63,9 @@ class SwitchLog(Summarized):
     s: np.ndarray
     from_mode: tuple[str, ...] = ()
     to_mode: tuple[str, ...] = ()
+    t_sample: np.ndarray | None = None
+    s_measured: np.ndarray | None = None
+    s_true: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -124,6 +131,10 @@ class SimulationResult(Summarized):
         Engine, method, tolerances and, for failures, the failure time and mode.
     final_interval : int
         Active interval at the end of the run (kept also without samples or log).
+    sampled : SampleRecord or None
+        A sampled supervisor only: every sample's time, measured ``ŝ_k``, true ``s(t_k)`` and
+        decided interval (``engine.sampling.SampleRecord``, docs/sampled.md); the metrics then
+        also hold ``n_samples`` and ``noise_flips``.
     """
 
     t: np.ndarray
@@ -142,6 +153,7 @@ class SimulationResult(Summarized):
     initial_interval: int
     info: Mapping[str, Any] = field(default_factory=dict)
     final_interval: int = -1
+    sampled: Any = None
 
     @property
     def ok(self) -> bool:

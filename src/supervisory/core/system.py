@@ -32,17 +32,23 @@ class Mode:
     name
         Optional display name (the key in :attr:`SwitchedSystem.modes` is used
         when empty).
+    plant
+        Optional ``plant(t, x, u, d) -> dx`` with ``rhs(t, x, d) = plant(t, x, control(t, x), d)``:
+        kept by :func:`closed_loop` and the linear and symbolic models, so that a sampled
+        supervisor can hold the control between samples (docs/sampled.md).
     """
 
     rhs: Rhs
     control: Control | None = None
     name: str = ""
+    plant: Callable | None = None
 
 
 def closed_loop(plant: Callable, controller: Control, name: str = "") -> Mode:
     """Build a :class:`Mode` from ``plant(t, x, u, d) -> dx`` and ``controller(t, x) -> u``.
 
-    The returned mode reports ``controller`` as its control.
+    The returned mode reports ``controller`` as its control and keeps ``plant`` (for held
+    control, docs/sampled.md).
     """
     if not callable(plant):
         raise ConfigError("plant", "must be callable plant(t, x, u, d)")
@@ -52,7 +58,7 @@ def closed_loop(plant: Callable, controller: Control, name: str = "") -> Mode:
     def rhs(t, x, d):
         return plant(t, x, controller(t, x), d)
 
-    return Mode(rhs=rhs, control=controller, name=name)
+    return Mode(rhs=rhs, control=controller, name=name, plant=plant)
 
 
 def _zero_disturbance(t):

@@ -13,12 +13,17 @@ from . import logic
 from .problem import Problem
 
 
-def switch_log(spec, t, frm, to, s) -> SwitchLog:
+def switch_log(spec, t, frm, to, s, sampled=None) -> SwitchLog:
+    """The log of one run; ``sampled``: ``(t_k, ŝ_k, s(t_k))`` of each switch of a sampled supervisor."""
     frm = np.asarray(frm, dtype=np.int64)
     to = np.asarray(to, dtype=np.int64)
     names = spec.mode_names
     mi = spec.mode_index
-    return SwitchLog(
+    extra = {}
+    if sampled is not None:
+        a = np.asarray(sampled, dtype=float).reshape(len(sampled), 3)
+        extra = dict(t_sample=a[:, 0].copy(), s_measured=a[:, 1].copy(), s_true=a[:, 2].copy())
+    return SwitchLog(**extra,
         t=np.asarray(t, dtype=float),
         from_interval=frm,
         to_interval=to,

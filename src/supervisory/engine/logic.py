@@ -247,3 +247,34 @@ def peak_candidates(t0, t1, t2, s0, s1, s2, lo, hi):
     if c < 0.0:
         return v >= hi - margin, False
     return False, v <= lo + margin
+
+
+def sampled_hysteresis(levels, entry, q, s):
+    """Eq. (7) read on a sample ``s``: from interval ``q`` up while ``s >= Δ_{q+1}``, else down while ``s < χ_{q-1}``.
+
+    The guards are those of :func:`hysteresis_guards` (a guard into an empty band is off), closed
+    on the upper side because a sample has no crossing to locate: ``s`` on ``Δ_{q+1}`` is above it
+    (the interval containing ``s`` is closed on the left).  Several intervals may be crossed at
+    one sample; the result is where the rule stops (docs/sampled.md).
+    """
+    while True:
+        lo, lo_t, hi, hi_t = hysteresis_guards(levels, entry, q)
+        if hi_t != NO_TARGET and s >= hi:
+            q = hi_t
+        elif lo_t != NO_TARGET and s < lo:
+            q = lo_t
+        else:
+            return q
+
+
+def sampled_dwell(levels, entry, q, s, dwell_over):
+    """Eq. (3) read on a sample ``s``: after the dwell, the interval ``b != q`` whose band ``[Δ_b, χ_b)`` holds ``s``.
+
+    ``q`` while the dwell lasts (``dwell_over`` false) or when ``s`` lies in no other band.
+    """
+    if not dwell_over:
+        return q
+    b = band_of(levels, entry, s)
+    if b != NO_TARGET and b != q:
+        return b
+    return q

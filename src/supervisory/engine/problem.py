@@ -14,10 +14,12 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._validate import times as _validate_times
+from ..core.sampled import SampledSupervisor
 from ..core.supervisors import Supervisor, SupervisorSpec
 from ..core.system import SwitchedSystem
 from ..errors import ConfigError
 from .options import DEFAULTS, Options, _as_float, _vector, check_engine, check_method, options
+from .sampling import plan as sampling_plan
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,8 @@ class Problem:
     every integration segment ends at the next one (docs/numerics.md)."""
     control_lengths: tuple = ()
     """The length of each mode's control at ``(t0, x0)`` (by mode index; 0 without control)."""
+    sampling: Any = None
+    """The :class:`~supervisory.engine.sampling.SamplingPlan` of a sampled supervisor (else ``None``)."""
 
 
 def check_vector_result(value, field, n=None, allow_empty=False) -> np.ndarray:
@@ -166,8 +170,12 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
                 raise ConfigError(f"system.modes[{name!r}].control", f"raised {type(exc).__name__}: {exc}") from exc
             control_lengths[i] = _probe(u, f"system.modes[{name!r}].control(t0, x0)")
             n_control = max(n_control, control_lengths[i])
-    if spec.kind != 0 and spec.dwell_fn is not None:
-        pass  # probed when the supervisor was built
+    sampling = None
+    if isinstance(supervisor, SampledSupervisor):
+        sampling = sampling_plan(supervisor, spec, t0, t1, n_output, [system.modes[nm] for nm in spec.mode_names])
+        if engine != "scipy":
+            raise ConfigError("engine", f"engine={engine!r} does not run sampled supervisors yet (docs/sampled.md): "
+                                        "use engine='scipy'")
 
     return Problem(
         system=system,
@@ -182,6 +190,7 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
         n_disturbance=d0.shape[0],
         breakpoints=breakpoints,
         control_lengths=tuple(control_lengths),
+        sampling=sampling,
     )
 
 

@@ -24,6 +24,7 @@ from . import status as messages
 from .assemble import BatchColumns, build_result, columns_from_results, switch_log
 from .options import solver_class
 from .problem import Problem
+from .sampling import SampledRun
 
 EPS = np.finfo(float).eps
 
@@ -124,6 +125,10 @@ def run(P: Problem) -> SimulationResult:
     ctrl_of = {i: (None if modes[i].control is None else
                    _guarded(modes[i].control, f"system.modes[{names[i]!r}].control", P.control_lengths[i]))
                for i in set(spec.mode_index.tolist())}
+    SP = P.sampling  # a sampled supervisor's plan (docs/sampled.md), else None
+    hold = SP is not None and SP.hold_control
+    plant_of = {i: _guarded(modes[i].plant, f"system.modes[{names[i]!r}].plant", n)
+                for i in set(spec.mode_index.tolist())} if hold else {}
     bps = P.breakpoints
     ib = 0  # the first declared breakpoint after the segment's start
     levels, entry = spec.levels, spec.entry
@@ -142,11 +147,16 @@ def run(P: Problem) -> SimulationResult:
             return abs(float(y[0]))
         return logic.norm2(y)
 
-    def make_fun(mi, tail_on, t_lo, t_hi):
+    def make_fun(mi, tail_on, t_lo, t_hi, u_held=None):
         # t_lo, t_hi: the user's functions see t clamped one ulp inside a declared breakpoint that bounds
-        # the segment (-inf / inf otherwise: t itself)
+        # the segment (-inf / inf otherwise: t itself); u_held: the held control (hold_control)
         rhs = rhs_of[mi]
         ctrl = ctrl_of[mi]
+        if u_held is not None:
+            plant = plant_of[mi]
+            rhs = lambda t, x, d: plant(t, x, u_held, d)  # noqa: E731
+            uu_held = float(np.dot(u_held, u_held))
+            ctrl = None
         out = np.empty(n + 3)
 
         def fun(t, z):
@@ -156,7 +166,9 @@ def run(P: Problem) -> SimulationResult:
             dx = rhs(t, x, d)
             y = h(x)
             yy = float(np.dot(y, y))
-            if ctrl is None:
+            if u_held is not None:
+                uu = uu_held
+            elif ctrl is None:
                 uu = 0.0
             else:
                 u = ctrl(t, x)
@@ -216,6 +228,8 @@ def run(P: Problem) -> SimulationResult:
 
     def arm_after_switch(tnow, s):
         nonlocal lo, lo_t, hi, hi_t, dwell_end
+        if SP is not None:
+            return  # a sampled supervisor decides at its samples only: no guards, no dwell breakpoint
         if kind == logic.KIND_HYSTERESIS:
             lo, lo_t, hi, hi_t = logic.hysteresis_guards(levels, entry, q)
         elif kind == logic.KIND_DWELL:
@@ -225,6 +239,7 @@ def run(P: Problem) -> SimulationResult:
                 end_of_dwell(tnow, s)
 
     n_sw, last_sw, min_gap = 0, math.nan, math.inf  # switch statistics when the log is not kept
+    smp, u_hold, log_sampled, sampled_why = None, None, [], None  # sampled supervisors (docs/sampled.md)
 
     def do_switch(tnow, k, s):
         nonlocal q, n_sw, last_sw, min_gap
@@ -235,6 +250,8 @@ def run(P: Problem) -> SimulationResult:
             log_f.append(q)
             log_to.append(k)
             log_s.append(s)
+            if SP is not None:
+                log_sampled.append(sampled_why)
         if n_sw:
             min_gap = min(min_gap, tnow - last_sw)
         n_sw += 1
@@ -279,7 +296,9 @@ def run(P: Problem) -> SimulationResult:
             return level
 
         peak_y = window_max(np.asarray(ss_, dtype=float), peak_y, lambda tt: s_of(dense(tt)[:n]))
-        if ctrl_of[mi] is not None and len(ts_) > 1:
+        if hold:
+            pass  # the held control is constant on the segment: its peak is taken when it is applied
+        elif ctrl_of[mi] is not None and len(ts_) > 1:
             x_start = xs_[0] if xs_[0] is not None else dense(ts_[0])[:n]
             uv = np.array([u_norm(mi, ts_[0], x_start)] + [u_norm(mi, ts_[j], xs_[j]) for j in range(1, len(ts_))])
             # uv[0] counts: after a switch it is the new mode's |u| at the switch instant (u is
@@ -300,10 +319,35 @@ def run(P: Problem) -> SimulationResult:
                 settle_t = b if fa == 0.0 and fb == 0.0 else (
                     a if fa < 0.0 else optimize.brentq(f, a, b, xtol=4 * EPS * max(1.0, abs(b)), rtol=4 * EPS))
 
-    if kind == logic.KIND_HYSTERESIS:
+    if SP is not None:
+        smp = SampledRun(SP, spec, dwell_of, h, s_of)
+        if hold:
+            u_hold = np.asarray(ctrl_of[int(spec.mode_index[q])](t0, P.x0), dtype=float)  # the power-up output
+            peak_u = math.sqrt(float(np.dot(u_hold, u_hold)))
+        if smp.n and SP.times[0] == t0 and SP.delay == 0.0:
+            # the first sample at t0 decides the initial interval at once (no switch)
+            q, u0 = smp.sample(t0, P.x0, ctrl_of, hold)
+            q0 = q
+            if hold:
+                u_hold = u0
+                peak_u = math.sqrt(float(np.dot(u_hold, u_hold)))
+            else:
+                peak_u = u_norm(int(spec.mode_index[q]), t0, P.x0)
+    elif kind == logic.KIND_HYSTERESIS:
         lo, lo_t, hi, hi_t = logic.hysteresis_guards(levels, entry, q)
     elif kind == logic.KIND_DWELL:
         arm_after_switch(t0, s_cur)
+
+    def sampled_instant(tnow):
+        # a sampled supervisor at tnow: first the effect of the pending decision, then the sample
+        nonlocal u_hold, peak_u, sampled_why
+        for eff in smp.instant(tnow, z[:n], ctrl_of, hold):
+            qn, un, sampled_why = eff
+            if hold:
+                u_hold = un
+                peak_u = max(peak_u, math.sqrt(float(np.dot(un, un))))
+            if qn != q:
+                do_switch(tnow, qn, s_of(z[:n]))
 
     def extremum(fs, a, b, sign):
         # max (sign > 0) or min (sign < 0) of fs on [a, b]: bounded Brent on the interpolant
@@ -329,6 +373,8 @@ def run(P: Problem) -> SimulationResult:
             # a switch exactly at the start of the J_a window opens the window too
             if not tail_on and t >= P.options.tail_start:
                 tail_on = True
+            if smp is not None:
+                sampled_instant(t)
             mi = int(spec.mode_index[q])
             # samples at (or before) the segment start carry the current interval
             while ie < te.shape[0] and te[ie] <= t:
@@ -341,6 +387,8 @@ def run(P: Problem) -> SimulationResult:
                 nb = min(nb, P.options.tail_start)
             if dwell_end > t:
                 nb = min(nb, dwell_end)
+            if smp is not None:
+                nb = min(nb, smp.next_instant(t))
             # declared breakpoints: the segment ends at the next one; the user's functions see t one ulp
             # inside a breakpoint that bounds the segment (their one-sided values there)
             while ib < bps.shape[0] and bps[ib] <= t:
@@ -350,7 +398,7 @@ def run(P: Problem) -> SimulationResult:
             if ib < bps.shape[0] and bps[ib] <= nb:
                 nb = float(bps[ib])
                 t_hi = math.nextafter(nb, -math.inf)
-            fun = make_fun(mi, tail_on, t_lo, t_hi)
+            fun = make_fun(mi, tail_on, t_lo, t_hi, u_hold if hold else None)
 
             def new_solver(ts_, zs_, max_step, fun=fun, nb=nb, first=None):
                 kw = dict(rtol=rtol, atol=atol)
@@ -539,6 +587,8 @@ def run(P: Problem) -> SimulationResult:
                 tail_on = True
             if dwell_end <= t:
                 end_of_dwell(t, s_cur)
+        if smp is not None:
+            sampled_instant(t)  # a sample (or an effect) exactly at t1
     except _Stop as stop:
         status, message, info = stop.status, stop.message, stop.info
         t, z = t_run, z_run
@@ -560,7 +610,7 @@ def run(P: Problem) -> SimulationResult:
         samp_x.append(z[:n].copy())
         samp_q.append(q)
         ie += 1
-    log = switch_log(spec, log_t, log_f, log_to, log_s)
+    log = switch_log(spec, log_t, log_f, log_to, log_s, sampled=log_sampled if smp is not None else None)
     info = {"engine": "scipy", "method": getattr(cls, "__name__", str(cls)), "rtol": P.options.rtol, "atol": P.options.atol,
             "dense_rejections": n_dense_reject, **info}
     res = build_result(
@@ -570,6 +620,9 @@ def run(P: Problem) -> SimulationResult:
     )
     if not keep_log:
         res = dataclasses.replace(res, metrics={**res.metrics, "min_gap": float(min_gap)})
+    if smp is not None:
+        res = dataclasses.replace(res, metrics={**res.metrics, "n_samples": float(smp.k), "noise_flips": float(smp.flips)},
+                                  sampled=smp.record() if keep_log else None)
     return res
 
 

@@ -1,0 +1,249 @@
+"""Sampled supervisors (docs/sampled.md): closed forms and an exact rational oracle, never the engine itself."""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+import supervisory as sv
+from supervisory import ConfigError, SampledSupervisor
+
+TOL = dict(rtol=1e-11, atol=1e-13)
+
+
+def _decay(a_hi=-1.0, a_lo=-1.0):
+    """x' = a x with a = a_hi in interval 1 and a_lo in interval 0; y = x."""
+    modes = {"lo": sv.Mode(lambda t, x, d: (a_lo * x[0],)), "hi": sv.Mode(lambda t, x, d: (a_hi * x[0],))}
+    return sv.SwitchedSystem(modes=modes, output=lambda x: (x[0],), n_state=1)
+
+
+def _hyst(delta1=0.5, chi0=0.45):
+    return sv.HysteresisSupervisor(sv.Partition(levels=[0.0, delta1], modes=["lo", "hi"], entry=[chi0]))
+
+
+@pytest.mark.parametrize("period,offset", [(0.1, 0.0), (0.07, 0.0), (0.1, 0.03), (0.013, 0.005)])
+def test_switch_at_the_first_sample_below_the_entry_level(period, offset):
+    # s(t) = e^{-t}: the switch down happens at the first sample t_k with e^{-t_k} < chi_0
+    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), period, offset=offset), [1.0], (0.0, 2.0), **TOL)
+    k = 0
+    while math.exp(-(offset + k * period)) >= 0.45:
+        k += 1
+    t_k = offset + k * period
+    assert r.status == sv.Status.COMPLETED
+    assert r.n_switches == 1
+    assert r.switches.t[0] == pytest.approx(t_k, abs=1e-15)
+    assert r.switches.t_sample[0] == r.switches.t[0]
+    assert r.switches.s_true[0] == pytest.approx(math.exp(-t_k), rel=1e-9)
+    assert r.switches.s_measured[0] == r.switches.s_true[0]  # no noise, no quantization
+    n_expected = math.floor((2.0 - offset) / period + 1e-12) + 1
+    assert r.metrics["n_samples"] == n_expected
+    assert r.metrics["noise_flips"] == 0
+
+
+def test_dynamics_after_the_switch_follow_the_new_mode():
+    r = sv.simulate(_decay(a_hi=-1.0, a_lo=-3.0), SampledSupervisor(_hyst(), 0.1), [1.0], (0.0, 2.0),
+                    t_eval=[1.5], **TOL)
+    ts = 0.8  # first k/10 with e^{-t} < 0.45 (ln(1/0.45) = 0.7985)
+    assert r.switches.t[0] == pytest.approx(ts, abs=1e-15)
+    assert r.x[0, 0] == pytest.approx(math.exp(-ts) * math.exp(-3.0 * (1.5 - ts)), rel=1e-9)
+
+
+def _relay():
+    # s = |x|, x > 0: interval 1 drives x down at rate 1, interval 0 drives it up at rate 1
+    modes = {"lo": sv.Mode(lambda t, x, d: (1.0,)), "hi": sv.Mode(lambda t, x, d: (-1.0,))}
+    return sv.SwitchedSystem(modes=modes, output=lambda x: (x[0],), n_state=1)
+
+
+def _relay_oracle(h: Fraction, T: Fraction, delta1: Fraction, chi0: Fraction, delay: Fraction, x0: Fraction):
+    """Exact rational simulation of the sampled relay: the switch times and the number of samples."""
+    q_eff = 1 if x0 >= delta1 else 0  # the power-up interval (continuous rule at t0)
+    q_dec = None
+    x, t = x0, Fraction(0)
+    pend = None
+    switches = []
+    k = 0
+    while True:
+        tk = k * h
+        if tk > T:
+            break
+        # advance to tk, applying a pending effect on the way
+        for te, qn in ([pend] if pend else []):
+            if te <= tk:
+                x += (te - t) * (1 if q_eff == 0 else -1)
+                t = te
+                if qn != q_eff:
+                    switches.append(te)
+                q_eff = qn
+                pend = None
+        x += (tk - t) * (1 if q_eff == 0 else -1)
+        t = tk
+        s = abs(x)
+        assert min(abs(s - delta1), abs(s - chi0)) > Fraction(1, 1000)  # no sample on a level (no rounding doubt)
+        if q_dec is None:
+            q_dec = 1 if s >= delta1 else 0
+        elif q_dec == 1 and s < chi0:
+            q_dec = 0
+        elif q_dec == 0 and s >= delta1:
+            q_dec = 1
+        if delay == 0:
+            if q_dec != q_eff and k > 0:
+                switches.append(tk)
+            q_eff = q_dec
+        else:
+            pend = (tk + delay, q_dec)
+        k += 1
+    if pend and pend[0] <= T and pend[1] != q_eff:
+        switches.append(pend[0])
+    return switches, k
+
+
+@pytest.mark.parametrize("h,delay", [(Fraction(3, 10), Fraction(0)), (Fraction(1, 8), Fraction(0)),
+                                     (Fraction(3, 10), Fraction(3, 10)), (Fraction(1, 8), Fraction(1, 16))])
+def test_relay_switch_sequence_is_the_exact_one(h, delay):
+    T, d1, c0, x0 = Fraction(6), Fraction(21, 20), Fraction(51, 100), Fraction(1)
+    sup = SampledSupervisor(sv.HysteresisSupervisor(sv.Partition(levels=[0.0, float(d1)], modes=["lo", "hi"],
+                                                                 entry=[float(c0)])), float(h), delay=float(delay))
+    r = sv.simulate(_relay(), sup, [float(x0)], (0.0, float(T)), **TOL)
+    expected, n = _relay_oracle(h, T, d1, c0, delay, x0)
+    assert r.metrics["n_samples"] == n
+    assert r.n_switches == len(expected) > 3
+    np.testing.assert_allclose(r.switches.t, [float(v) for v in expected], atol=1e-12)
+    if delay:
+        np.testing.assert_allclose(r.switches.t - r.switches.t_sample, float(delay), atol=1e-12)
+
+
+def test_noise_array_forces_the_chosen_flips():
+    # no noise: the switch is at 0.8; a noise of -0.2 at sample 3 (s = e^{-0.3} = 0.741) pushes it below 0.45
+    period, T = 0.1, 2.0
+    n = 21
+    noise = np.zeros((n, 1))
+    noise[3, 0] = -0.35
+    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), period, noise=noise), [1.0], (0.0, T), **TOL)
+    assert r.switches.t[0] == pytest.approx(0.3, abs=1e-15)
+    assert r.switches.s_measured[0] == pytest.approx(math.exp(-0.3) - 0.35, rel=1e-12)
+    assert r.switches.s_true[0] == pytest.approx(math.exp(-0.3), rel=1e-12)
+    # that decision, and each later one (from interval 0 the true s would not bring it back up), is one flip:
+    # only sample 3 differs from what the exact measurement would have given
+    assert r.metrics["noise_flips"] == 1
+    assert r.sampled.decided[2] == 1 and r.sampled.decided[3] == 0
+
+
+def test_gaussian_noise_is_seeded_and_the_same_for_every_run():
+    sup = SampledSupervisor(_hyst(), 0.01, noise=0.05, seed=7)
+    r1 = sv.simulate(_decay(), sup, [1.0], (0.0, 2.0), **TOL)
+    r2 = sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.01, noise=0.05, seed=7), [1.0], (0.0, 2.0), **TOL)
+    rng = np.random.default_rng(7)
+    n_k = rng.standard_normal((201, 1)) * 0.05
+    np.testing.assert_array_equal(r1.sampled.s_measured, r2.sampled.s_measured)
+    np.testing.assert_allclose(r1.sampled.s_measured, np.abs(r1.sampled.s_true + n_k[:, 0]), rtol=0, atol=1e-15)
+
+
+def test_quantization_onto_a_level_counts_as_on_it():
+    # from below: s = 0.1 e^{t} reaches 0.5 at t = ln 5 = 1.609; quantized to steps of 0.25, the measured
+    # value is 0.5 (on Delta_1: above it, closed on the left) from s >= 0.375, i.e. t >= ln 3.75 = 1.3218
+    modes = {"lo": sv.Mode(lambda t, x, d: (x[0],)), "hi": sv.Mode(lambda t, x, d: (x[0],))}
+    system = sv.SwitchedSystem(modes=modes, output=lambda x: (x[0],), n_state=1)
+    sup = SampledSupervisor(_hyst(0.5, 0.45), 0.01, quantization=0.25)
+    r = sv.simulate(system, sup, [0.1], (0.0, 1.5), **TOL)
+    k = math.ceil(math.log(3.75) / 0.01)
+    assert r.switches.t[0] == pytest.approx(k * 0.01, abs=1e-14)
+    assert r.switches.s_measured[0] == 0.5
+    assert r.switches.to_interval[0] == 1
+
+
+def test_delay_equal_to_the_period_acts_at_the_next_sample():
+    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, delay=0.1), [1.0], (0.0, 2.0), **TOL)
+    assert r.switches.t_sample[0] == pytest.approx(0.8, abs=1e-15)
+    assert r.switches.t[0] == pytest.approx(0.9, abs=1e-15)
+    assert r.switches.t[0] == r.sampled.t[9]  # the same double as the sample instant
+
+
+def test_dwell_ending_between_samples_is_served_at_the_next_sample():
+    # dwell T = 0.25 after t0 = 0; s = e^{-t} is in band [0, 0.45) of interval 0 from t = 0.7985; the first
+    # decision after the dwell is at a sample; with s already in the band at the dwell end, the switch is the
+    # first sample t_k >= max(0.25, first sample in the band)
+    sup = sv.DwellTimeSupervisor(sv.Partition(levels=[0.0, 0.5], modes=["lo", "hi"], entry=[0.45]), dwell=0.25)
+    r = sv.simulate(_decay(), SampledSupervisor(sup, 0.1), [1.0], (0.0, 2.0), **TOL)
+    assert r.switches.t[0] == pytest.approx(0.8, abs=1e-15)
+    # a dwell of 0.85 from a switch... : from t0 with dwell 0.85 the switch waits for the sample at 0.9
+    sup2 = sv.DwellTimeSupervisor(sv.Partition(levels=[0.0, 0.5], modes=["lo", "hi"], entry=[0.45]), dwell=0.85)
+    r2 = sv.simulate(_decay(), SampledSupervisor(sup2, 0.1), [1.0], (0.0, 2.0), **TOL)
+    assert r2.switches.t[0] == pytest.approx(0.9, abs=1e-15)
+
+
+def test_sample_at_the_horizon_end_and_the_window_start():
+    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.25), [1.0], (0.0, 1.0), tail_fraction=0.5, **TOL)
+    np.testing.assert_allclose(r.sampled.t, [0.0, 0.25, 0.5, 0.75, 1.0], atol=0)
+    assert r.metrics["n_samples"] == 5
+    # J_a over the window [0.5, 1]: closed form of s^2 = e^{-2t} regardless of the (identical) modes
+    assert r.metrics["J_a"] == pytest.approx((math.exp(-1.0) - math.exp(-2.0)) / 2.0 / 0.5, rel=1e-9)
+
+
+def test_held_control_is_a_zero_order_hold():
+    # x' = u, u = -k x sampled and held: x_{j+1} = (1 - k h) x_j exactly; J_u = sum u_j^2 h / T
+    k, h, T = 2.0, 0.1, 1.0
+    mode = sv.closed_loop(lambda t, x, u, d: (u[0],), lambda t, x: (-k * x[0],))
+    system = sv.SwitchedSystem(modes={"only": mode}, output=lambda x: (x[0],), n_state=1)
+    sup = SampledSupervisor(sv.FixedMode("only"), h, hold_control=True)
+    r = sv.simulate(system, sup, [1.0], (0.0, T), t_eval=np.arange(11) * h, **TOL)
+    xs = (1.0 - k * h) ** np.arange(11)
+    np.testing.assert_allclose(r.x[:, 0], xs, rtol=1e-12)
+    u = -k * xs[:10]
+    assert r.metrics["J_u"] == pytest.approx(float(np.sum(u ** 2) * h / T), rel=1e-10)
+    assert r.metrics["peak_u"] == pytest.approx(k, rel=1e-15)
+
+
+def test_period_to_zero_converges_to_the_continuous_switch_time_at_rate_one():
+    t_cont = math.log(1 / 0.45)
+    cont = sv.simulate(_decay(), _hyst(), [1.0], (0.0, 2.0), **TOL)
+    assert cont.switches.t[0] == pytest.approx(t_cont, abs=1e-10)
+    errs = []
+    for h in (1e-1, 1e-2, 1e-3, 1e-4):
+        r = sv.simulate(_decay(), SampledSupervisor(_hyst(), h, offset=0.37 * h), [1.0], (0.0, 2.0), **TOL)
+        e = r.switches.t[0] - t_cont
+        assert 0.0 <= e < h
+        errs.append(e)
+        assert r.metrics["J_e"] == pytest.approx(cont.metrics["J_e"], rel=5 * h)
+    assert errs[-1] < 1e-4
+
+
+@pytest.mark.parametrize("kw,field", [
+    (dict(period=0.0), "supervisor.period"), (dict(period=-1.0), "supervisor.period"),
+    (dict(period=math.inf), "supervisor.period"), (dict(period="x"), "supervisor.period"),
+    (dict(period=0.1, offset=0.1), "supervisor.offset"), (dict(period=0.1, offset=-0.01), "supervisor.offset"),
+    (dict(period=0.1, delay=0.11), "supervisor.delay"), (dict(period=0.1, delay=-1e-9), "supervisor.delay"),
+    (dict(period=0.1, noise=-0.1), "supervisor.noise"), (dict(period=0.1, noise=[0.1, math.nan]), "supervisor.noise[1]"),
+    (dict(period=0.1, noise=np.full((3, 1), math.inf)), "supervisor.noise"),
+    (dict(period=0.1, quantization=0.0), "supervisor.quantization"),
+    (dict(period=0.1, quantization=-1), "supervisor.quantization"),
+    (dict(period=0.1, seed=-1), "supervisor.seed"), (dict(period=0.1, seed=1.5), "supervisor.seed"),
+    (dict(period=0.1, hold_control="yes"), "supervisor.hold_control"),
+])
+def test_bad_arguments_name_the_argument(kw, field):
+    with pytest.raises(ConfigError) as e:
+        SampledSupervisor(_hyst(), **kw)
+    assert e.value.field == field
+
+
+def test_bad_inner_and_shapes_known_only_at_the_run():
+    with pytest.raises(ConfigError) as e:
+        SampledSupervisor(SampledSupervisor(_hyst(), 0.1), 0.1)
+    assert e.value.field == "supervisor.inner"
+    with pytest.raises(ConfigError) as e:
+        sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, noise=np.zeros((5, 1))), [1.0], (0.0, 2.0))
+    assert e.value.field == "supervisor.noise" and "(21, 1)" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, noise=[0.1, 0.2]), [1.0], (0.0, 2.0))
+    assert e.value.field == "supervisor.noise"
+    with pytest.raises(ConfigError) as e:
+        sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, quantization=[0.1, 0.2]), [1.0], (0.0, 2.0))
+    assert e.value.field == "supervisor.quantization"
+    with pytest.raises(ConfigError) as e:  # Mode without a plant: nothing to hold
+        sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, hold_control=True), [1.0], (0.0, 2.0))
+    assert e.value.field == "supervisor.hold_control"
+    with pytest.raises(ConfigError) as e:
+        sv.simulate(_decay(), SampledSupervisor(_hyst(), 1e-9), [1.0], (0.0, 100.0))
+    assert e.value.field == "supervisor.period"
