@@ -247,3 +247,53 @@ def test_bad_inner_and_shapes_known_only_at_the_run():
     with pytest.raises(ConfigError) as e:
         sv.simulate(_decay(), SampledSupervisor(_hyst(), 1e-9), [1.0], (0.0, 100.0))
     assert e.value.field == "supervisor.period"
+
+
+def _runs_for_checking():
+    relay = SampledSupervisor(sv.HysteresisSupervisor(sv.Partition(levels=[0.0, 1.05], modes=["lo", "hi"],
+                                                                   entry=[0.51])), 0.125, delay=0.0625)
+    dw = sv.DwellTimeSupervisor(sv.Partition(levels=[0.0, 1.05], modes=["lo", "hi"], entry=[0.51]), dwell=0.3)
+    return [
+        (_decay(), SampledSupervisor(_hyst(), 0.1), [1.0]),
+        (_relay(), relay, [1.0]),
+        (_relay(), SampledSupervisor(dw, 0.1, offset=0.05), [1.0]),
+        (_relay(), SampledSupervisor(relay.inner, 0.1, noise=0.05, seed=3, quantization=0.01), [1.0]),
+    ]
+
+
+def test_checker_accepts_the_runs_and_catches_forged_logs():
+    import dataclasses
+
+    for system, sup, x0 in _runs_for_checking():
+        r = sv.simulate(system, sup, x0, (0.0, 6.0), t_eval=np.linspace(0, 6, 61), **TOL)
+        assert r.n_switches >= 1
+        c = sv.check_switch_log(r, sup)
+        assert c.ok, c.violations
+    system, sup, x0 = _runs_for_checking()[1]
+    r = sv.simulate(system, sup, x0, (0.0, 6.0), **TOL)
+    log = r.switches
+    forged = {
+        "late switch": dataclasses.replace(log, t=log.t + np.r_[0.01, np.zeros(len(log) - 1)]),
+        "dropped switch": dataclasses.replace(log, t=log.t[:-1], from_interval=log.from_interval[:-1],
+                                              to_interval=log.to_interval[:-1], s=log.s[:-1], t_sample=log.t_sample[:-1],
+                                              s_measured=log.s_measured[:-1], s_true=log.s_true[:-1],
+                                              from_mode=log.from_mode[:-1], to_mode=log.to_mode[:-1]),
+        "wrong sample field": dataclasses.replace(log, s_measured=log.s_measured + 1e-3),
+    }
+    for what, bad in forged.items():
+        c = sv.check_switch_log(dataclasses.replace(r, switches=bad), sup)
+        assert not c.ok, what
+    rec = r.sampled
+    flipped = dataclasses.replace(rec, decided=np.where(np.arange(len(rec.decided)) == 5, 1 - rec.decided, rec.decided))
+    assert not sv.check_switch_log(dataclasses.replace(r, sampled=flipped), sup).ok
+    off_grid = dataclasses.replace(rec, t=rec.t + np.where(np.arange(len(rec.t)) == 4, 1e-3, 0.0))
+    assert not sv.check_switch_log(dataclasses.replace(r, sampled=off_grid), sup).ok
+    assert not sv.check_switch_log(dataclasses.replace(r, sampled=None), sup).ok
+
+
+def test_delay_of_one_period_lands_on_the_next_sample_double():
+    # t_5 + period = 0.5 + 0.1 = 0.6 but t_6 = 6 * 0.1 = 0.6000000000000001: the effect is at the sample t_6
+    assert 0.5 + 0.1 != 6 * 0.1
+    r = sv.simulate(_decay(), SampledSupervisor(_hyst(0.7, 0.62), 0.1, delay=0.1), [1.0], (0.0, 2.0), **TOL)
+    assert r.switches.t_sample[0] == 5 * 0.1
+    assert r.switches.t[0] == 6 * 0.1

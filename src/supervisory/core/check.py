@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .result import SimulationResult
+from .sampled import SampledSupervisor
+from .sampled_rules import sampled_violations
 from .supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor, Supervisor
 
 __all__ = ["LogCheck", "check_switch_log"]
@@ -64,7 +66,13 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
     the new interval either at the end of the dwell or on the band's boundary, and
     no sample lies inside another interval's band after the dwell has ended
     (without a sample at ``t_0`` the first dwell's end is unknown and not checked).
+    A :class:`SampledSupervisor`: the generic checks, then the sampled rules of docs/sampled.md
+    (``core/sampled_rules.py``: the decisions re-derived from the measured samples, the switches
+    at their effect instants, the log's sample fields).
     """
+    sampled = supervisor if isinstance(supervisor, SampledSupervisor) else None
+    if sampled is not None:
+        supervisor = sampled.inner
     v: list[str] = []
     log = result.switches
     ts = np.asarray(log.t, float)
@@ -83,6 +91,8 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
     if isinstance(supervisor, FixedMode):
         if ts.size:
             v.append(f"FixedMode run has {ts.size} switches")
+        if sampled is not None:
+            v.extend(sampled_violations(result, sampled, tol))
         return LogCheck(not v, tuple(v))
 
     part = supervisor.partition
@@ -106,7 +116,7 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
         v.append(f"sample at t={_num(result.t[k])} labelled interval {labels[k]}, outside 0..{M}")
     if not 0 <= q0 <= M:
         v.append(f"initial interval {q0} outside 0..{M}")
-    if result.t.size and result.t[0] == t0:
+    if result.t.size and result.t[0] == t0 and (sampled is None or sampled.offset + sampled.delay > 0):
         expect = _interval(levels, result.s[0])
         if expect != q0:
             v.append(f"initial interval {q0} but s(t0)={_num(result.s[0])} lies in interval {expect}")
@@ -132,6 +142,9 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
 
     if v and (np.any((to < 0) | (to > M)) or not 0 <= q0 <= M or (labels.size and (labels.min() < 0 or labels.max() > M))):
         return LogCheck(False, tuple(v))  # intervals that do not exist: the rules below cannot be read
+    if sampled is not None:
+        v.extend(sampled_violations(result, sampled, tol))
+        return LogCheck(not v, tuple(v))
     s_sw = np.asarray(log.s, float)
     if isinstance(supervisor, HysteresisSupervisor):
         for j in range(ts.size):
