@@ -297,3 +297,45 @@ def test_delay_of_one_period_lands_on_the_next_sample_double():
     r = sv.simulate(_decay(), SampledSupervisor(_hyst(0.7, 0.62), 0.1, delay=0.1), [1.0], (0.0, 2.0), **TOL)
     assert r.switches.t_sample[0] == 5 * 0.1
     assert r.switches.t[0] == 6 * 0.1
+
+
+_SCENARIO = """
+[system]
+case = "pendulum"
+[supervisor]
+kind = "hysteresis"
+period = 0.01
+delay = 0.005
+noise = 0.001
+seed = 4
+quantization = 0.0001
+[run]
+t_span = [0.0, 3.0]
+engine = "scipy"
+"""
+
+
+def test_scenario_file_builds_the_same_sampled_supervisor():
+    built = sv.build_scenario(_SCENARIO)
+    (sup,) = built.supervisors.values()
+    assert isinstance(sup, SampledSupervisor)
+    assert (sup.period, sup.delay, sup.seed) == (0.01, 0.005, 4)
+    r = sv.run_scenario(_SCENARIO)
+    direct = sv.simulate(built.system, SampledSupervisor(sup.inner, 0.01, delay=0.005, noise=0.001, seed=4,
+                                                         quantization=0.0001), built.x0, built.t_span, **built.options)
+    np.testing.assert_array_equal(r.switches.t, direct.switches.t)
+    assert r.metrics == direct.metrics
+    assert sv.check_switch_log(r, sup).ok
+
+
+@pytest.mark.parametrize("edit,key", [
+    (("period = 0.01", "period = 0.0"), "scenario.supervisor.period"),
+    (("delay = 0.005", "delay = 0.5"), "scenario.supervisor.delay"),
+    (("period = 0.01\n", ""), "scenario.supervisor"),
+    (("seed = 4", "seed = -4"), "scenario.supervisor.seed"),
+    (("noise = 0.001", "noise = \"loud\""), "scenario.supervisor.noise"),
+])
+def test_scenario_sampled_keys_bad_input(edit, key):
+    with pytest.raises(ConfigError) as e:
+        sv.run_scenario(_SCENARIO.replace(*edit))
+    assert e.value.field == key or e.value.field.startswith(key + ".")  # (a union names its member)

@@ -209,6 +209,21 @@ def _system(sec: SystemSection, trust: bool):
 
 
 def _supervisor(sec: SupervisorSection, case: str | None, entry_ratio=None):
+    """The section's supervisor, sampled when the section gives ``period`` (docs/sampled.md)."""
+    inner = _rule(sec, case, entry_ratio)
+    if sec.period is None:
+        return inner
+    from ..core.sampled import SampledSupervisor
+
+    kw = {k: getattr(sec, k) for k in ("offset", "delay", "noise", "quantization", "seed", "hold_control")
+          if getattr(sec, k) is not None}
+    try:
+        return SampledSupervisor(inner, sec.period, **kw)
+    except ConfigError as exc:
+        raise ConfigError(_scenario_key(exc.field, {}), exc.reason) from None
+
+
+def _rule(sec: SupervisorSection, case: str | None, entry_ratio=None):
     from ..cases import get_case
     from ..core.partition import Partition
     from ..core.supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor

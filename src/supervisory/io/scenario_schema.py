@@ -116,6 +116,9 @@ class SystemSection(_Model):
         return self
 
 
+SAMPLED_KEYS = ("offset", "delay", "noise", "quantization", "seed", "hold_control")
+
+
 class SupervisorSection(_Model):
     kind: Literal["hysteresis", "dwell", "fixed"]
     levels: Optional[list[Float]] = None
@@ -124,9 +127,21 @@ class SupervisorSection(_Model):
     entry: Optional[list[Float]] = None
     dwell: Optional[Union[Float, list[Float]]] = None
     mode: Optional[str] = None
+    # a sampled supervisor (docs/sampled.md): given `period`, the rule above runs on a computer
+    period: Optional[Float] = None
+    offset: Optional[Float] = None
+    delay: Optional[Float] = None
+    noise: Optional[Union[Float, list[Float]]] = None
+    quantization: Optional[Union[Float, list[Float]]] = None
+    seed: Optional[Annotated[StrictInt, Field(ge=0, le=INT64_RANGE[1])]] = None
+    hold_control: Optional[bool] = None
 
     @model_validator(mode="after")
     def _consistent(self):
+        if self.period is None:
+            given = [k for k in SAMPLED_KEYS if getattr(self, k) is not None]
+            if given:
+                raise ValueError(f"{given} need 'period' (a sampled supervisor, docs/sampled.md)")
         if self.entry_ratio is not None and self.entry is not None:
             raise ValueError("give 'entry_ratio' or 'entry', not both")
         if self.kind == "fixed":
