@@ -150,7 +150,8 @@ def test_the_lock_is_released_when_the_sweep_fails(tmp_path):
     store = str(tmp_path / "f.zarr")
 
     def stop(done, total):
-        raise KeyboardInterrupt
+        if done >= 1:  # progress is also reported before the first chunk (0 done, or the resumed ones)
+            raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
         sweep(*ARGS, store=store, progress=stop, **KW)
