@@ -339,3 +339,35 @@ def test_scenario_sampled_keys_bad_input(edit, key):
     with pytest.raises(ConfigError) as e:
         sv.run_scenario(_SCENARIO.replace(*edit))
     assert e.value.field == key or e.value.field.startswith(key + ".")  # (a union names its member)
+
+
+def test_held_control_of_a_linear_family_is_the_exact_zoh_discretization():
+    import control
+    import scipy.linalg as sla
+
+    A = np.array([[0.0, 1.0], [0.0, -2.0]])
+    B = np.array([[0.0], [4.0]])
+    K = {"gentle": np.array([[2.0, 1.0]]), "aggressive": np.array([[20.0, 3.0]])}
+    fam = sv.linear_family(sv.LinearPlant(A, B, np.array([[1.0, 0.0]])),
+                           {nm: sv.StateFeedback(k) for nm, k in K.items()})
+    h = 0.01
+    Md = sla.expm(np.block([[A, B], [np.zeros((1, 3))]]) * h)  # x_{k+1} = Ad x_k + Bd u_k
+    Ad, Bd = Md[:2, :2], Md[:2, 2:]
+    part = sv.Partition(levels=[0.0, 1.0], modes=["aggressive", "gentle"], entry=[0.9])
+    sup = SampledSupervisor(sv.HysteresisSupervisor(part), h, hold_control=True)
+    r = sv.simulate(fam, sup, [5.0, 0.0], (0.0, 2.0), t_eval=np.arange(201) * h, **TOL)
+    x, q, xs, sw = np.array([5.0, 0.0]), "gentle", [], []
+    for k in range(201):
+        xs.append(x)
+        if q == "gentle" and abs(x[0]) < 0.9:
+            q = "aggressive"
+            sw.append(k * h)
+        x = Ad @ x + Bd @ (-K[q] @ x)
+    np.testing.assert_allclose(r.x, np.array(xs), atol=1e-11)
+    np.testing.assert_allclose(r.switches.t, sw, atol=1e-15)
+    # a dynamic controller has no static law to hold
+    dyn = sv.linear_family(sv.LinearPlant(A, B, np.array([[1.0, 0.0]])),
+                           {"pi": sv.DynamicController(control.ss(-0.1, 1.0, -1.0, -2.0))})
+    with pytest.raises(ConfigError) as e:
+        sv.simulate(dyn, SampledSupervisor(sv.FixedMode("pi"), h, hold_control=True), [5.0, 0.0, 0.0], (0.0, 1.0))
+    assert e.value.field == "supervisor.hold_control"

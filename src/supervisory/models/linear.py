@@ -365,6 +365,12 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
             if U is not None:
                 src.append(function(f"ctrl_{idx}", "t, x", [affine(U[j], u0[j], xs)
                                                                for j in range(U.shape[0])]))
+        if N == n and m:
+            # the plant alone, for a sampled supervisor's held control (docs/sampled.md): x' = A x + B u + E d
+            us = [f"u[{j}]" for j in range(m)]
+            A_, B_, E_ = P.A, P.B, P.E
+            src.append(function("plant", "t, x, u, d", [affine(np.concatenate([A_[r], B_[r], E_[r]]), 0.0, xs + us + ds)
+                                                        for r in range(n)]))
         extra = None
     else:
         extra = _nonlinear_sources(P, ctrl, specs, blocks, N, convention, src)
@@ -375,7 +381,8 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
     fmodes = {}
     for idx, name in enumerate(specs):
         ctl = getattr(mod, f"ctrl_{idx}", None)
-        fmodes[name] = Mode(getattr(mod, f"rhs_{idx}"), ctl, _describe(ctrl[name]))
+        held = getattr(mod, "plant", None) if ctrl[name][0] in ("sf", "of") else None  # a static gain only
+        fmodes[name] = Mode(getattr(mod, f"rhs_{idx}"), ctl, _describe(ctrl[name]), plant=held)
     out_fn = mod.output
     d_fn = dist_fn if dist_fn is not None else getattr(mod, "disturbance", None)
     model = {"kind": "linear" if isinstance(P, LinearPlant) else "nonlinear", "blocks": blocks,
