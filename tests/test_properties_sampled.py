@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -46,9 +47,13 @@ def scenarios(draw):
                 delay=delay, noise=noise, quant=quant, seed=seed, x0=x0)
 
 
+def _linear(a):
+    return lambda t, x, d: (a * x[0],)
+
+
 def build(sc):
     names = [f"m{q}" for q in range(len(sc["rates"]))]
-    modes = {nm: sv.Mode(lambda t, x, d, a=a: (a * x[0],)) for nm, a in zip(names, sc["rates"])}
+    modes = {nm: sv.Mode(_linear(a)) for nm, a in zip(names, sc["rates"])}
     system = sv.SwitchedSystem(modes=modes, output=lambda x: (x[0],), n_state=1)
     part = sv.Partition(levels=sc["levels"], modes=names, entry=sc["entry"])
     inner = sv.HysteresisSupervisor(part) if sc["kind"] == "hysteresis" else sv.DwellTimeSupervisor(part, sc["dwell"])
@@ -133,13 +138,21 @@ def reference(sc):
     return None if tight else out
 
 
-@settings(max_examples=150, deadline=None)
-@given(sc=scenarios())
-def test_sampled_runs_equal_the_closed_form_and_pass_the_checker(sc):
+@pytest.mark.parametrize("engine", ["scipy", "numba"])
+def test_sampled_runs_equal_the_closed_form_and_pass_the_checker(engine):
+    @settings(max_examples=150, deadline=None)
+    @given(sc=scenarios())
+    def prop(sc):
+        _one(sc, engine)
+
+    prop()
+
+
+def _one(sc, engine):
     ref = reference(sc)
     assume(ref is not None)
     system, sup = build(sc)
-    r = sv.simulate(system, sup, [sc["x0"]], (0.0, T_END), max_switches=10_000, **TOL)
+    r = sv.simulate(system, sup, [sc["x0"]], (0.0, T_END), max_switches=10_000, engine=engine, **TOL)
     assert r.status == sv.Status.COMPLETED
     c = sv.check_switch_log(r, sup)
     assert c.ok, c.violations

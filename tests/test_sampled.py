@@ -14,6 +14,11 @@ from supervisory import ConfigError, SampledSupervisor
 TOL = dict(rtol=1e-11, atol=1e-13)
 
 
+@pytest.fixture(params=["scipy", "numba"])
+def engine(request):
+    return request.param
+
+
 def _decay(a_hi=-1.0, a_lo=-1.0):
     """x' = a x with a = a_hi in interval 1 and a_lo in interval 0; y = x."""
     modes = {"lo": sv.Mode(lambda t, x, d: (a_lo * x[0],)), "hi": sv.Mode(lambda t, x, d: (a_hi * x[0],))}
@@ -25,9 +30,9 @@ def _hyst(delta1=0.5, chi0=0.45):
 
 
 @pytest.mark.parametrize("period,offset", [(0.1, 0.0), (0.07, 0.0), (0.1, 0.03), (0.013, 0.005)])
-def test_switch_at_the_first_sample_below_the_entry_level(period, offset):
+def test_switch_at_the_first_sample_below_the_entry_level(period, offset, engine):
     # s(t) = e^{-t}: the switch down happens at the first sample t_k with e^{-t_k} < chi_0
-    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), period, offset=offset), [1.0], (0.0, 2.0), **TOL)
+    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), period, offset=offset), [1.0], (0.0, 2.0), engine=engine, **TOL)
     k = 0
     while math.exp(-(offset + k * period)) >= 0.45:
         k += 1
@@ -43,9 +48,9 @@ def test_switch_at_the_first_sample_below_the_entry_level(period, offset):
     assert r.metrics["noise_flips"] == 0
 
 
-def test_dynamics_after_the_switch_follow_the_new_mode():
+def test_dynamics_after_the_switch_follow_the_new_mode(engine):
     r = sv.simulate(_decay(a_hi=-1.0, a_lo=-3.0), SampledSupervisor(_hyst(), 0.1), [1.0], (0.0, 2.0),
-                    t_eval=[1.5], **TOL)
+                    t_eval=[1.5], engine=engine, **TOL)
     ts = 0.8  # first k/10 with e^{-t} < 0.45 (ln(1/0.45) = 0.7985)
     assert r.switches.t[0] == pytest.approx(ts, abs=1e-15)
     assert r.x[0, 0] == pytest.approx(math.exp(-ts) * math.exp(-3.0 * (1.5 - ts)), rel=1e-9)
@@ -102,11 +107,11 @@ def _relay_oracle(h: Fraction, T: Fraction, delta1: Fraction, chi0: Fraction, de
 
 @pytest.mark.parametrize("h,delay", [(Fraction(3, 10), Fraction(0)), (Fraction(1, 8), Fraction(0)),
                                      (Fraction(3, 10), Fraction(3, 10)), (Fraction(1, 8), Fraction(1, 16))])
-def test_relay_switch_sequence_is_the_exact_one(h, delay):
+def test_relay_switch_sequence_is_the_exact_one(h, delay, engine):
     T, d1, c0, x0 = Fraction(6), Fraction(21, 20), Fraction(51, 100), Fraction(1)
     sup = SampledSupervisor(sv.HysteresisSupervisor(sv.Partition(levels=[0.0, float(d1)], modes=["lo", "hi"],
                                                                  entry=[float(c0)])), float(h), delay=float(delay))
-    r = sv.simulate(_relay(), sup, [float(x0)], (0.0, float(T)), **TOL)
+    r = sv.simulate(_relay(), sup, [float(x0)], (0.0, float(T)), engine=engine, **TOL)
     expected, n = _relay_oracle(h, T, d1, c0, delay, x0)
     assert r.metrics["n_samples"] == n
     assert r.n_switches == len(expected) > 3
@@ -115,13 +120,13 @@ def test_relay_switch_sequence_is_the_exact_one(h, delay):
         np.testing.assert_allclose(r.switches.t - r.switches.t_sample, float(delay), atol=1e-12)
 
 
-def test_noise_array_forces_the_chosen_flips():
+def test_noise_array_forces_the_chosen_flips(engine):
     # no noise: the switch is at 0.8; a noise of -0.2 at sample 3 (s = e^{-0.3} = 0.741) pushes it below 0.45
     period, T = 0.1, 2.0
     n = 21
     noise = np.zeros((n, 1))
     noise[3, 0] = -0.35
-    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), period, noise=noise), [1.0], (0.0, T), **TOL)
+    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), period, noise=noise), [1.0], (0.0, T), engine=engine, **TOL)
     assert r.switches.t[0] == pytest.approx(0.3, abs=1e-15)
     assert r.switches.s_measured[0] == pytest.approx(math.exp(-0.3) - 0.35, rel=1e-12)
     assert r.switches.s_true[0] == pytest.approx(math.exp(-0.3), rel=1e-12)
@@ -131,51 +136,51 @@ def test_noise_array_forces_the_chosen_flips():
     assert r.sampled.decided[2] == 1 and r.sampled.decided[3] == 0
 
 
-def test_gaussian_noise_is_seeded_and_the_same_for_every_run():
+def test_gaussian_noise_is_seeded_and_the_same_for_every_run(engine):
     sup = SampledSupervisor(_hyst(), 0.01, noise=0.05, seed=7)
-    r1 = sv.simulate(_decay(), sup, [1.0], (0.0, 2.0), **TOL)
-    r2 = sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.01, noise=0.05, seed=7), [1.0], (0.0, 2.0), **TOL)
+    r1 = sv.simulate(_decay(), sup, [1.0], (0.0, 2.0), engine=engine, **TOL)
+    r2 = sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.01, noise=0.05, seed=7), [1.0], (0.0, 2.0), engine=engine, **TOL)
     rng = np.random.default_rng(7)
     n_k = rng.standard_normal((201, 1)) * 0.05
     np.testing.assert_array_equal(r1.sampled.s_measured, r2.sampled.s_measured)
     np.testing.assert_allclose(r1.sampled.s_measured, np.abs(r1.sampled.s_true + n_k[:, 0]), rtol=0, atol=1e-15)
 
 
-def test_quantization_onto_a_level_counts_as_on_it():
+def test_quantization_onto_a_level_counts_as_on_it(engine):
     # from below: s = 0.1 e^{t} reaches 0.5 at t = ln 5 = 1.609; quantized to steps of 0.25, the measured
     # value is 0.5 (on Delta_1: above it, closed on the left) from s >= 0.375, i.e. t >= ln 3.75 = 1.3218
     modes = {"lo": sv.Mode(lambda t, x, d: (x[0],)), "hi": sv.Mode(lambda t, x, d: (x[0],))}
     system = sv.SwitchedSystem(modes=modes, output=lambda x: (x[0],), n_state=1)
     sup = SampledSupervisor(_hyst(0.5, 0.45), 0.01, quantization=0.25)
-    r = sv.simulate(system, sup, [0.1], (0.0, 1.5), **TOL)
+    r = sv.simulate(system, sup, [0.1], (0.0, 1.5), engine=engine, **TOL)
     k = math.ceil(math.log(3.75) / 0.01)
     assert r.switches.t[0] == pytest.approx(k * 0.01, abs=1e-14)
     assert r.switches.s_measured[0] == 0.5
     assert r.switches.to_interval[0] == 1
 
 
-def test_delay_equal_to_the_period_acts_at_the_next_sample():
-    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, delay=0.1), [1.0], (0.0, 2.0), **TOL)
+def test_delay_equal_to_the_period_acts_at_the_next_sample(engine):
+    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, delay=0.1), [1.0], (0.0, 2.0), engine=engine, **TOL)
     assert r.switches.t_sample[0] == pytest.approx(0.8, abs=1e-15)
     assert r.switches.t[0] == pytest.approx(0.9, abs=1e-15)
     assert r.switches.t[0] == r.sampled.t[9]  # the same double as the sample instant
 
 
-def test_dwell_ending_between_samples_is_served_at_the_next_sample():
+def test_dwell_ending_between_samples_is_served_at_the_next_sample(engine):
     # dwell T = 0.25 after t0 = 0; s = e^{-t} is in band [0, 0.45) of interval 0 from t = 0.7985; the first
     # decision after the dwell is at a sample; with s already in the band at the dwell end, the switch is the
     # first sample t_k >= max(0.25, first sample in the band)
     sup = sv.DwellTimeSupervisor(sv.Partition(levels=[0.0, 0.5], modes=["lo", "hi"], entry=[0.45]), dwell=0.25)
-    r = sv.simulate(_decay(), SampledSupervisor(sup, 0.1), [1.0], (0.0, 2.0), **TOL)
+    r = sv.simulate(_decay(), SampledSupervisor(sup, 0.1), [1.0], (0.0, 2.0), engine=engine, **TOL)
     assert r.switches.t[0] == pytest.approx(0.8, abs=1e-15)
     # a dwell of 0.85 from a switch... : from t0 with dwell 0.85 the switch waits for the sample at 0.9
     sup2 = sv.DwellTimeSupervisor(sv.Partition(levels=[0.0, 0.5], modes=["lo", "hi"], entry=[0.45]), dwell=0.85)
-    r2 = sv.simulate(_decay(), SampledSupervisor(sup2, 0.1), [1.0], (0.0, 2.0), **TOL)
+    r2 = sv.simulate(_decay(), SampledSupervisor(sup2, 0.1), [1.0], (0.0, 2.0), engine=engine, **TOL)
     assert r2.switches.t[0] == pytest.approx(0.9, abs=1e-15)
 
 
-def test_sample_at_the_horizon_end_and_the_window_start():
-    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.25), [1.0], (0.0, 1.0), tail_fraction=0.5, **TOL)
+def test_sample_at_the_horizon_end_and_the_window_start(engine):
+    r = sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.25), [1.0], (0.0, 1.0), tail_fraction=0.5, engine=engine, **TOL)
     np.testing.assert_allclose(r.sampled.t, [0.0, 0.25, 0.5, 0.75, 1.0], atol=0)
     assert r.metrics["n_samples"] == 5
     # J_a over the window [0.5, 1]: closed form of s^2 = e^{-2t} regardless of the (identical) modes
@@ -196,13 +201,13 @@ def test_held_control_is_a_zero_order_hold():
     assert r.metrics["peak_u"] == pytest.approx(k, rel=1e-15)
 
 
-def test_period_to_zero_converges_to_the_continuous_switch_time_at_rate_one():
+def test_period_to_zero_converges_to_the_continuous_switch_time_at_rate_one(engine):
     t_cont = math.log(1 / 0.45)
-    cont = sv.simulate(_decay(), _hyst(), [1.0], (0.0, 2.0), **TOL)
+    cont = sv.simulate(_decay(), _hyst(), [1.0], (0.0, 2.0), engine=engine, **TOL)
     assert cont.switches.t[0] == pytest.approx(t_cont, abs=1e-10)
     errs = []
     for h in (1e-1, 1e-2, 1e-3, 1e-4):
-        r = sv.simulate(_decay(), SampledSupervisor(_hyst(), h, offset=0.37 * h), [1.0], (0.0, 2.0), **TOL)
+        r = sv.simulate(_decay(), SampledSupervisor(_hyst(), h, offset=0.37 * h), [1.0], (0.0, 2.0), engine=engine, **TOL)
         e = r.switches.t[0] - t_cont
         assert 0.0 <= e < h
         errs.append(e)
@@ -261,16 +266,16 @@ def _runs_for_checking():
     ]
 
 
-def test_checker_accepts_the_runs_and_catches_forged_logs():
+def test_checker_accepts_the_runs_and_catches_forged_logs(engine):
     import dataclasses
 
     for system, sup, x0 in _runs_for_checking():
-        r = sv.simulate(system, sup, x0, (0.0, 6.0), t_eval=np.linspace(0, 6, 61), **TOL)
+        r = sv.simulate(system, sup, x0, (0.0, 6.0), t_eval=np.linspace(0, 6, 61), engine=engine, **TOL)
         assert r.n_switches >= 1
         c = sv.check_switch_log(r, sup)
         assert c.ok, c.violations
     system, sup, x0 = _runs_for_checking()[1]
-    r = sv.simulate(system, sup, x0, (0.0, 6.0), **TOL)
+    r = sv.simulate(system, sup, x0, (0.0, 6.0), engine=engine, **TOL)
     log = r.switches
     forged = {
         "late switch": dataclasses.replace(log, t=log.t + np.r_[0.01, np.zeros(len(log) - 1)]),
@@ -291,10 +296,10 @@ def test_checker_accepts_the_runs_and_catches_forged_logs():
     assert not sv.check_switch_log(dataclasses.replace(r, sampled=None), sup).ok
 
 
-def test_delay_of_one_period_lands_on_the_next_sample_double():
+def test_delay_of_one_period_lands_on_the_next_sample_double(engine):
     # t_5 + period = 0.5 + 0.1 = 0.6 but t_6 = 6 * 0.1 = 0.6000000000000001: the effect is at the sample t_6
     assert 0.5 + 0.1 != 6 * 0.1
-    r = sv.simulate(_decay(), SampledSupervisor(_hyst(0.7, 0.62), 0.1, delay=0.1), [1.0], (0.0, 2.0), **TOL)
+    r = sv.simulate(_decay(), SampledSupervisor(_hyst(0.7, 0.62), 0.1, delay=0.1), [1.0], (0.0, 2.0), engine=engine, **TOL)
     assert r.switches.t_sample[0] == 5 * 0.1
     assert r.switches.t[0] == 6 * 0.1
 
@@ -371,3 +376,26 @@ def test_held_control_of_a_linear_family_is_the_exact_zoh_discretization():
     with pytest.raises(ConfigError) as e:
         sv.simulate(dyn, SampledSupervisor(sv.FixedMode("pi"), h, hold_control=True), [5.0, 0.0, 0.0], (0.0, 1.0))
     assert e.value.field == "supervisor.hold_control"
+
+
+def test_engines_agree_and_a_numba_batch_equals_its_single_runs():
+    from supervisory.cases import pendulum as Pd
+
+    system = Pd.pendulum_system()
+    inner = Pd.pendulum_supervisors()["hybrid"]
+    sup = SampledSupervisor(inner, 0.01, delay=0.005, noise=1e-3, seed=2)
+    x0 = np.array(Pd.X0, float)
+    kw = dict(rtol=1e-10, atol=1e-12)
+    rs = {e: sv.simulate(system, sup, x0, (0.0, 5.0), engine=e, **kw) for e in ("scipy", "numba")}
+    assert rs["numba"].n_switches == rs["scipy"].n_switches >= 1
+    np.testing.assert_array_equal(rs["numba"].switches.t, rs["scipy"].switches.t)  # sample-grid instants
+    for k in ("J_e", "J_a", "J_u", "peak_y"):
+        assert rs["numba"].metrics[k] == pytest.approx(rs["scipy"].metrics[k], rel=1e-9, abs=1e-12)
+    assert sv.check_switch_log(rs["numba"], sup).ok
+    X = np.array([x0, x0 * 0.5, x0 * 1.5])
+    b = sv.simulate_batch(system, sup, X, (0.0, 5.0), engine="numba", workers=2, **kw)
+    for i in range(3):
+        r = sv.simulate(system, sup, X[i], (0.0, 5.0), engine="numba", **kw)
+        for k in ("J_e", "J_a", "J_u", "peak_y", "peak_u"):
+            assert b.metrics[k][i] == r.metrics[k]
+        assert b.n_switches[i] == r.n_switches

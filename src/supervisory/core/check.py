@@ -121,7 +121,8 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
         if expect != q0:
             v.append(f"initial interval {q0} but s(t0)={_num(result.s[0])} lies in interval {expect}")
     for j in range(ts.size):
-        if 0 <= to[j] < M and entry[to[j]] <= levels[to[j]]:
+        # (a sampled run's first decision may land in such an interval: the rules of sampled_rules apply)
+        if sampled is None and 0 <= to[j] < M and entry[to[j]] <= levels[to[j]]:
             v.append(f"switch {j}: into interval {to[j]}, whose entry band [Δ, χ) is empty")
         prev = q0 if j == 0 else to[j - 1]
         if frm[j] != prev:

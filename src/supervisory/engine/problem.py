@@ -173,9 +173,9 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
     sampling = None
     if isinstance(supervisor, SampledSupervisor):
         sampling = sampling_plan(supervisor, spec, t0, t1, n_output, [system.modes[nm] for nm in spec.mode_names])
-        if engine != "scipy":
-            raise ConfigError("engine", f"engine={engine!r} does not run sampled supervisors yet (docs/sampled.md): "
-                                        "use engine='scipy'")
+        if engine != "scipy" and sampling.hold_control:
+            raise ConfigError("supervisor.hold_control", f"engine={engine!r} does not hold the control yet "
+                                                         "(docs/sampled.md): use engine='scipy'")
 
     return Problem(
         system=system,

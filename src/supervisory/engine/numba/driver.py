@@ -20,10 +20,10 @@ from ..tableaux import get_tableau
 from .dop853 import dop853_matches
 from .layout import (
     F_BADS, F_BADVAL, F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL,
-    F_TLAST, I_BADQ, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS,
+    F_TLAST, I_BADQ, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS, I_SMP_FLIPS, I_SMP_N,
     I_STATUS, I_STEPS, NFO, NIO, NOF, NOI, OF_BLOW, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_RTOL, OF_SETTLE,
-    OF_T0, OF_T1, OF_TAIL, OI_GEN, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS,
-    OI_ORDER_E, OI_RESTART, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
+    OF_DELAY, OF_PERIOD, OF_T0, OF_T1, OF_TAIL, OI_GEN, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS,
+    OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
     ST_USER_ERROR, UE_DWELL, new_outputs, work_size,
 )
 from .loop import batch_core, simulate_core
@@ -93,20 +93,32 @@ def prepare_arrays(P: Problem) -> dict:
     opt_i[OI_RESTART] = RESTART_CODES[P.options.restart_step]
     opt_i[OI_LAZY] = 1 if P.options.lazy_dense else 0
     opt_i[OI_GEN] = 1 if kind == KIND_DOP853 and dop853_matches(*tab, ns) else 0
+    SP = P.sampling  # a sampled supervisor (docs/sampled.md)
+    opt_i[OI_SAMPLED] = 0 if SP is None else 1
+    opt_f[OF_PERIOD] = math.nan if SP is None else SP.period
+    opt_f[OF_DELAY] = math.nan if SP is None else SP.delay
+    smp = _NO_SAMPLING if SP is None else (
+        np.array(SP.times, float),
+        np.zeros(0) if SP.noise is None else np.array(SP.noise, float).reshape(-1),
+        np.zeros(0) if SP.quantization is None else np.array(SP.quantization, float))
     levels, entry, mode_index, has_ctrl, dwell = _spec_arrays(P)
     return dict(tab=tab, opt_f=opt_f, opt_i=opt_i, atol=atol, levels=levels, entry=entry, mode_index=mode_index,
                 has_ctrl=has_ctrl, dwell=dwell, bps=np.array(P.breakpoints, float), method_name=name, kind=kind, ns=ns,
-                n_ev=int(P.options.event_points))
+                n_ev=int(P.options.event_points), smp=smp, n_out=int(P.n_output))
 
 
+_NO_SAMPLING = (np.zeros(0), np.zeros(0), np.zeros(0))
 _I8 = types.int64
 _A1 = types.float64[::1]
 _A2 = types.float64[:, ::1]
 _AI = types.int64[::1]
 _TAB = (_A2, _A1, _A1, _A1, _A1, _A2)
 _PROB = (_A1, _AI, _A1, _A1, _A1, _A1, _AI, types.boolean[::1], _A1, _A1)  # opt_f, opt_i, x0, atol, ..., dwell, bps
-CORE_SIG = (_I8, _I8) + _TAB + _PROB + (_A1, _A1, _A1, _AI, _A1, _AI, _AI, _A1, _A1, _A2, _AI, _A1, _A2, _A1)
-BATCH_SIG = ((_I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, types.int64[:, ::1], _A1, _A1, _AI, _A1))
+_SMP = (_A1, _A1, _A1)  # a sampled supervisor's instants, noise (flat) and quantization steps
+CORE_SIG = (_I8, _I8) + _TAB + _PROB + (_A1, _A1, _A1, _AI, _A1, _AI, _AI, _A1, _A1, _A2, _AI, _A1, _A2, _A1) + _SMP + (
+    _A1, _A1, _AI)
+BATCH_SIG = ((_I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, types.int64[:, ::1], _A1, _A1, _AI, _A1)
+             + _SMP)
 
 _entry_lock = threading.Lock()
 _entries: dict[str, Any] = {}
@@ -203,7 +215,8 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     """Call :func:`simulate_core` once for ``P`` (growing the log and resuming when it fills up).
 
     ``a`` from :func:`prepare_arrays` (whether the log is kept is one of its options).
-    Returns ``(fo, io, log, samp_t, samp_x, samp_q, x_last)`` with ``log = (t, from, to, s)``.
+    Returns ``(fo, io, log, samp_t, samp_x, samp_q, x_last, rec)`` with ``log = (t, from, to, s)`` and
+    ``rec = (ŝ_k, s(t_k), decided)`` of every sample of a sampled supervisor (empty otherwise).
     """
     keep_log = bool(a["opt_i"][OI_KEEP_LOG])
     n = x0.shape[0]
@@ -218,12 +231,14 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     samp_q = np.empty(nte, np.int64)
     cap = max(4, min(int(P.options.max_switches) + 4, log_cap)) if keep_log else 0
     log = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap))
+    n_rec = a["smp"][0].shape[0] if keep_log else 0  # a sampled supervisor's record of every sample
+    rec = (np.empty(n_rec), np.empty(n_rec), np.empty(n_rec, np.int64))
     while True:
         core(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], x0, a["atol"], a["levels"], a["entry"],
              a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], te, work, fo, io, log[0], log[1], log[2], log[3], samp_t,
-             samp_x, samp_q, x_last, ys, ss)
+             samp_x, samp_q, x_last, ys, ss, *a["smp"], *rec)
         if io[I_STATUS] != ST_LOG_FULL:
-            return fo, io, log, samp_t, samp_x, samp_q, x_last
+            return fo, io, log, samp_t, samp_x, samp_q, x_last, rec
         # the log is full: twice the room, the entries so far copied, and the run resumes where it stopped
         nl = int(io[I_NSW])
         cap = max(64, 2 * cap)
@@ -300,7 +315,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
             fo, io, x_last = new_outputs(n)
             kern(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], X, a["atol"], a["levels"],
                  a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], counter, out_f, out_i,
-                 np.empty(nwork), fo, io, x_last)
+                 np.empty(nwork), fo, io, x_last, *a["smp"])
         except BaseException as exc:  # pragma: no cover - re-raised below
             errors.append(exc)
 
@@ -342,7 +357,7 @@ def _run_with(P: Problem, a: dict, sysfn) -> SimulationResult:
     ys_all = np.empty((nte, P.n_output))
     ss_all = np.empty(nte)
     x0 = np.array(P.x0, float)
-    fo, io, (log_t, log_f, log_to, log_s), samp_t, samp_x, samp_q, x_last = run_core(
+    fo, io, (log_t, log_f, log_to, log_s), samp_t, samp_x, samp_q, x_last, rec = run_core(
         P, a, sysfn, x0, te, ys_all, ss_all)
     status, message, info = status_message(P, fo, io, a["method_name"])
     if status == Status.NON_FINITE and int(io[I_MSG]) == 1:
@@ -355,6 +370,9 @@ def _run_with(P: Problem, a: dict, sysfn) -> SimulationResult:
     # switch_log's own name lookup costs ~0.1 µs a switch (0.6 ms for the 2,500 switches of case (7))
     log = SwitchLog(t=log_t[:nl].copy(), from_interval=frm, to_interval=to, s=log_s[:nl].copy(),
                     from_mode=tuple(by_q[frm].tolist()), to_mode=tuple(by_q[to].tolist()))
+    record = None
+    if P.sampling is not None:
+        log, record = _sampled_log(P, log, rec, int(io[I_SMP_N]), keep_log)
     ns_ = int(io[I_NSAMP])
     info = {"engine": "numba", "method": a["method_name"], "rtol": P.options.rtol, "atol": P.options.atol, **info}
     settle = float(fo[F_SETTLE])
@@ -368,11 +386,36 @@ def _run_with(P: Problem, a: dict, sysfn) -> SimulationResult:
                            None if math.isnan(settle) else settle, float(fo[F_TFINAL]), int(io[I_NSW]))
     if not keep_log:
         metrics["min_gap"] = float(fo[F_MINGAP])
+    if P.sampling is not None:
+        metrics["n_samples"] = float(io[I_SMP_N])
+        metrics["noise_flips"] = float(io[I_SMP_FLIPS])
     return SimulationResult(
         t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(by_q[qs].tolist()), switches=log,
         metrics=metrics, status=status, message=message, t_span=(P.t0, P.t1), n_steps=int(io[I_STEPS]),
         n_rhs=int(io[I_RHS]), initial_interval=int(io[I_Q0]), info=info, final_interval=int(io[I_QFINAL]),
+        sampled=record,
     )
+
+
+def _sampled_log(P: Problem, log: SwitchLog, rec, n_taken: int, keep_log: bool):
+    """The switch log with its sample fields, and the sample record, of a sampled run (docs/sampled.md)."""
+    import dataclasses
+
+    from ..sampling import SampleRecord
+
+    SP = P.sampling
+    t = SP.times
+    if SP.delay < SP.period:
+        eff = t + SP.delay
+    else:  # the effect of a decision at t_k lies on t_{k+1} (the kernel's rule, engine/numba/sampled.py)
+        eff = np.concatenate([t[1:], t[-1:] + SP.period])
+    if not keep_log:
+        return log, None
+    sm, st, dec = (r[:n_taken].copy() for r in rec)
+    k = np.minimum(np.searchsorted(eff, log.t), max(t.shape[0] - 1, 0)) if t.shape[0] else np.zeros(0, np.int64)
+    log = dataclasses.replace(log, t_sample=t[k].copy(), s_measured=sm[k] if sm.size else np.zeros(0),
+                              s_true=st[k] if st.size else np.zeros(0))
+    return log, SampleRecord(t[:n_taken].copy(), sm, st, dec)
 
 
 _EMPTY = np.zeros(0)  # (never written: no samples)

@@ -25,7 +25,8 @@ from .roots import _brent, _extremum, _s_at
 @_jit_inline
 def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
                keep_log, log_t, log_f, log_to, log_s, fo, io, buf):
-    """Process a supervisor event at ``(tnow, s)``: ``ev = 0`` arm in ``q``, ``1`` switch to ``k``, ``2`` end of dwell.
+    """Process a supervisor event at ``(tnow, s)``: ``ev = 0`` arm in ``q``, ``1`` switch to ``k``, ``2`` end of dwell,
+    ``3`` a sampled supervisor's switch to ``k`` (logged; no guards, no dwell end: engine/numba/sampled.py).
 
     Mirrors ``arm_after_switch`` / ``do_switch`` / ``end_of_dwell`` of the scipy
     engine.  Returns the new supervisor state and status.  The log has room for the
@@ -47,7 +48,7 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
                 continue
             lo, lo_t, hi, hi_t = dwell_guards(levels, entry, q, s)
             break
-        if ev == 1:
+        if ev == 1 or ev == 3:
             if nsw >= max_switches:
                 status = ST_MAX_SWITCHES
                 break
@@ -63,6 +64,8 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
             last_sw = tnow
             nsw += 1
             q = k
+            if ev == 3:
+                break
         # arm in q
         if sup_kind == KIND_HYSTERESIS:
             lo, lo_t, hi, hi_t = hysteresis_guards(levels, entry, q)

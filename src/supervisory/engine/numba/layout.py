@@ -27,22 +27,29 @@ UE_DWELL, UE_LENGTH = 0, 1
 F_INT_Y2, F_INT_U2, F_INT_TAIL_Y2, F_PEAK_Y, F_PEAK_U, F_SETTLE, F_TFINAL, F_TFAIL, F_TLAST, F_MINGAP, F_BADVAL, F_BADS = range(12)
 NFO = 12
 # int outputs (I_DENSE_REJECT: steps rejected because their dense output was inconsistent, engine/dense_check.py)
+# (I_SMP_N, I_SMP_FLIPS: a sampled supervisor's samples taken and noise flips, docs/sampled.md)
 (I_STATUS, I_STEPS, I_RHS, I_Q0, I_NSW, I_NSAMP, I_FAILMODE, I_MSG, I_QFINAL, I_BADQ, I_NLOG,
- I_DENSE_REJECT) = range(12)
-NIO = 12
+ I_DENSE_REJECT, I_SMP_N, I_SMP_FLIPS) = range(14)
+NIO = 14
 # the saved state of a run stopped by a full log (after the outputs in ``fo`` / ``io``)
 (FS_T, FS_S, FS_LO, FS_HI, FS_DWELL_END, FS_LAST_SW, FS_MIN_GAP, FS_PEAK_Y, FS_PEAK_U, FS_SETTLE_T, FS_T_RUN,
  FS_H_PREV) = range(NFO, NFO + 12)
-NFO_ALL = NFO + 12
+# a sampled supervisor's pending effect time and the end of its dwell
+FS_SMP_PEND_T, FS_SMP_UNTIL = range(NFO + 12, NFO + 14)
+NFO_ALL = NFO + 14
 # (IS_DIR0: the direction of s after the last switch while its first sub-interval is unchecked)
 I_RESUME, IS_Q, IS_TAIL, IS_LO_T, IS_HI_T, IS_NSW, IS_STEPS, IS_RHS, IS_IE, IS_IB, IS_DIR0 = range(NIO, NIO + 11)
-NIO_ALL = NIO + 11
+# a sampled supervisor's state (engine/numba/sampled.py; kept across a resume like the rest): the next
+# sample, whether a decision is pending, its interval, the decided interval, the noise flips
+IS_SMP_K, IS_SMP_PEND, IS_SMP_PEND_Q, IS_SMP_QDEC, IS_SMP_FLIPS = range(NIO + 11, NIO + 16)
+NIO_ALL = NIO + 16
 # scalar options (``opt_f`` / ``opt_i`` of simulate_core)
-OF_T0, OF_T1, OF_RTOL, OF_MAX_STEP, OF_FIRST_STEP, OF_SETTLE, OF_TAIL, OF_BLOW, OF_ERR_EXP = range(9)
-NOF = 9
+OF_T0, OF_T1, OF_RTOL, OF_MAX_STEP, OF_FIRST_STEP, OF_SETTLE, OF_TAIL, OF_BLOW, OF_ERR_EXP, OF_PERIOD, OF_DELAY = range(11)
+NOF = 11
 (OI_KIND, OI_NS, OI_ORDER_E, OI_MAX_SWITCHES, OI_MAX_STEPS, OI_NEV, OI_SUP_KIND, OI_KEEP_LOG,
- OI_RESTART, OI_LAZY, OI_GEN) = range(11)
-NOI = 11
+ OI_RESTART, OI_LAZY, OI_GEN, OI_SAMPLED) = range(12)
+NOI = 12
+# OI_SAMPLED: 1 for a sampled supervisor (docs/sampled.md; OF_PERIOD, OF_DELAY)
 # OI_GEN: 1 when the tableau arrays are exactly DOP853's (dop853.dop853_matches, checked in Python):
 # the generated kernels with literal coefficients run
 #: lazy dense output (DOP853): a step is screened on the Hermite part only within ``LZ_AGE`` steps of
@@ -61,7 +68,7 @@ def work_size(a: dict, n: int) -> int:
     S = A.shape[0]
     nF = 7 if a["kind"] == KIND_DOP853 else a["tab"][5].shape[1]
     n_ev = a["n_ev"]
-    return S * N + nF * N + 8 * N + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1) + SEG_SIZE
+    return S * N + nF * N + 8 * N + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1) + SEG_SIZE + a["n_out"]
 
 
 def new_outputs(n: int):

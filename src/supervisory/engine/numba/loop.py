@@ -22,10 +22,10 @@ from .kernel import (
 from .layout import (
     F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL, F_TLAST,
     FS_DWELL_END, FS_H_PREV, FS_HI, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
-    FS_T_RUN, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS, I_STATUS,
-    I_STEPS, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS, IS_STEPS, IS_TAIL, LZ_AGE, LZ_SF, NFO,
-    NIO, OF_BLOW, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_GEN, OI_KEEP_LOG,
-    OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS, OI_ORDER_E, OI_RESTART, OI_SUP_KIND,
+    FS_T_RUN, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS, I_SMP_FLIPS, I_SMP_N, I_STATUS,
+    I_STEPS, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS, IS_SMP_FLIPS, IS_SMP_K, IS_STEPS, IS_TAIL, LZ_AGE, LZ_SF, NFO,
+    NIO, OF_BLOW, OF_DELAY, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_PERIOD, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_GEN, OI_KEEP_LOG,
+    OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS, OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND,
     RESTART_PREVIOUS, ST_BLOW_UP, ST_COMPLETED, ST_LOG_FULL, ST_NON_FINITE, ST_STEP_SIZE,
 )
 from .primitives import (
@@ -34,11 +34,13 @@ from .primitives import (
     interval_of, peak_candidates, ptr, rt_int, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
+from .sampled import _smp_at, smp_instant, smp_next
 
 
 @_jit
 def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, entry, mode_index, has_ctrl,
-                  dwell, bps, te, work, fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last, ys, ss):
+                  dwell, bps, te, work, fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last, ys, ss,
+                  smp_t, smp_noise, smp_quant, rec_sm, rec_st, rec_q):
     """One run of the hybrid loop, written into the caller's arrays (nothing is allocated here).
 
     ``sysc``, ``sysj``: the addresses of the compiled ``sysfn`` (its cfunc and jit entries; calls go
@@ -76,6 +78,10 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     keep_log = opt_i[OI_KEEP_LOG] != 0
     restart_prev = opt_i[OI_RESTART] == RESTART_PREVIOUS
     lazy = opt_i[OI_LAZY] != 0 and kind == KIND_DOP853
+    # a sampled supervisor (docs/sampled.md): decisions at the instants smp_t, no guards, no event search
+    sampled = opt_i[OI_SAMPLED] != 0
+    period = opt_f[OF_PERIOD]
+    delay = opt_f[OF_DELAY]
     n = x0.shape[0]
     N = n + 3
     S = A.shape[0]
@@ -117,6 +123,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     o += n_ev + 1
     seg = work[o:o + SEG_SIZE]  # the segment descriptor of eval_aug
     o += SEG_SIZE
+    ybuf = work[o:o + work.shape[0] - o]  # the rest: a sampled supervisor's measured output
     svH1 = svH[1:]
     Xbf1 = Xbf[N:]
     sv1 = sv[1:]
@@ -192,7 +199,16 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         t_run = t
         _copy(z_run, z, N)
 
-        if sup_kind == KIND_HYSTERESIS:
+        if sampled:
+            if smp_t.shape[0] > 0 and smp_t[0] == t0 and delay == 0.0:
+                # the first sample at t0 decides the initial interval at once (no switch)
+                qn, status = smp_instant(sysfn, t0, z, ybuf, buf, smp_t, smp_noise, smp_quant, period, delay,
+                                         sup_kind, levels, entry, dwell, fo, io, rec_sm, rec_st, rec_q)
+                if qn >= 0:
+                    q = qn
+                io[I_Q0] = q
+                peak_u = sys_call(sysfn, 2, mode_index[q], t0, ptr(z), ptr(buf)) if has_ctrl[mode_index[q]] else 0.0
+        elif sup_kind == KIND_HYSTERESIS:
             lo, lo_t, hi, hi_t = hysteresis_guards(levels, entry, q)
         elif sup_kind == KIND_DWELL:
             (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
@@ -230,6 +246,13 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         # a switch exactly at the start of the J_a window opens the window too
         if not tail_on and t >= tail_start:
             tail_on = True
+        if sampled:
+            q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status = _smp_at(
+                sysfn, t, z, s_cur, q, ybuf, buf, smp_t, smp_noise, smp_quant, period, delay, sup_kind, levels, entry,
+                dwell, max_switches, nsw, last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io, rec_sm,
+                rec_st, rec_q)
+            if status != ST_COMPLETED:
+                break
         m = mode_index[q]
         hc = has_ctrl[m]
         while ie < nte and te[ie] <= t:
@@ -242,6 +265,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             nb_ = min(nb_, tail_start)
         if dwell_end > t:
             nb_ = min(nb_, dwell_end)
+        if sampled:
+            nb_ = min(nb_, smp_next(t, smp_t, fo, io))
         # declared breakpoints: the segment ends at the next one; the user's functions are evaluated
         # one ulp inside a breakpoint that bounds the segment (their one-sided values there)
         while ib < nbp and bps[ib] <= t:
@@ -570,6 +595,11 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
                 rt_int(2), rt_int(-1), t, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
                 keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
+    if sampled and status == ST_COMPLETED and t >= t1:  # a sample (or an effect) exactly at t1
+        q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status = _smp_at(
+            sysfn, t, z, s_cur, q, ybuf, buf, smp_t, smp_noise, smp_quant, period, delay, sup_kind, levels, entry,
+            dwell, max_switches, nsw, last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io, rec_sm,
+            rec_st, rec_q)
     if status != ST_COMPLETED:
         t = t_run
         _copy(z, z_run, N)
@@ -593,6 +623,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     io[I_NSAMP] = ie
     io[I_QFINAL] = q
     io[I_NLOG] = nsw if keep_log else 0
+    io[I_SMP_N] = io[IS_SMP_K]
+    io[I_SMP_FLIPS] = io[IS_SMP_FLIPS]
     # the sampled outputs and their norms (sysfn op 4), in the same call
     for j in range(min(ie, ys.shape[0])):
         ss[j] = sys_call(sysfn, 4, 0, 0.0, ptr(samp_x[j]), ptr(ys[j]))
@@ -600,7 +632,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
 
 @_jit
 def batch_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, entry, mode_index, has_ctrl,
-               dwell, bps, counter, out_f, out_i, work, fo, io, x_last):
+               dwell, bps, counter, out_f, out_i, work, fo, io, x_last, smp_t, smp_noise, smp_quant):
     """Runs of a batch (rows of ``X0``) without logs or samples, on one thread; fills rows of ``out_f`` / ``out_i``.
 
     Each thread takes the next run from the shared ``counter`` (an atomic increment), so
@@ -620,7 +652,8 @@ def batch_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, 
             break
         io[I_RESUME] = 0
         simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0[r], atol, levels, entry, mode_index,
-                      has_ctrl, dwell, bps, te, work, fo, io, logf, logi, logi, logf, te, sx, sq, x_last, sx, te)
+                      has_ctrl, dwell, bps, te, work, fo, io, logf, logi, logi, logf, te, sx, sq, x_last, sx, te,
+                      smp_t, smp_noise, smp_quant, te, te, logi)
         for k in range(NFO):
             out_f[r, k] = fo[k]
         for k in range(NIO):

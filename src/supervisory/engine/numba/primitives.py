@@ -310,6 +310,8 @@ norm2 = _logic_jit("norm2", inline="ir")
 peak_candidate = _logic_jit("peak_candidate")
 peak_candidates = _logic_jit("peak_candidates", inline=True)
 peak_window = _logic_jit("peak_window", inline=True)
+sampled_hysteresis = _logic_jit("sampled_hysteresis")
+sampled_dwell = _logic_jit("sampled_dwell")
 dense_consistent = _jit(dense_check.dense_consistent)  # a call, not inlined: the kernel stays smaller
 
 KIND_FIXED = logic.KIND_FIXED

@@ -87,9 +87,12 @@ def _cache_identity(fn):
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         h.update(fh.read())
+    defaults = (fn.__defaults__ or (), tuple(sorted((fn.__kwdefaults__ or {}).items())))
+    if not all(_plain_value(v) for v in defaults[0]) or not all(_plain_value(v) for _k, v in defaults[1]):
+        return None
     h.update(repr((path, fn.__qualname__, code.co_firstlineno, code.co_code, code.co_consts, code.co_names,
                    code.co_varnames)).encode())
-    h.update(pickle.dumps(cells, protocol=4))
+    h.update(pickle.dumps((cells, defaults), protocol=4))
     return h.hexdigest()
 
 
@@ -104,12 +107,34 @@ def _jitted(fn, py=None):
     """
     from numba.core.registry import CPUDispatcher
 
+    opts = {}
     if isinstance(fn, CPUDispatcher):
         py = fn.py_func if py is None else py
         opts = {k: v for k, v in fn.targetoptions.items() if k in ("fastmath", "error_model", "boundscheck", "nogil")}
-        return nb.njit(cache=_cache_identity(py) is not None, **opts)(py)
-    py = fn if py is None else py
-    return nb.njit(cache=_cache_identity(py) is not None)(py)
+    else:
+        py = fn if py is None else py
+    ident = _cache_identity(py)
+    if ident is not None:
+        py = _uniquely_named(py, ident)
+    return nb.njit(cache=ident is not None, **opts)(py)
+
+
+def _uniquely_named(fn, ident: str):
+    """A copy of ``fn`` whose qualified name carries its cache identity.
+
+    numba names a disk-cache entry after the function's module, qualified name and line, and
+    keys it by the bytecode and the closure values only -- not by the constants or the default
+    arguments.  Two functions on one line that differ only there (``lambda t, x, d: (1.0,)`` and
+    ``lambda t, x, d: (-1.0,)``, or ``lambda ..., a=a: ...`` made in a loop) would share one entry
+    and the second would load the first's machine code.  With the identity in the name (which
+    hashes constants, defaults and closure values, :func:`_cache_identity`) each has its own.
+    """
+    copy = pytypes.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__kwdefaults__ = fn.__kwdefaults__
+    copy.__qualname__ = f"{fn.__qualname__}.id{ident[:20]}"
+    copy.__module__ = fn.__module__
+    copy.__doc__ = fn.__doc__
+    return copy
 
 
 def _python_function(fn):
@@ -334,6 +359,9 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False):
     w("        for k in range(len(y)):")
     w("            o4[k] = y[k]")
     w("        return NORM(y)")
+    # op 8: the norm of the output-sized vector at zp (a sampled supervisor's measurement, docs/sampled.md)
+    w("    elif op == 8:")
+    w(f"        return NORM(carray(zp, ({lengths['OUT']},)))")
     w("    else:")
     if has_dwell:
         call("T", "float(DWELL(m, t))", 0, "        ", False)
