@@ -399,3 +399,18 @@ def test_engines_agree_and_a_numba_batch_equals_its_single_runs():
         for k in ("J_e", "J_a", "J_u", "peak_y", "peak_u"):
             assert b.metrics[k][i] == r.metrics[k]
         assert b.n_switches[i] == r.n_switches
+
+
+def test_a_full_log_resumes_with_the_sampled_state():
+    # ~10^4 noise-driven switches (more than the numba driver's first log of 4096): the numba run stops,
+    # grows its log and resumes with the supervisor's state; the same switch sequence as the scipy engine
+    modes = {"lo": sv.Mode(lambda t, x, d: (0.0,)), "hi": sv.Mode(lambda t, x, d: (0.0,))}
+    system = sv.SwitchedSystem(modes=modes, output=lambda x: (x[0],), n_state=1)
+    sup = SampledSupervisor(_hyst(0.5, 0.45), 0.001, noise=0.2, seed=11, delay=0.0005)
+    rs = [sv.simulate(system, sup, [0.475], (0.0, 30.0), engine=e, max_switches=10**6, **TOL) for e in ("scipy", "numba")]
+    assert rs[0].n_switches > 5000
+    np.testing.assert_array_equal(rs[0].switches.t, rs[1].switches.t)
+    np.testing.assert_array_equal(rs[0].switches.to_interval, rs[1].switches.to_interval)
+    np.testing.assert_array_equal(rs[0].switches.s_measured, rs[1].switches.s_measured)
+    assert rs[1].metrics["noise_flips"] == rs[0].metrics["noise_flips"] > 0
+    assert sv.check_switch_log(rs[1], sup).ok
