@@ -35,8 +35,11 @@ def _copy(v):
 def _same(a, b) -> bool:
     """Whether ``b`` (current) is the value ``a`` (recorded) that numba froze."""
     if isinstance(a, np.ndarray):
-        return (isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape
-                and bool(np.array_equal(a, b, equal_nan=a.dtype.kind in "fc")))
+        if not (isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape):
+            return False
+        if a.dtype.kind in "biuf" and a.tobytes() == b.tobytes():  # the same bits: equal (the cheap check first)
+            return True
+        return bool(np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"))
     if type(a) is tuple:
         return type(b) is tuple and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
     if isinstance(a, (bool, int, float, complex, np.number, np.bool_)):

@@ -35,12 +35,17 @@ _SPEC_CACHE: dict = {}
 
 
 def _tableau_arrays(method):
-    """``(name, kind, ns, error_order, (A, C, B, E0, E1, Dn))`` of a method (built once per method)."""
+    """``(name, kind, ns, error_order, (A, C, B, E0, E1, Dn), gen)`` of a method (built once per method).
+
+    ``gen``: the arrays are exactly DOP853's (:func:`.dop853.dop853_matches`: the generated kernels apply).
+    """
     hit = _TAB_CACHE.get(method) if isinstance(method, str) else None
     if hit is None:
         tb = get_tableau(method)  # a name of options.NUMBA_METHODS (checked in prepare)
         arrs = tuple(np.ascontiguousarray(a, dtype=float) for a in tb.kernel_arrays())
-        hit = (tb.name, int(tb.dense_kind), int(tb.n_stages), int(tb.error_order), arrs)
+        kind, ns = int(tb.dense_kind), int(tb.n_stages)
+        gen = kind == KIND_DOP853 and dop853_matches(*arrs, ns)
+        hit = (tb.name, kind, ns, int(tb.error_order), arrs, gen)
         _TAB_CACHE[method] = hit
     return hit
 
@@ -61,9 +66,30 @@ def _spec_arrays(P: Problem):
     return arrs
 
 
+_ARR_CACHE: dict = {}
+
+
 def prepare_arrays(P: Problem) -> dict:
-    """The numeric arguments of :func:`simulate_core` for ``P`` (everything but ``sysfn``, ``x0``, the outputs)."""
-    name, kind, ns, order_e, tab = _tableau_arrays(P.options.method)
+    """The numeric arguments of :func:`simulate_core` for ``P`` (everything but ``sysfn``, ``x0``, the outputs).
+
+    Built once per ``(options, spec, system, t0, t1, breakpoints)`` (the very objects: ``Options`` and
+    the spec are frozen and cached upstream, so a study repeats them); the kernel only reads these arrays.
+    """
+    key = (id(P.options), id(P.spec), id(P.system), P.t0, P.t1, id(P.breakpoints))
+    hit = _ARR_CACHE.get(key)
+    if (hit is not None and hit[0] is P.options and hit[1] is P.spec and hit[2] is P.system
+            and hit[3] is P.breakpoints):
+        return hit[4]
+    a = _prepare_arrays(P)
+    if len(_ARR_CACHE) > 256:
+        _ARR_CACHE.clear()
+    _ARR_CACHE[key] = (P.options, P.spec, P.system, P.breakpoints, a)
+    return a
+
+
+def _prepare_arrays(P: Problem) -> dict:
+    """:func:`prepare_arrays`, built afresh."""
+    name, kind, ns, order_e, tab, gen = _tableau_arrays(P.options.method)
     n = P.system.n_state
     at = P.options.atol
     if isinstance(at, float):
@@ -92,11 +118,16 @@ def prepare_arrays(P: Problem) -> dict:
     opt_i[OI_KEEP_LOG] = 1 if P.options.keep_log else 0
     opt_i[OI_RESTART] = RESTART_CODES[P.options.restart_step]
     opt_i[OI_LAZY] = 1 if P.options.lazy_dense else 0
-    opt_i[OI_GEN] = 1 if kind == KIND_DOP853 and dop853_matches(*tab, ns) else 0
+    opt_i[OI_GEN] = 1 if gen else 0
     levels, entry, mode_index, has_ctrl, dwell = _spec_arrays(P)
-    return dict(tab=tab, opt_f=opt_f, opt_i=opt_i, atol=atol, levels=levels, entry=entry, mode_index=mode_index,
-                has_ctrl=has_ctrl, dwell=dwell, bps=np.array(P.breakpoints, float), method_name=name, kind=kind, ns=ns,
-                n_ev=int(P.options.event_points))
+    a = dict(tab=tab, opt_f=opt_f, opt_i=opt_i, atol=atol, levels=levels, entry=entry, mode_index=mode_index,
+             has_ctrl=has_ctrl, dwell=dwell, bps=np.array(P.breakpoints, float), method_name=name, kind=kind, ns=ns,
+             n_ev=int(P.options.event_points))
+    # simulate_core's arguments before and after x0, in its order (run_core passes them on as they are)
+    a["args_tab"] = tab + (opt_f, opt_i)
+    a["args_prob"] = (atol, levels, entry, mode_index, has_ctrl, dwell, a["bps"])
+    a["work_size"] = work_size(a, n)
+    return a
 
 
 _I8 = types.int64
@@ -209,9 +240,9 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     n = x0.shape[0]
     core = _entry("core")
     c_addr, jit_addr = _addresses(sysfn)
-    A, C, B, E0, E1, Dn = a["tab"]
+    head, prob = a["args_tab"], a["args_prob"]
     fo, io, x_last = new_outputs(n)
-    work = np.empty(work_size(a, n))
+    work = np.empty(a["work_size"])
     nte = te.shape[0]
     samp_t = np.empty(nte)
     samp_x = np.empty((nte, n))
@@ -219,9 +250,8 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     cap = max(4, min(int(P.options.max_switches) + 4, log_cap)) if keep_log else 0
     log = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap))
     while True:
-        core(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], x0, a["atol"], a["levels"], a["entry"],
-             a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], te, work, fo, io, log[0], log[1], log[2], log[3], samp_t,
-             samp_x, samp_q, x_last, ys, ss)
+        core(c_addr, jit_addr, *head, x0, *prob, te, work, fo, io, log[0], log[1], log[2], log[3], samp_t, samp_x,
+             samp_q, x_last, ys, ss)
         if io[I_STATUS] != ST_LOG_FULL:
             return fo, io, log, samp_t, samp_x, samp_q, x_last
         # the log is full: twice the room, the entries so far copied, and the run resumes where it stopped
