@@ -121,28 +121,55 @@ def _median_time(fn, repeats: int) -> tuple[float, Any]:
 
 
 _FIRST_RESULT = r"""
-import time, sys
+import random, sys, time
 t0 = time.perf_counter()
 import supervisory as sv
 from supervisory.cases import lorenz as L
-r = sv.simulate(L.lorenz_system(False), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic7"), (0, 30),
+# "new": a Lorenz system never compiled before (rho moved by a random 1e-9: new closure values, so
+# its functions compile afresh; the kernel comes from the cache)
+params = {"rho": 28.0 + 1e-9 * random.random()} if sys.argv[1] == "new" else {}
+system = L.lorenz_system(False, **params)
+t_sim = time.perf_counter()
+r = sv.simulate(system, L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic7"), (0, 30),
                 engine="numba", rtol=1e-9, atol=1e-12)
 t1 = time.perf_counter()
 from supervisory.engine import numba as ne
-print(t1 - t0, r.metrics["n_switches"], ne.COMPILE_STATS.get("system", 0.0), ne.COMPILE_STATS.get("kernel_core", 0.0))
+print(t1 - t0, t1 - t_sim, r.metrics["n_switches"], ne.COMPILE_STATS.get("system", 0.0),
+      ne.COMPILE_STATS.get("kernel_core", 0.0))
 """
 
+FIRST_RESULT_TARGETS = {"cold_cache": 20.0, "new_system": 1.5, "warm_cache": 1.0}
+"""Issue 15's targets for the time to the first result in a new process (seconds): an empty JIT cache,
+a system never compiled before (the kernel cached), and a warm cache."""
 
-def _new_process(cache_dir: str | None) -> dict:
+
+def _new_process(cache_dir: str | None, what: str = "lorenz") -> dict:
+    """Time to the first Lorenz result in a new process: ``wall_s`` (the process), ``in_process_s`` (import,
+    build, simulate), ``simulate_s`` (the ``simulate`` call), the compile times of the system's functions
+    and of the kernel.  ``what="new"``: a Lorenz system whose functions were never compiled."""
     env = dict(os.environ)
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = cache_dir
     t = time.perf_counter()
-    out = subprocess.run([sys.executable, "-W", "ignore", "-c", _FIRST_RESULT], capture_output=True, text=True,
-                         env=env, check=True)
+    out = subprocess.run([sys.executable, "-W", "ignore", "-c", _FIRST_RESULT, what], capture_output=True,
+                         text=True, env=env, check=True)
     wall = time.perf_counter() - t
-    inner, nsw, t_sys, t_kernel = (float(v) for v in out.stdout.split())
-    return dict(wall_s=wall, in_process_s=inner, n_switches=nsw, compile_system_s=t_sys, load_kernel_s=t_kernel)
+    inner, t_simulate, nsw, t_sys, t_kernel = (float(v) for v in out.stdout.split())
+    return dict(wall_s=wall, in_process_s=inner, simulate_s=t_simulate, n_switches=nsw, compile_system_s=t_sys,
+                load_kernel_s=t_kernel)
+
+
+def first_result_times(progress=print) -> dict:
+    """Time to the first result in three new processes on one fresh JIT cache: empty (``cold_cache``), then a
+    system never compiled (``new_system``), then the same system again (``warm_cache``); and the targets."""
+    with tempfile.TemporaryDirectory() as d:
+        progress("new process, cold JIT cache (the kernel compiles) ...")
+        cold = _new_process(d)
+        progress("new process, a new system (its functions compile, the kernel is cached) ...")
+        new_sys = _new_process(d, "new")
+        progress("new process, warm JIT cache ...")
+        warm = _new_process(d)
+    return {"cold_cache": cold, "new_system": new_sys, "warm_cache": warm, "targets_s": dict(FIRST_RESULT_TARGETS)}
 
 
 def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int = 3, horizons=(30.0, 300.0, 3000.0),
@@ -159,12 +186,7 @@ def run_benchmarks(repeats: int = 3, batch_size: int = 1000, loop_repeats: int =
                                             batch_size=batch_size, cores=os.cpu_count(), seed=seed,
                                             restart_step=DEFAULTS["restart_step"])}
     if new_process:
-        progress("new process, cold JIT cache ...")
-        with tempfile.TemporaryDirectory() as d:
-            cold = _new_process(d)
-            progress("new process, warm JIT cache ...")
-            warm = _new_process(d)
-        out["new_process"] = {"cold_cache": cold, "warm_cache": warm}
+        out["new_process"] = first_result_times(progress)
     cases = []
     for ic in ("ic7", "ic8"):
         for dist in (False, True):
@@ -329,11 +351,21 @@ def _table(res: dict) -> None:
                       f"on [0, 30], {d['rate_after_30s']:.0f}/s on [30, {sr['T']:g}]); scipy on [0, 30]: "
                       f"{d['scipy_first_30s']}")
     if "new_process" in res:
-        npc = res["new_process"]
-        con.print(f"new process, import + build Lorenz + first simulation: cold JIT cache "
-                  f"{npc['cold_cache']['wall_s']:.2f} s (in-process {npc['cold_cache']['in_process_s']:.2f} s), "
-                  f"warm cache {npc['warm_cache']['wall_s']:.2f} s (in-process {npc['warm_cache']['in_process_s']:.2f} s; "
-                  f"user functions compile {npc['warm_cache']['compile_system_s']:.2f} s)")
+        con.print(first_result_line(res["new_process"]))
+
+
+def first_result_line(npc: dict) -> str:
+    """The cold / new-system / warm time-to-first-result line of ``supervisory bench`` (against the targets)."""
+    tg = npc.get("targets_s", FIRST_RESULT_TARGETS)
+    parts = []
+    for key, label in (("cold_cache", "cold cache"), ("new_system", "new system"), ("warm_cache", "warm cache")):
+        if key not in npc:
+            continue
+        d = npc[key]
+        ok = "met" if d["wall_s"] <= tg[key] else "not met"
+        parts.append(f"{label} {d['wall_s']:.2f} s (target <= {tg[key]:g} s: {ok}; simulate() {d.get('simulate_s', math.nan):.2f} s, "
+                     f"kernel {d['load_kernel_s']:.2f} s, system's functions {d['compile_system_s']:.2f} s)")
+    return "first result in a new process (import + build Lorenz + simulate): " + "; ".join(parts)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -344,11 +376,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--batch-size", type=int, default=1000)
     p.add_argument("--horizons", default="30,300,3000")
     p.add_argument("--no-new-process", action="store_true", help="skip the time-to-first-result measurement")
+    p.add_argument("--first-result-only", action="store_true",
+                   help="only the time to the first result in new processes: cold cache, new system, warm cache")
     p.add_argument("--quiet", action="store_true")
     a = p.parse_args(argv)
     import warnings
 
     warnings.filterwarnings("ignore", message=".*First-class function type feature is experimental.*")
+    if a.first_result_only:
+        res = {"new_process": first_result_times((lambda *_: None) if a.quiet else
+                                                 (lambda m: print(m, file=sys.stderr)))}
+        with open(a.out, "w") as fh:
+            json.dump(res, fh, indent=2)
+        print(first_result_line(res["new_process"]))
+        print(f"wrote {a.out}")
+        return 0
     res = run_benchmarks(repeats=a.repeats, batch_size=a.batch_size,
                          horizons=tuple(float(v) for v in a.horizons.split(",")),
                          new_process=not a.no_new_process,

@@ -26,7 +26,7 @@ from .layout import (
     OI_ORDER_E, OI_RESTART, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
     ST_USER_ERROR, UE_DWELL, new_outputs, work_size,
 )
-from .loop import batch_core, simulate_core
+from .loop import KERNELS
 from .primitives import FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, RAISED, decode_length_code
 from .sysfn import COMPILE_STATS, _addresses, compile_system
 
@@ -143,24 +143,30 @@ _entry_lock = threading.Lock()
 _entries: dict[str, Any] = {}
 
 
-def _entry(name):
-    """The cached, explicitly typed entry points (``"core"``: :func:`simulate_core`, ``"batch"``: :func:`batch_core`)."""
-    e = _entries.get(name)
+def _entry(name, gen=True):
+    """The cached, explicitly typed entry points (``"core"``: ``simulate_core``, ``"batch"``: ``batch_core``).
+
+    ``gen``: the kernels of DOP853's generated code (the tableau is exactly DOP853's), else those of the
+    generic tableau (:data:`.loop.KERNELS`); each pair compiles on first use only.
+    """
+    key = (name, bool(gen))
+    e = _entries.get(key)
     if e is None:
         if name == "batch":
-            _entry("core")  # batch_core calls the very overload of simulate_core compiled for single runs
+            _entry("core", gen)  # batch_core calls the very overload of simulate_core compiled for single runs
         with _entry_lock:
-            e = _entries.get(name)
+            e = _entries.get(key)
             if e is None:
                 t_start = time.perf_counter()
-                fn, sig = {"core": (simulate_core, CORE_SIG), "batch": (batch_core, BATCH_SIG)}[name]
+                core, batch = KERNELS[bool(gen)]
+                fn, sig = {"core": (core, CORE_SIG), "batch": (batch, BATCH_SIG)}[name]
                 with compiling(f"the numba engine's {'batch ' if name == 'batch' else ''}kernel",
                                "first run on this machine: 1-3 min on 2 cores"):
                     fn.compile(sig)
                 fn.disable_compile()
                 e = fn
                 COMPILE_STATS[f"kernel_{name}"] = time.perf_counter() - t_start
-                _entries[name] = e
+                _entries[key] = e
     return e
 
 
@@ -238,7 +244,7 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     """
     keep_log = bool(a["opt_i"][OI_KEEP_LOG])
     n = x0.shape[0]
-    core = _entry("core")
+    core = _entry("core", a["opt_i"][OI_GEN] != 0)
     c_addr, jit_addr = _addresses(sysfn)
     head, prob = a["args_tab"], a["args_prob"]
     fo, io, x_last = new_outputs(n)
@@ -314,7 +320,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     a = prepare_arrays(P)
     sysfn = compile_system(P)
     c_addr, jit_addr = _addresses(sysfn)
-    kern = _entry("batch")
+    kern = _entry("batch", a["opt_i"][OI_GEN] != 0)
     A, C, B, E0, E1, Dn = a["tab"]
     X = np.ascontiguousarray(x0s, dtype=float)
     R, n = X.shape

@@ -16,7 +16,11 @@ import math
 import numpy as np
 
 from .dop853 import dop853_dense, dop853_error, dop853_rows, dop853_step
-from .primitives import KIND_DOP853, _jit, _jit_inline, eval_aug, hermite_rows, rt_bool, rt_int
+from .primitives import KIND_DOP853, _jit, _jit_inline, eval_aug, hermite_rows, rt_int, specialised
+
+GEN = False
+"""Whether the step, error norm and dense output are DOP853's generated kernels (:mod:`.dop853`) or the generic
+tableau kernels: a constant of each copy (:data:`STEP_IMPL`), so that a kernel compiles only its own path."""
 
 SAFETY = 0.9
 MIN_FACTOR = 0.2
@@ -144,13 +148,14 @@ def _err_pow(en, e):
 
 @_jit_inline
 def step_impl(sysfn, m, tail, seg, kind, t, y, f, h_abs, t_bound, max_step, rtol, atol, error_exponent,
-              A, C, B, E0, E1, ns, K, y_new, work, gen=False):
+              A, C, B, E0, E1, ns, K, y_new, work):
     """scipy's ``RungeKutta._step_impl``: retry until the error norm is below one.
 
     Returns ``(code, t_new, h_abs_next, h, n_eval)`` with ``code`` one of
     ``STEP_OK``, ``STEP_TOO_SMALL`` (step collapse) or ``STEP_NON_FINITE`` (then
     ``t_new`` is the time of the failing stage).  On success ``y_new`` holds the
-    new state and ``K[ns]`` its derivative.
+    new state and ``K[ns]`` its derivative.  In the copy with ``GEN = True`` (:data:`STEP_IMPL`) the
+    generated DOP853 kernels run, in the other the generic tableau kernels (:func:`rk_step`).
     """
     min_step = 10.0 * abs(np.nextafter(t, math.inf) - t)
     if h_abs > max_step:
@@ -168,14 +173,14 @@ def step_impl(sysfn, m, tail, seg, kind, t, y, f, h_abs, t_bound, max_step, rtol
             t_new = t_bound
         h = t_new - t
         h_abs = abs(h)
-        if gen:
+        if GEN:
             ok, t_bad = dop853_step(sysfn, m, tail, seg, t, y, f, h, K, y_new, work)
         else:
             ok, t_bad = rk_step(sysfn, m, tail, seg, t, y, f, h, A, C, B, ns, K, y_new, work)
         nev += ns
         if not ok:
             return STEP_NON_FINITE, t_bad, h_abs, h, nev
-        if gen:
+        if GEN:
             en = dop853_error(K, h, y, y_new, rtol, atol)
         else:
             en = error_norm(kind, K, h, y, y_new, rtol, atol, E0, E1, ns)
@@ -197,16 +202,16 @@ def step_impl(sysfn, m, tail, seg, kind, t, y, f, h_abs, t_bound, max_step, rtol
 
 
 @_jit_inline
-def dense_prepare(sysfn, m, tail, seg, kind, t_old, h, y_old, y_new, K, A, C, Dn, ns, F, work, gen=False):
+def dense_prepare(sysfn, m, tail, seg, kind, t_old, h, y_old, y_new, K, A, C, Dn, ns, F, work):
     """Coefficients ``F`` of the step's dense output for the state (DOP853: 3 extra stages are evaluated).
 
     Only the rows of the state components ``0..N-4`` are written (the interior sign
     checks and the root location read no more); the rows of the three quadrature
     states follow with :func:`dense_rows` where a full state is interpolated (at a
-    switch).  Returns ``(finite, t_stage)``.  ``gen``: the arrays are DOP853's
-    (:func:`dop853_matches`), use the generated code with literal coefficients.
+    switch).  Returns ``(finite, t_stage)``.  ``GEN`` (the copy of :data:`DENSE_PREPARE`): the arrays are
+    DOP853's (:func:`dop853_matches`), use the generated code with literal coefficients.
     """
-    if gen:
+    if GEN:
         return dop853_dense(sysfn, m, tail, seg, t_old, h, y_old, y_new, K, F, work)
     N = y_old.shape[0]
     nx = N - 3
@@ -220,14 +225,14 @@ def dense_prepare(sysfn, m, tail, seg, kind, t_old, h, y_old, y_new, K, A, C, Dn
                 work[i] = y_old[i] + acc * h
             if not eval_aug(sysfn, m, tail, seg, t_old + C[s] * h, work, K[s]):
                 return False, t_old + C[s] * h
-    dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, rt_int(0), nx, rt_bool(False))
+    dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, rt_int(0), nx)
     return True, t_old
 
 
 @_jit_inline
-def dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, i0, i1, gen=False):
-    """Rows ``F[:, i0:i1]`` of the dense output, once the stages (DOP853: all 16) are in ``K``."""
-    if gen:
+def dense_rows(kind, h, y_old, y_new, K, Dn, ns, F, i0, i1):
+    """Rows ``F[:, i0:i1]`` of the dense output, once the stages (DOP853: all 16) are in ``K`` (``GEN``: the generated code)."""
+    if GEN:
         dop853_rows(h, y_old, y_new, K, F, i0, i1)
         return
     if kind == KIND_DOP853:
@@ -300,3 +305,12 @@ def dense_eval(kind, t_old, h, y_old, F, nF, t, out, nout):
             p *= x
             v += F[k, i] * p
         out[i] = h * v + y_old[i]
+
+
+# the two copies of the step and the dense output: GEN = True (DOP853's generated kernels) and False
+# (any tableau); a copy of simulate_core calls one pair (loop.KERNELS)
+_DR = {g: specialised(dense_rows, "__dop853" if g else "__generic", GEN=g) for g in (True, False)}
+DENSE_ROWS = _DR
+DENSE_PREPARE = {g: specialised(dense_prepare, "__dop853" if g else "__generic", GEN=g, dense_rows=_DR[g])
+                 for g in (True, False)}
+STEP_IMPL = {g: specialised(step_impl, "__dop853" if g else "__generic", GEN=g) for g in (True, False)}

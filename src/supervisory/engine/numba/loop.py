@@ -16,22 +16,22 @@ import numpy as np
 from .. import dense_check
 from .events import _copy, _lazy_calibrate, _lazy_quiet, _length_error, _retry, _supervise, _track
 from .kernel import (
-    STEP_NON_FINITE, STEP_TOO_SMALL, dense_eval, dense_prepare, dense_rows, hermite_eval, select_initial_step,
-    step_impl,
+    DENSE_PREPARE, DENSE_ROWS, STEP_IMPL, STEP_NON_FINITE, STEP_TOO_SMALL, dense_eval, dense_prepare, dense_rows,
+    hermite_eval, select_initial_step, step_impl,
 )
 from .layout import (
     F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL, F_TLAST,
     FS_DWELL_END, FS_H_PREV, FS_HI, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
     FS_T_RUN, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS, I_STATUS,
     I_STEPS, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS, IS_STEPS, IS_TAIL, LZ_AGE, LZ_SF, NFO,
-    NIO, OF_BLOW, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_GEN, OI_KEEP_LOG,
+    NIO, OF_BLOW, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_KEEP_LOG,
     OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS, OI_ORDER_E, OI_RESTART, OI_SUP_KIND,
     RESTART_PREVIOUS, ST_BLOW_UP, ST_COMPLETED, ST_LOG_FULL, ST_NON_FINITE, ST_STEP_SIZE,
 )
 from .primitives import (
     EPS, FLAG_CLAMP, FLAG_TAIL, KIND_DOP853, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, SEG_CODE, SEG_SIZE, SEG_THI,
     SEG_TLO, _jit, atomic_next, dense_consistent, eval_aug, first_crossing, hermite_rows, hysteresis_guards,
-    interval_of, peak_candidates, ptr, rt_int, sys_call,
+    interval_of, peak_candidates, ptr, rt_int, specialised, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
 
@@ -80,8 +80,6 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     N = n + 3
     S = A.shape[0]
     nF = 7 if kind == KIND_DOP853 else Dn.shape[1]
-    # DOP853's tableau: the generated kernels with literal coefficients
-    gen = opt_i[OI_GEN] != 0
     # work arrays: views of the caller's block
     o = 0
     K = work[o:o + S * N].reshape((S, N))
@@ -303,7 +301,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     need = True
                     continue
             code, t_new, h_abs, h, nev = step_impl(sysfn, m, flags, seg, kind, ts, y, f, h_abs, nb_, ms, rtol,
-                                                     atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, wrk, gen)
+                                                     atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, wrk)
             n_rhs += nev
             if code == STEP_NON_FINITE and seg[SEG_CODE] != 0.0:
                 status = _length_error(seg, t_new, m, fo, io)
@@ -361,7 +359,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 h_prev = h_abs
                 sv[n_ev] = svH[n_ev]  # (the full dense output's value too: both are y_old + (y_new - y_old))
             else:
-                ok, t_stage = dense_prepare(sysfn, m, flags, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk, gen)
+                ok, t_stage = dense_prepare(sysfn, m, flags, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk)
                 if kind == KIND_DOP853:
                     n_rhs += S - ns - 1
                 if not ok and seg[SEG_CODE] != 0.0:
@@ -491,7 +489,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                         t_sr = r
                         fired = (sr < lo) if which < 0 else (sr > hi)
                     # the full state at the switch: the dense rows of the quadrature states first
-                    dense_rows(kind, h, y, y_new, K, Dn, ns, Fd, n, N, gen)
+                    dense_rows(kind, h, y, y_new, K, Dn, ns, Fd, n, N)
                     dense_eval(kind, ta, h, y, Fd, nF, r, work2, N)
                     if t_sr != r:
                         sr = sys_call(sysfn, 1, m, r, ptr(work2), ptr(buf))
@@ -625,3 +623,16 @@ def batch_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, 
             out_f[r, k] = fo[k]
         for k in range(NIO):
             out_i[r, k] = io[k]
+
+
+# The kernels per method family, compiled only when a run needs them: ``KERNELS[gen]`` is
+# ``(simulate_core, batch_core)`` calling the step and dense output of DOP853's generated code
+# (``gen = True``: the tableau arrays are exactly DOP853's, opt_i[OI_GEN]) or the generic tableau
+# kernels (DOPRI5, any other tableau).  simulate_core and batch_core above are their common source.
+KERNELS = {}
+for _gen in (True, False):
+    _sfx = "__dop853" if _gen else "__generic"
+    _core = specialised(simulate_core, _sfx, step_impl=STEP_IMPL[_gen], dense_prepare=DENSE_PREPARE[_gen],
+                        dense_rows=DENSE_ROWS[_gen])
+    KERNELS[_gen] = (_core, specialised(batch_core, _sfx, simulate_core=_core))
+del _gen, _sfx, _core

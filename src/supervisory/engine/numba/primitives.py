@@ -132,8 +132,32 @@ def cached_jit(**opts):
     def deco(fn):
         kw = dict(cache=True, nogil=True, error_model="numpy", _nrt=False, fastmath=FASTMATH)
         kw.update(opts)
-        return stamped(nb.njit(**kw)(fn))
+        disp = stamped(nb.njit(**kw)(fn))
+        disp._supervisory_jit_options = kw
+        return disp
     return deco
+
+
+def specialised(disp, suffix: str, **globals_):
+    """A copy of the engine function ``disp`` (of :func:`cached_jit`) that sees other values of some globals.
+
+    The copy is compiled on its own, with the same options, under the qualified name of the original
+    plus ``suffix`` (so that numba's disk cache keeps it apart from other copies).  A global the copy
+    reads as a constant (``GEN``) prunes the branches it decides before typing: only the code of
+    the copy's own path is compiled (docs/engines.md, "Compile time").
+    """
+    fn = disp.py_func
+    g = dict(fn.__globals__)
+    g.update(globals_)
+    copy = pytypes.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = fn.__qualname__ + suffix
+    copy.__module__ = fn.__module__
+    copy.__doc__ = fn.__doc__
+    copy.__kwdefaults__ = fn.__kwdefaults__
+    kw = disp._supervisory_jit_options
+    out = stamped(nb.njit(**kw)(copy))
+    out._supervisory_jit_options = kw
+    return out
 
 
 _jit = cached_jit()
