@@ -309,17 +309,15 @@ _LOGIC_GLOBALS = dict(vars(logic))
 def _logic_jit(name, inline=False):
     """The compiled copy of ``logic.<name>``; ``inline``: inlined into its callers (the small per-step rules).
 
-    ``inline="ir"`` (``norm2``): numba's IR inlining, so that the function takes the flags of the
-    code it is inlined into -- ``norm2`` is the user system's ``|y|``, compiled into ``sysfn`` with
-    the system's floating-point flags, not the engine's ``contract`` (an FMA there would move
-    ``s`` by an ulp).
+    (``norm2``, the user system's ``|y|``, is compiled apart with the system's floating-point flags,
+    not the engine's ``contract``: an FMA there would move ``s`` by an ulp; ``sysfn.NORM_CALL``.)
     """
     fn = getattr(logic, name)
     copy = pytypes.FunctionType(fn.__code__, _LOGIC_GLOBALS, fn.__name__, fn.__defaults__, fn.__closure__)
     copy.__qualname__ = fn.__qualname__
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
-    disp = (cached_jit(inline="always") if inline == "ir" else _jit_inline if inline else _jit)(copy)
+    disp = (_jit_inline if inline else _jit)(copy)
     _LOGIC_GLOBALS[name] = disp
     return disp
 
@@ -330,7 +328,6 @@ hysteresis_guards = _logic_jit("hysteresis_guards")
 dwell_guards = _logic_jit("dwell_guards")
 first_crossing = _logic_jit("first_crossing", inline=True)
 next_sample_level = _logic_jit("next_sample_level")
-norm2 = _logic_jit("norm2", inline="ir")
 peak_candidate = _logic_jit("peak_candidate")
 peak_candidates = _logic_jit("peak_candidates", inline=True)
 peak_window = _logic_jit("peak_window", inline=True)

@@ -26,7 +26,7 @@ from ..notice import compiling
 from ..problem import Problem
 from .rewrite import allocation_notice, tuple_returns
 from .primitives import (
-    ENGINE_STAMP, FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, KIND_DWELL, SYSFN_SIG, norm2, raised_code,
+    ENGINE_STAMP, FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, KIND_DWELL, SYSFN_SIG, raised_code, stamped,
 )
 
 COMPILE_STATS: dict[str, float] = {}
@@ -343,12 +343,24 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False):
     return "\n".join(L) + "\n"
 
 
-@nb.njit(cache=True)
-def _norm_sqrt(y):
-    acc = 0.0
-    for i in range(y.shape[0]):
-        acc += y[i] * y[i]
-    return math.sqrt(acc)
+def _norm_call():
+    """``logic.norm2`` as a function of its own that ``sysfn`` calls (compiled per argument type, cached on disk).
+
+    With numba's default flags, as ``sysfn``'s own code (no fast-math: no contraction into FMAs), so
+    that ``|y|`` has the bits it had when ``norm2`` was IR-inlined into every ``sysfn`` (before this change);
+    a call instead of an inlined copy per call site spares each new system ~0.4 s of numba's inlining.
+    """
+    from .. import logic
+
+    fn = logic.norm2
+    copy = pytypes.FunctionType(fn.__code__, vars(logic), fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = fn.__qualname__ + "__sysfn"
+    copy.__module__ = fn.__module__
+    copy.__doc__ = fn.__doc__
+    return stamped(nb.njit(cache=True, nogil=True)(copy))
+
+
+NORM_CALL = _norm_call()
 
 
 _NO_DISTURBANCE = np.zeros(0)
@@ -467,7 +479,7 @@ def _build(P, system, names, used, dist, dwell_fn, fns, guarded):
     kinds: dict[str, Any] = {}
     g["OUT"], rt = _compile_user(system.output, (_A1C,), "system.output")
     kinds["OUT"] = _vector_kind(rt)
-    g["NORM"] = norm2 if norm2 is not None else _norm_sqrt
+    g["NORM"] = NORM_CALL
     # the disturbance as a tuple when it is one np.array literal, unless a right-hand side then fails to
     # compile (it may compute with d as an array, e.g. ``-x + d``): then the disturbance as written
     fast_dist = None if dist is _no_disturbance else _as_tuples(dist, (_F8,))
