@@ -173,6 +173,18 @@ def main(argv=None):
                linear_max_switch_time_diff_numba_vs_scipy=float(np.max(np.abs(rn.switches.t - rs.switches.t)))
                if len(rs.switches) == len(rn.switches) else "counts differ")
 
+    # the compiled kernel alone (driver.run_core: the arrays and the system function prepared once): the
+    # floor of a single run, and what is left of simulate()'s fixed Python work per call
+    from supervisory.engine.numba import driver
+    from supervisory.engine.problem import prepare
+
+    P = prepare(fam, sup, x0, (0.0, T), kw, engine="numba")
+    arr, sysfn = driver.prepare_arrays(P), driver.compile_system(P)
+    te = np.array(P.options.t_eval, float)
+    ys, ss = np.empty((te.shape[0], P.n_output)), np.empty(te.shape[0])
+    tk, _ = _median(lambda: driver.run_core(P, arr, sysfn, np.array(P.x0), te, ys, ss), a.repeats)
+    res.update(linear_kernel_only_s=tk, linear_speedup_kernel_only=th / tk, linear_fixed_python_s=tn - tk)
+
     # the same at a 10x longer horizon (the fixed per-call cost of simulate() amortised)
     T10 = 10 * T
     tn10, rn10 = _median(lambda: sv.simulate(fam, sup, x0, (0.0, T10), engine="numba", **kw), a.repeats)

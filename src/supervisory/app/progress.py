@@ -3,7 +3,7 @@
 :class:`Progress` is a ``rich`` live display with a spinner, the current stage, a bar with
 ``done/total`` (chunks or runs), the rate, the elapsed time and the time left.  It refreshes on
 a thread of its own, so the elapsed time keeps ticking through a long call that reports nothing
-(the first numba compile of the engine's kernel, 1-3 min).  The library's own notices on the
+(the first numba compile of the engine's kernel, ~20-30 s).  The library's own notices on the
 ``supervisory`` logger (:mod:`supervisory.engine.notice`: "compiling ...") are shown above the
 line and become the stage while they last.
 

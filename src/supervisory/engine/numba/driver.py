@@ -26,7 +26,7 @@ from .layout import (
     OI_ORDER_E, OI_RESTART, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
     ST_USER_ERROR, UE_DWELL, new_outputs, work_size,
 )
-from .loop import KERNELS
+from .loop import KERNELS, batch_core
 from .primitives import FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, RAISED, decode_length_code
 from .sysfn import COMPILE_STATS, _addresses, compile_system
 
@@ -137,7 +137,7 @@ _AI = types.int64[::1]
 _TAB = (_A2, _A1, _A1, _A1, _A1, _A2)
 _PROB = (_A1, _AI, _A1, _A1, _A1, _A1, _AI, types.boolean[::1], _A1, _A1)  # opt_f, opt_i, x0, atol, ..., dwell, bps
 CORE_SIG = (_I8, _I8) + _TAB + _PROB + (_A1, _A1, _A1, _AI, _A1, _AI, _AI, _A1, _A1, _A2, _AI, _A1, _A2, _A1)
-BATCH_SIG = ((_I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, types.int64[:, ::1], _A1, _A1, _AI, _A1))
+BATCH_SIG = ((_I8, _I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, types.int64[:, ::1], _A1, _A1, _AI, _A1))
 
 _entry_lock = threading.Lock()
 _entries: dict[str, Any] = {}
@@ -146,28 +146,37 @@ _entries: dict[str, Any] = {}
 def _entry(name, gen=True):
     """The cached, explicitly typed entry points (``"core"``: ``simulate_core``, ``"batch"``: ``batch_core``).
 
-    ``gen``: the kernels of DOP853's generated code (the tableau is exactly DOP853's), else those of the
-    generic tableau (:data:`.loop.KERNELS`); each pair compiles on first use only.
+    ``gen`` (``"core"``): the copy with DOP853's generated code (the tableau is exactly DOP853's), else
+    the one of the generic tableau (:data:`.loop.KERNELS`); each compiles on first use only.  The one
+    ``batch_core`` calls either at its address (:func:`_core_address`).
     """
-    key = (name, bool(gen))
+    key = (name, bool(gen)) if name == "core" else (name,)
     e = _entries.get(key)
     if e is None:
-        if name == "batch":
-            _entry("core", gen)  # batch_core calls the very overload of simulate_core compiled for single runs
         with _entry_lock:
             e = _entries.get(key)
             if e is None:
                 t_start = time.perf_counter()
-                core, batch = KERNELS[bool(gen)]
-                fn, sig = {"core": (core, CORE_SIG), "batch": (batch, BATCH_SIG)}[name]
+                fn, sig = (KERNELS[bool(gen)], CORE_SIG) if name == "core" else (batch_core, BATCH_SIG)
                 with compiling(f"the numba engine's {'batch ' if name == 'batch' else ''}kernel",
-                               "first run on this machine: 1-3 min on 2 cores"):
+                               "first run on this machine: ~1 s on 2 cores" if name == "batch" else
+                               "first run on this machine: ~20-30 s on 2 cores"):
                     fn.compile(sig)
                 fn.disable_compile()
                 e = fn
                 COMPILE_STATS[f"kernel_{name}"] = time.perf_counter() - t_start
                 _entries[key] = e
     return e
+
+
+def _core_address(gen) -> int:
+    """The jit entry address of the compiled ``simulate_core`` of a method family (what ``batch_core`` calls)."""
+    core = _entry("core", gen)
+    cres = core.overloads[core.signatures[0]]
+    addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+    if not addr:  # pragma: no cover - numba always provides it
+        raise RuntimeError("no address for the compiled simulate_core")
+    return int(addr)
 
 
 def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, dict]:
@@ -320,7 +329,8 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     a = prepare_arrays(P)
     sysfn = compile_system(P)
     c_addr, jit_addr = _addresses(sysfn)
-    kern = _entry("batch", a["opt_i"][OI_GEN] != 0)
+    core_addr = _core_address(a["opt_i"][OI_GEN] != 0)
+    kern = _entry("batch")
     A, C, B, E0, E1, Dn = a["tab"]
     X = np.ascontiguousarray(x0s, dtype=float)
     R, n = X.shape
@@ -334,7 +344,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     def worker():
         try:
             fo, io, x_last = new_outputs(n)
-            kern(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], X, a["atol"], a["levels"],
+            kern(core_addr, c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], X, a["atol"], a["levels"],
                  a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], counter, out_f, out_i,
                  np.empty(nwork), fo, io, x_last)
         except BaseException as exc:  # pragma: no cover - re-raised below

@@ -31,7 +31,7 @@ from .layout import (
 from .primitives import (
     EPS, FLAG_CLAMP, FLAG_TAIL, KIND_DOP853, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, SEG_CODE, SEG_SIZE, SEG_THI,
     SEG_TLO, _jit, atomic_next, dense_consistent, eval_aug, first_crossing, hermite_rows, hysteresis_guards,
-    interval_of, peak_candidates, ptr, rt_int, specialised, sys_call,
+    call_at, interval_of, peak_candidates, ptr, rt_int, specialised, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
 
@@ -597,13 +597,15 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
 
 
 @_jit
-def batch_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, entry, mode_index, has_ctrl,
+def batch_core(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, entry, mode_index, has_ctrl,
                dwell, bps, counter, out_f, out_i, work, fo, io, x_last):
     """Runs of a batch (rows of ``X0``) without logs or samples, on one thread; fills rows of ``out_f`` / ``out_i``.
 
     Each thread takes the next run from the shared ``counter`` (an atomic increment), so
     the threads stay busy until the last run (no static chunks, no return to Python).
-    Every run is the very :func:`simulate_core` call of a single run (``keep_log=False``).
+    Every run is the very compiled :func:`simulate_core` of a single run (``keep_log=False``),
+    called at its address ``core`` (:func:`~.primitives.call_at`: one batch kernel for every
+    method family, and ``simulate_core`` is not compiled a second time into it).
     """
     R = X0.shape[0]
     n = X0.shape[1]
@@ -617,22 +619,17 @@ def batch_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, 
         if r >= R:
             break
         io[I_RESUME] = 0
-        simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0[r], atol, levels, entry, mode_index,
-                      has_ctrl, dwell, bps, te, work, fo, io, logf, logi, logi, logf, te, sx, sq, x_last, sx, te)
+        call_at(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0[r], atol, levels, entry, mode_index,
+                has_ctrl, dwell, bps, te, work, fo, io, logf, logi, logi, logf, te, sx, sq, x_last, sx, te)
         for k in range(NFO):
             out_f[r, k] = fo[k]
         for k in range(NIO):
             out_i[r, k] = io[k]
 
 
-# The kernels per method family, compiled only when a run needs them: ``KERNELS[gen]`` is
-# ``(simulate_core, batch_core)`` calling the step and dense output of DOP853's generated code
-# (``gen = True``: the tableau arrays are exactly DOP853's, opt_i[OI_GEN]) or the generic tableau
-# kernels (DOPRI5, any other tableau).  simulate_core and batch_core above are their common source.
-KERNELS = {}
-for _gen in (True, False):
-    _sfx = "__dop853" if _gen else "__generic"
-    _core = specialised(simulate_core, _sfx, step_impl=STEP_IMPL[_gen], dense_prepare=DENSE_PREPARE[_gen],
-                        dense_rows=DENSE_ROWS[_gen])
-    KERNELS[_gen] = (_core, specialised(batch_core, _sfx, simulate_core=_core))
-del _gen, _sfx, _core
+# The kernels per method family, compiled only when a run needs them: ``KERNELS[gen]`` is the copy of
+# simulate_core calling the step and dense output of DOP853's generated code (``gen = True``: the
+# tableau arrays are exactly DOP853's, opt_i[OI_GEN]) or those of the generic tableau (DOPRI5, any
+# other tableau).  batch_core serves both: it calls the copy at its address.
+KERNELS = {g: specialised(simulate_core, "__dop853" if g else "__generic", step_impl=STEP_IMPL[g],
+                          dense_prepare=DENSE_PREPARE[g], dense_rows=DENSE_ROWS[g]) for g in (True, False)}

@@ -201,6 +201,32 @@ def sys_call(typingctx, sys_addr, op, m, t, z, out):
 
 
 @intrinsic
+def call_at(typingctx, addr, *args):
+    """``f(*args)`` for the compiled engine function ``f`` (returning nothing) at the jit entry address ``addr``.
+
+    The batch kernel calls ``simulate_core`` so (:func:`.loop.batch_core`): a call through numba's
+    calling convention, as a direct call, but ``simulate_core``'s code is not linked into the batch
+    kernel and optimised by LLVM a second time there (~5 s of the batch kernel's first compile).  The
+    caller passes the address of the overload compiled for exactly these argument types and keeps it alive.
+    """
+    if not isinstance(addr, types.Integer):
+        return None
+    argtys = tuple(args)
+    sig = types.none(addr, types.StarArgTuple.from_types(argtys))
+
+    def codegen(context, builder, sig, llargs):
+        vals = [builder.extract_value(llargs[1], i) for i in range(len(argtys))]
+        fnty = context.call_conv.get_function_type(types.none, argtys).as_pointer()
+        fptr = builder.inttoptr(llargs[0], fnty)
+        status, _ = context.call_conv.call_function(builder, fptr, types.none, argtys, vals)
+        with cgutils.if_unlikely(builder, status.is_error):
+            context.call_conv.return_status_propagate(builder, status)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
 def atomic_next(typingctx, counter):
     """Atomically ``counter[0] += 1``; returns the old value (the batch's shared run counter)."""
     if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
