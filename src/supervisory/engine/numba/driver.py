@@ -26,7 +26,7 @@ from .layout import (
     OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
     ST_USER_ERROR, UE_DWELL, new_outputs, work_size,
 )
-from .loop import batch_core, simulate_core
+from .loop import KERNELS, batch_core
 from .primitives import FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, RAISED, decode_length_code
 from .sysfn import COMPILE_STATS, _addresses, compile_system
 
@@ -35,12 +35,17 @@ _SPEC_CACHE: dict = {}
 
 
 def _tableau_arrays(method):
-    """``(name, kind, ns, error_order, (A, C, B, E0, E1, Dn))`` of a method (built once per method)."""
+    """``(name, kind, ns, error_order, (A, C, B, E0, E1, Dn), gen)`` of a method (built once per method).
+
+    ``gen``: the arrays are exactly DOP853's (:func:`.dop853.dop853_matches`: the generated kernels apply).
+    """
     hit = _TAB_CACHE.get(method) if isinstance(method, str) else None
     if hit is None:
         tb = get_tableau(method)  # a name of options.NUMBA_METHODS (checked in prepare)
         arrs = tuple(np.ascontiguousarray(a, dtype=float) for a in tb.kernel_arrays())
-        hit = (tb.name, int(tb.dense_kind), int(tb.n_stages), int(tb.error_order), arrs)
+        kind, ns = int(tb.dense_kind), int(tb.n_stages)
+        gen = kind == KIND_DOP853 and dop853_matches(*arrs, ns)
+        hit = (tb.name, kind, ns, int(tb.error_order), arrs, gen)
         _TAB_CACHE[method] = hit
     return hit
 
@@ -61,9 +66,32 @@ def _spec_arrays(P: Problem):
     return arrs
 
 
+_ARR_CACHE: dict = {}
+
+
 def prepare_arrays(P: Problem) -> dict:
-    """The numeric arguments of :func:`simulate_core` for ``P`` (everything but ``sysfn``, ``x0``, the outputs)."""
-    name, kind, ns, order_e, tab = _tableau_arrays(P.options.method)
+    """The numeric arguments of :func:`simulate_core` for ``P`` (everything but ``sysfn``, ``x0``, the outputs).
+
+    Built once per ``(options, spec, system, t0, t1, breakpoints)`` (the very objects: ``Options`` and
+    the spec are frozen and cached upstream, so a study repeats them); the kernel only reads these arrays.
+    """
+    if P.sampling is not None:  # a sampling plan is made afresh for each run: never reused
+        return _prepare_arrays(P)
+    key = (id(P.options), id(P.spec), id(P.system), P.t0, P.t1, id(P.breakpoints))
+    hit = _ARR_CACHE.get(key)
+    if (hit is not None and hit[0] is P.options and hit[1] is P.spec and hit[2] is P.system
+            and hit[3] is P.breakpoints):
+        return hit[4]
+    a = _prepare_arrays(P)
+    if len(_ARR_CACHE) > 256:
+        _ARR_CACHE.clear()
+    _ARR_CACHE[key] = (P.options, P.spec, P.system, P.breakpoints, a)
+    return a
+
+
+def _prepare_arrays(P: Problem) -> dict:
+    """:func:`prepare_arrays`, built afresh."""
+    name, kind, ns, order_e, tab, gen = _tableau_arrays(P.options.method)
     n = P.system.n_state
     at = P.options.atol
     if isinstance(at, float):
@@ -92,7 +120,7 @@ def prepare_arrays(P: Problem) -> dict:
     opt_i[OI_KEEP_LOG] = 1 if P.options.keep_log else 0
     opt_i[OI_RESTART] = RESTART_CODES[P.options.restart_step]
     opt_i[OI_LAZY] = 1 if P.options.lazy_dense else 0
-    opt_i[OI_GEN] = 1 if kind == KIND_DOP853 and dop853_matches(*tab, ns) else 0
+    opt_i[OI_GEN] = 1 if gen else 0
     SP = P.sampling  # a sampled supervisor (docs/sampled.md)
     opt_i[OI_SAMPLED] = 0 if SP is None else 1
     opt_f[OF_PERIOD] = math.nan if SP is None else SP.period
@@ -102,9 +130,14 @@ def prepare_arrays(P: Problem) -> dict:
         np.zeros(0) if SP.noise is None else np.array(SP.noise, float).reshape(-1),
         np.zeros(0) if SP.quantization is None else np.array(SP.quantization, float))
     levels, entry, mode_index, has_ctrl, dwell = _spec_arrays(P)
-    return dict(tab=tab, opt_f=opt_f, opt_i=opt_i, atol=atol, levels=levels, entry=entry, mode_index=mode_index,
-                has_ctrl=has_ctrl, dwell=dwell, bps=np.array(P.breakpoints, float), method_name=name, kind=kind, ns=ns,
-                n_ev=int(P.options.event_points), smp=smp, n_out=int(P.n_output))
+    a = dict(tab=tab, opt_f=opt_f, opt_i=opt_i, atol=atol, levels=levels, entry=entry, mode_index=mode_index,
+             has_ctrl=has_ctrl, dwell=dwell, bps=np.array(P.breakpoints, float), method_name=name, kind=kind, ns=ns,
+             n_ev=int(P.options.event_points), smp=smp, n_out=int(P.n_output))
+    # simulate_core's arguments before and after x0, in its order (run_core passes them on as they are)
+    a["args_tab"] = tab + (opt_f, opt_i)
+    a["args_prob"] = (atol, levels, entry, mode_index, has_ctrl, dwell, a["bps"])
+    a["work_size"] = work_size(a, n)
+    return a
 
 
 _NO_SAMPLING = (np.zeros(0), np.zeros(0), np.zeros(0))
@@ -117,32 +150,47 @@ _PROB = (_A1, _AI, _A1, _A1, _A1, _A1, _AI, types.boolean[::1], _A1, _A1)  # opt
 _SMP = (_A1, _A1, _A1)  # a sampled supervisor's instants, noise (flat) and quantization steps
 CORE_SIG = (_I8, _I8) + _TAB + _PROB + (_A1, _A1, _A1, _AI, _A1, _AI, _AI, _A1, _A1, _A2, _AI, _A1, _A2, _A1) + _SMP + (
     _A1, _A1, _AI)
-BATCH_SIG = ((_I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, types.int64[:, ::1], _A1, _A1, _AI, _A1)
+BATCH_SIG = ((_I8, _I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, types.int64[:, ::1], _A1, _A1, _AI, _A1)
              + _SMP)
 
 _entry_lock = threading.Lock()
 _entries: dict[str, Any] = {}
 
 
-def _entry(name):
-    """The cached, explicitly typed entry points (``"core"``: :func:`simulate_core`, ``"batch"``: :func:`batch_core`)."""
-    e = _entries.get(name)
+def _entry(name, gen=True):
+    """The cached, explicitly typed entry points (``"core"``: ``simulate_core``, ``"batch"``: ``batch_core``).
+
+    ``gen`` (``"core"``): the copy with DOP853's generated code (the tableau is exactly DOP853's), else
+    the one of the generic tableau (:data:`.loop.KERNELS`); each compiles on first use only.  The one
+    ``batch_core`` calls either at its address (:func:`_core_address`).
+    """
+    key = (name, bool(gen)) if name == "core" else (name,)
+    e = _entries.get(key)
     if e is None:
-        if name == "batch":
-            _entry("core")  # batch_core calls the very overload of simulate_core compiled for single runs
         with _entry_lock:
-            e = _entries.get(name)
+            e = _entries.get(key)
             if e is None:
                 t_start = time.perf_counter()
-                fn, sig = {"core": (simulate_core, CORE_SIG), "batch": (batch_core, BATCH_SIG)}[name]
+                fn, sig = (KERNELS[bool(gen)], CORE_SIG) if name == "core" else (batch_core, BATCH_SIG)
                 with compiling(f"the numba engine's {'batch ' if name == 'batch' else ''}kernel",
-                               "first run on this machine: 1-3 min on 2 cores"):
+                               "first run on this machine: ~1 s on 2 cores" if name == "batch" else
+                               "first run on this machine: ~20-30 s on 2 cores"):
                     fn.compile(sig)
                 fn.disable_compile()
                 e = fn
                 COMPILE_STATS[f"kernel_{name}"] = time.perf_counter() - t_start
-                _entries[name] = e
+                _entries[key] = e
     return e
+
+
+def _core_address(gen) -> int:
+    """The jit entry address of the compiled ``simulate_core`` of a method family (what ``batch_core`` calls)."""
+    core = _entry("core", gen)
+    cres = core.overloads[core.signatures[0]]
+    addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+    if not addr:  # pragma: no cover - numba always provides it
+        raise RuntimeError("no address for the compiled simulate_core")
+    return int(addr)
 
 
 def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, dict]:
@@ -220,11 +268,11 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     """
     keep_log = bool(a["opt_i"][OI_KEEP_LOG])
     n = x0.shape[0]
-    core = _entry("core")
+    core = _entry("core", a["opt_i"][OI_GEN] != 0)
     c_addr, jit_addr = _addresses(sysfn)
-    A, C, B, E0, E1, Dn = a["tab"]
+    head, prob = a["args_tab"], a["args_prob"]
     fo, io, x_last = new_outputs(n)
-    work = np.empty(work_size(a, n))
+    work = np.empty(a["work_size"])
     nte = te.shape[0]
     samp_t = np.empty(nte)
     samp_x = np.empty((nte, n))
@@ -234,9 +282,8 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     n_rec = a["smp"][0].shape[0] if keep_log else 0  # a sampled supervisor's record of every sample
     rec = (np.empty(n_rec), np.empty(n_rec), np.empty(n_rec, np.int64))
     while True:
-        core(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], x0, a["atol"], a["levels"], a["entry"],
-             a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], te, work, fo, io, log[0], log[1], log[2], log[3], samp_t,
-             samp_x, samp_q, x_last, ys, ss, *a["smp"], *rec)
+        core(c_addr, jit_addr, *head, x0, *prob, te, work, fo, io, log[0], log[1], log[2], log[3], samp_t, samp_x,
+             samp_q, x_last, ys, ss, *a["smp"], *rec)
         if io[I_STATUS] != ST_LOG_FULL:
             return fo, io, log, samp_t, samp_x, samp_q, x_last, rec
         # the log is full: twice the room, the entries so far copied, and the run resumes where it stopped
@@ -299,6 +346,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     a = prepare_arrays(P)
     sysfn = compile_system(P)
     c_addr, jit_addr = _addresses(sysfn)
+    core_addr = _core_address(a["opt_i"][OI_GEN] != 0)
     kern = _entry("batch")
     A, C, B, E0, E1, Dn = a["tab"]
     X = np.ascontiguousarray(x0s, dtype=float)
@@ -313,7 +361,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     def worker():
         try:
             fo, io, x_last = new_outputs(n)
-            kern(c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], X, a["atol"], a["levels"],
+            kern(core_addr, c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], X, a["atol"], a["levels"],
                  a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], counter, out_f, out_i,
                  np.empty(nwork), fo, io, x_last, *a["smp"])
         except BaseException as exc:  # pragma: no cover - re-raised below

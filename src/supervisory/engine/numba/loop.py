@@ -16,22 +16,22 @@ import numpy as np
 from .. import dense_check
 from .events import _copy, _lazy_calibrate, _lazy_quiet, _length_error, _retry, _supervise, _track
 from .kernel import (
-    STEP_NON_FINITE, STEP_TOO_SMALL, dense_eval, dense_prepare, dense_rows, hermite_eval, select_initial_step,
-    step_impl,
+    DENSE_PREPARE, DENSE_ROWS, STEP_IMPL, STEP_NON_FINITE, STEP_TOO_SMALL, dense_eval, dense_prepare, dense_rows,
+    hermite_eval, select_initial_step, step_impl,
 )
 from .layout import (
     F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL, F_TLAST,
     FS_DWELL_END, FS_H_PREV, FS_HI, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
     FS_T_RUN, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS, I_SMP_FLIPS, I_SMP_N, I_STATUS,
     I_STEPS, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS, IS_SMP_FLIPS, IS_SMP_K, IS_STEPS, IS_TAIL, LZ_AGE, LZ_SF, NFO,
-    NIO, OF_BLOW, OF_DELAY, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_PERIOD, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_GEN, OI_KEEP_LOG,
+    NIO, OF_BLOW, OF_DELAY, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_PERIOD, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_KEEP_LOG,
     OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS, OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND,
     RESTART_PREVIOUS, ST_BLOW_UP, ST_COMPLETED, ST_LOG_FULL, ST_NON_FINITE, ST_STEP_SIZE,
 )
 from .primitives import (
     EPS, FLAG_CLAMP, FLAG_TAIL, KIND_DOP853, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, SEG_CODE, SEG_SIZE, SEG_THI,
     SEG_TLO, _jit, atomic_next, dense_consistent, eval_aug, first_crossing, hermite_rows, hysteresis_guards,
-    interval_of, peak_candidates, ptr, rt_int, sys_call,
+    call_at, interval_of, peak_candidates, ptr, rt_int, specialised, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
 from .sampled import _smp_at, smp_instant, smp_next
@@ -86,8 +86,6 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     N = n + 3
     S = A.shape[0]
     nF = 7 if kind == KIND_DOP853 else Dn.shape[1]
-    # DOP853's tableau: the generated kernels with literal coefficients
-    gen = opt_i[OI_GEN] != 0
     # work arrays: views of the caller's block
     o = 0
     K = work[o:o + S * N].reshape((S, N))
@@ -328,7 +326,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     need = True
                     continue
             code, t_new, h_abs, h, nev = step_impl(sysfn, m, flags, seg, kind, ts, y, f, h_abs, nb_, ms, rtol,
-                                                     atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, wrk, gen)
+                                                     atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, wrk)
             n_rhs += nev
             if code == STEP_NON_FINITE and seg[SEG_CODE] != 0.0:
                 status = _length_error(seg, t_new, m, fo, io)
@@ -386,7 +384,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 h_prev = h_abs
                 sv[n_ev] = svH[n_ev]  # (the full dense output's value too: both are y_old + (y_new - y_old))
             else:
-                ok, t_stage = dense_prepare(sysfn, m, flags, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk, gen)
+                ok, t_stage = dense_prepare(sysfn, m, flags, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk)
                 if kind == KIND_DOP853:
                     n_rhs += S - ns - 1
                 if not ok and seg[SEG_CODE] != 0.0:
@@ -516,7 +514,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                         t_sr = r
                         fired = (sr < lo) if which < 0 else (sr > hi)
                     # the full state at the switch: the dense rows of the quadrature states first
-                    dense_rows(kind, h, y, y_new, K, Dn, ns, Fd, n, N, gen)
+                    dense_rows(kind, h, y, y_new, K, Dn, ns, Fd, n, N)
                     dense_eval(kind, ta, h, y, Fd, nF, r, work2, N)
                     if t_sr != r:
                         sr = sys_call(sysfn, 1, m, r, ptr(work2), ptr(buf))
@@ -631,13 +629,15 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
 
 
 @_jit
-def batch_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, entry, mode_index, has_ctrl,
-               dwell, bps, counter, out_f, out_i, work, fo, io, x_last, smp_t, smp_noise, smp_quant):
+def batch_core(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, entry, mode_index,
+               has_ctrl, dwell, bps, counter, out_f, out_i, work, fo, io, x_last, smp_t, smp_noise, smp_quant):
     """Runs of a batch (rows of ``X0``) without logs or samples, on one thread; fills rows of ``out_f`` / ``out_i``.
 
     Each thread takes the next run from the shared ``counter`` (an atomic increment), so
     the threads stay busy until the last run (no static chunks, no return to Python).
-    Every run is the very :func:`simulate_core` call of a single run (``keep_log=False``).
+    Every run is the very compiled :func:`simulate_core` of a single run (``keep_log=False``),
+    called at its address ``core`` (:func:`~.primitives.call_at`: one batch kernel for every
+    method family, and ``simulate_core`` is not compiled a second time into it).
     """
     R = X0.shape[0]
     n = X0.shape[1]
@@ -651,10 +651,18 @@ def batch_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, 
         if r >= R:
             break
         io[I_RESUME] = 0
-        simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0[r], atol, levels, entry, mode_index,
-                      has_ctrl, dwell, bps, te, work, fo, io, logf, logi, logi, logf, te, sx, sq, x_last, sx, te,
-                      smp_t, smp_noise, smp_quant, te, te, logi)
+        call_at(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0[r], atol, levels, entry, mode_index,
+                has_ctrl, dwell, bps, te, work, fo, io, logf, logi, logi, logf, te, sx, sq, x_last, sx, te,
+                smp_t, smp_noise, smp_quant, te, te, logi)
         for k in range(NFO):
             out_f[r, k] = fo[k]
         for k in range(NIO):
             out_i[r, k] = io[k]
+
+
+# The kernels per method family, compiled only when a run needs them: ``KERNELS[gen]`` is the copy of
+# simulate_core calling the step and dense output of DOP853's generated code (``gen = True``: the
+# tableau arrays are exactly DOP853's, opt_i[OI_GEN]) or those of the generic tableau (DOPRI5, any
+# other tableau).  batch_core serves both: it calls the copy at its address.
+KERNELS = {g: specialised(simulate_core, "__dop853" if g else "__generic", step_impl=STEP_IMPL[g],
+                          dense_prepare=DENSE_PREPARE[g], dense_rows=DENSE_ROWS[g]) for g in (True, False)}

@@ -132,8 +132,32 @@ def cached_jit(**opts):
     def deco(fn):
         kw = dict(cache=True, nogil=True, error_model="numpy", _nrt=False, fastmath=FASTMATH)
         kw.update(opts)
-        return stamped(nb.njit(**kw)(fn))
+        disp = stamped(nb.njit(**kw)(fn))
+        disp._supervisory_jit_options = kw
+        return disp
     return deco
+
+
+def specialised(disp, suffix: str, **globals_):
+    """A copy of the engine function ``disp`` (of :func:`cached_jit`) that sees other values of some globals.
+
+    The copy is compiled on its own, with the same options, under the qualified name of the original
+    plus ``suffix`` (so that numba's disk cache keeps it apart from other copies).  A global the copy
+    reads as a constant (``GEN``) prunes the branches it decides before typing: only the code of
+    the copy's own path is compiled (docs/engines.md, "Compile time").
+    """
+    fn = disp.py_func
+    g = dict(fn.__globals__)
+    g.update(globals_)
+    copy = pytypes.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = fn.__qualname__ + suffix
+    copy.__module__ = fn.__module__
+    copy.__doc__ = fn.__doc__
+    copy.__kwdefaults__ = fn.__kwdefaults__
+    kw = disp._supervisory_jit_options
+    out = stamped(nb.njit(**kw)(copy))
+    out._supervisory_jit_options = kw
+    return out
 
 
 _jit = cached_jit()
@@ -172,6 +196,32 @@ def sys_call(typingctx, sys_addr, op, m, t, z, out):
         with cgutils.if_unlikely(builder, status.is_error):
             context.call_conv.return_status_propagate(builder, status)
         return res
+
+    return sig, codegen
+
+
+@intrinsic
+def call_at(typingctx, addr, *args):
+    """``f(*args)`` for the compiled engine function ``f`` (returning nothing) at the jit entry address ``addr``.
+
+    The batch kernel calls ``simulate_core`` so (:func:`.loop.batch_core`): a call through numba's
+    calling convention, as a direct call, but ``simulate_core``'s code is not linked into the batch
+    kernel and optimised by LLVM a second time there (~5 s of the batch kernel's first compile).  The
+    caller passes the address of the overload compiled for exactly these argument types and keeps it alive.
+    """
+    if not isinstance(addr, types.Integer):
+        return None
+    argtys = tuple(args)
+    sig = types.none(addr, types.StarArgTuple.from_types(argtys))
+
+    def codegen(context, builder, sig, llargs):
+        vals = [builder.extract_value(llargs[1], i) for i in range(len(argtys))]
+        fnty = context.call_conv.get_function_type(types.none, argtys).as_pointer()
+        fptr = builder.inttoptr(llargs[0], fnty)
+        status, _ = context.call_conv.call_function(builder, fptr, types.none, argtys, vals)
+        with cgutils.if_unlikely(builder, status.is_error):
+            context.call_conv.return_status_propagate(builder, status)
+        return context.get_dummy_value()
 
     return sig, codegen
 
@@ -285,17 +335,15 @@ _LOGIC_GLOBALS = dict(vars(logic))
 def _logic_jit(name, inline=False):
     """The compiled copy of ``logic.<name>``; ``inline``: inlined into its callers (the small per-step rules).
 
-    ``inline="ir"`` (``norm2``): numba's IR inlining, so that the function takes the flags of the
-    code it is inlined into -- ``norm2`` is the user system's ``|y|``, compiled into ``sysfn`` with
-    the system's floating-point flags, not the engine's ``contract`` (an FMA there would move
-    ``s`` by an ulp).
+    (``norm2``, the user system's ``|y|``, is compiled apart with the system's floating-point flags,
+    not the engine's ``contract``: an FMA there would move ``s`` by an ulp; ``sysfn.NORM_CALL``.)
     """
     fn = getattr(logic, name)
     copy = pytypes.FunctionType(fn.__code__, _LOGIC_GLOBALS, fn.__name__, fn.__defaults__, fn.__closure__)
     copy.__qualname__ = fn.__qualname__
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
-    disp = (cached_jit(inline="always") if inline == "ir" else _jit_inline if inline else _jit)(copy)
+    disp = (_jit_inline if inline else _jit)(copy)
     _LOGIC_GLOBALS[name] = disp
     return disp
 
@@ -306,7 +354,6 @@ hysteresis_guards = _logic_jit("hysteresis_guards")
 dwell_guards = _logic_jit("dwell_guards")
 first_crossing = _logic_jit("first_crossing", inline=True)
 next_sample_level = _logic_jit("next_sample_level")
-norm2 = _logic_jit("norm2", inline="ir")
 peak_candidate = _logic_jit("peak_candidate")
 peak_candidates = _logic_jit("peak_candidates", inline=True)
 peak_window = _logic_jit("peak_window", inline=True)
