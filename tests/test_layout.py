@@ -190,7 +190,9 @@ LAYERS = (
     ("supervisory.cases", "supervisory.engine", "supervisory.simulation"),
     ("supervisory.scale",),
     ("supervisory.io", "supervisory.paper"),
-    ("supervisory.analysis", "supervisory.app"),
+    ("supervisory.analysis",),
+    ("supervisory.export",),
+    ("supervisory.app",),
 )
 
 
