@@ -2,7 +2,8 @@
 
 Commands: ``reproduce lorenz|pendulum`` (the paper's case studies: tables and
 figures), ``analyze pendulum|lorenz`` (the analysis toolkit's report), ``sweep``
-(Monte-Carlo sweeps), ``run`` (TOML scenarios), ``report`` (one self-contained HTML file
+(Monte-Carlo sweeps), ``run`` (TOML scenarios), ``export c|fmu`` (a scenario's sampled supervisor as
+C source or an FMU), ``report`` (one self-contained HTML file
 of a case study or a scenario) and ``bench`` (benchmarks).  Long jobs show a live progress
 line on stderr (:mod:`supervisory.app.progress`).  What
 they print is drawn by :mod:`supervisory.app.render`.  User mistakes print one line
@@ -392,6 +393,73 @@ def report(
                             progress=pr.stage)
     size = path.stat().st_size
     sys.stdout.write(f"wrote {path} ({size / 1024:.0f} kB, {time.perf_counter() - t0:.1f} s)\n")
+
+
+export_app = typer.Typer(no_args_is_help=True, help="Export a scenario's sampled supervisor: C source or an FMU "
+                                                     "(docs/deployment.md).")
+app.add_typer(export_app, name="export")
+
+
+def _scenario_supervisor(file: Path, trust: bool):
+    """The one sampled supervisor of a scenario, the system's output dimension and its mode names."""
+    import numpy as np
+
+    from ..io.scenario import build_scenario
+    from ..io.scenario_schema import load_scenario
+
+    built = build_scenario(load_scenario(file), trust=trust)
+    if len(built.supervisors) != 1:
+        raise _UserError(f"FILE: the scenario has {len(built.supervisors)} supervisors (a sweep); export one at a time")
+    (sup,) = built.supervisors.values()
+    p = int(np.asarray(built.system.output(np.asarray(built.x0, dtype=float)), dtype=float).size)
+    return sup, p, tuple(built.system.modes)
+
+
+def _export(fn, file: Path, out: Path, name: str, trust: bool):
+    from ..errors import ConfigError
+
+    sup, p, modes = _scenario_supervisor(file, trust)
+    try:
+        return fn(sup, out, name=name, outputs=p, mode_names=modes)
+    except ConfigError as exc:
+        if exc.field in ("directory", "path"):
+            raise _UserError(f"--out: {exc.reason}") from None
+        if exc.field == "name":
+            raise _UserError(f"--name: {exc.reason}") from None
+        if exc.field == "supervisor":
+            raise _UserError(f"scenario.supervisor: {exc.reason} (set [supervisor] period = ...)") from None
+        raise
+
+
+_TRUST = "Allow a factory system (as `run --trust`)."
+
+
+@export_app.command("c")
+def export_c_command(
+    file: Path = typer.Argument(..., metavar="SCENARIO", help="A TOML scenario with a sampled supervisor."),
+    out: Path = typer.Option(..., "--out", "-o", help="The directory to write name.h, name.c and README.md into."),
+    name: str = typer.Option("supervisor", "--name", help="The C prefix of the exported names."),
+    trust: bool = typer.Option(False, "--trust", help=_TRUST),
+) -> None:
+    """Write the scenario's sampled supervisor as dependency-free C99 (name.h, name.c, README.md)."""
+    from ..export import export_c
+
+    d = _export(export_c, file, out, name, trust)
+    sys.stdout.write(f"wrote {d / (name + '.h')}, {d / (name + '.c')}, {d / 'README.md'}\n")
+
+
+@export_app.command("fmu")
+def export_fmu_command(
+    file: Path = typer.Argument(..., metavar="SCENARIO", help="A TOML scenario with a sampled supervisor."),
+    out: Path = typer.Option(..., "--out", "-o", help="The .fmu file to write."),
+    name: str = typer.Option("supervisor", "--name", help="The FMU's model identifier (a C identifier)."),
+    trust: bool = typer.Option(False, "--trust", help=_TRUST),
+) -> None:
+    """Write the scenario's sampled supervisor as an FMI 2.0 co-simulation FMU (sources and this platform's binary)."""
+    from ..export import export_fmu
+
+    path = _export(export_fmu, file, out, name, trust)
+    sys.stdout.write(f"wrote {path} ({path.stat().st_size / 1024:.0f} kB)\n")
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True,
