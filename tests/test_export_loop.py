@@ -238,6 +238,15 @@ def test_a_non_writable_directory(tmp_path):
         ro.chmod(stat.S_IRWXU)
 
 
+def test_a_directory_the_system_refuses_even_to_root():
+    for f, target, field in ((export_c, "/proc/supervisory-x17", "directory"),
+                             (export_fmu, "/proc/supervisory-x17.fmu", "path")):
+        with pytest.raises(ConfigError) as ei:
+            f(_sampled(), target)
+        assert ei.value.field == field
+        assert not os.path.exists(target)
+
+
 def test_not_a_directory_and_not_an_fmu_path(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(ConfigError) as ei:

@@ -76,8 +76,12 @@ def export_fmu(supervisor, path, *, name: str = "supervisor", outputs: int | Non
     ctx = dict(d=d, name=name, NAME=name.upper(), guid=guid, deps=" ".join(str(i + 1) for i in range(d.p)))
     files[f"{name}_fmi2.c"] = env.get_template("fmi2_wrapper.c.j2").render(ctx)
     xml = env.get_template("modelDescription.xml.j2").render(ctx)
-    target.absolute().parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".supervisory-fmu-", dir=target.absolute().parent))
+    parent = target.absolute().parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".supervisory-fmu-", dir=parent))
+    except OSError as exc:
+        raise ConfigError("path", f"cannot write in {str(parent)!r}: {exc.strerror or exc}") from None
     try:
         src = tmp / "sources"
         src.mkdir()
