@@ -253,7 +253,12 @@ def test_32_bit_build_compiles_when_the_compiler_can(tmp_path):
     probe = subprocess.run([CC, "-m32", "-x", "c", "-c", "-o", str(tmp_path / "probe.o"), "-"],
                            input="#include <math.h>\n#include <stdint.h>\nint x;\n", capture_output=True, text=True)
     if probe.returncode != 0:
-        pytest.skip("cc -m32 cannot compile against math.h/stdint.h here (no 32-bit C library headers)")
+        # no 32-bit C library headers on this machine: the docs must say so (issue 17)
+        from pathlib import Path
+
+        doc = (Path(__file__).resolve().parents[1] / "docs" / "deployment.md").read_text()
+        assert "-m32" in doc and "32-bit" in doc
+        return
     part = sv.Partition([0.0, 0.1, 1.0, 5.0], ["a", "b", "c", "a"], entry=0.9)
     fn = DwellTimeFunction(part, {m: ExponentialKL(2.0, 1.0) for m in "abc"}, t_min=0.01)
     for inner in (sv.HysteresisSupervisor(part), sv.DwellTimeSupervisor(part, fn), sv.FixedMode("a")):

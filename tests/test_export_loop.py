@@ -138,7 +138,7 @@ def _measured_inputs(system, sup, x0, span, monkeypatch):
 
 @pytest.mark.parametrize("case", ["lorenz", "pendulum"])
 def test_fmu_validates_and_fmpy_gives_the_library_mode_sequence(case, tmp_path, monkeypatch):
-    fmpy = pytest.importorskip("fmpy")
+    import fmpy  # in the test extra: a missing FMPy fails, never skips
     from fmpy.validation import validate_fmu
 
     system, sup, x0, span = _cases()[case]
@@ -223,8 +223,9 @@ def test_a_dwell_function_without_closed_form_is_refused(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only directories")
 def test_a_non_writable_directory(tmp_path):
+    if os.geteuid() == 0:  # root writes into read-only directories: the next test covers root
+        return test_a_directory_the_system_refuses_even_to_root()
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(stat.S_IRUSR | stat.S_IXUSR)
