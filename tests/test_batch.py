@@ -31,6 +31,18 @@ def test_batch_equals_single_runs(case):
         assert b.n_steps[r] == s.n_steps
 
 
+def test_batch_equals_single_runs_dopri5(case):
+    # the generic-tableau copy of the kernel (engine/numba/loop.KERNELS[False]) through the one batch
+    # kernel, which calls it at its address: the numbers of the runs one by one
+    system, sup, X = case
+    b = sv.simulate_batch(system, sup, X[:4], (0.0, 3.0), method="DOPRI5", workers=2, **KW)
+    for r in range(4):
+        s = sv.simulate(system, sup, X[r], (0.0, 3.0), engine="numba", method="DOPRI5", **KW)
+        for k, v in b.metrics.items():
+            assert v[r] == s.metrics[k], (r, k)
+        assert b.n_steps[r] == s.n_steps and b.n_rhs[r] == s.n_rhs
+
+
 def test_workers_one_equals_all(case):
     system, sup, X = case
     b1 = sv.simulate_batch(system, sup, X, (0.0, 6.0), workers=1, **KW)

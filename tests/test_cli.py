@@ -554,3 +554,16 @@ def test_bench_argparse_patch_is_scoped(monkeypatch):
     monkeypatch.setitem(sys.modules, "supervisory.app.bench", fake)
     assert cli.main(["bench", "--bogus"]) == 2
     assert argparse.ArgumentParser.error is original
+
+
+def test_bench_first_result_line_reports_cold_new_system_and_warm_against_the_targets():
+    from supervisory.app.bench import FIRST_RESULT_TARGETS, first_result_line
+
+    def d(wall):
+        return dict(wall_s=wall, simulate_s=wall - 0.3, load_kernel_s=0.1, compile_system_s=0.2)
+
+    line = first_result_line({"cold_cache": d(22.0), "new_system": d(1.2), "warm_cache": d(0.9)})
+    assert FIRST_RESULT_TARGETS == {"cold_cache": 20.0, "new_system": 1.5, "warm_cache": 1.0}
+    assert "cold cache 22.00 s (target <= 20 s: not met" in line
+    assert "new system 1.20 s (target <= 1.5 s: met" in line
+    assert "warm cache 0.90 s (target <= 1 s: met" in line
