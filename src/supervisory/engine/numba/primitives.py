@@ -138,6 +138,16 @@ def cached_jit(**opts):
     return deco
 
 
+def function_copy(fn, globals_: dict, suffix: str = ""):
+    """A copy of the Python function ``fn`` that reads its globals from ``globals_`` (qualified name + ``suffix``)."""
+    copy = pytypes.FunctionType(fn.__code__, globals_, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = fn.__qualname__ + suffix
+    copy.__module__ = fn.__module__
+    copy.__doc__ = fn.__doc__
+    copy.__kwdefaults__ = fn.__kwdefaults__
+    return copy
+
+
 def specialised(disp, suffix: str, **globals_):
     """A copy of the engine function ``disp`` (of :func:`cached_jit`) that sees other values of some globals.
 
@@ -147,13 +157,7 @@ def specialised(disp, suffix: str, **globals_):
     the copy's own path is compiled (docs/engines.md, "Compile time").
     """
     fn = disp.py_func
-    g = dict(fn.__globals__)
-    g.update(globals_)
-    copy = pytypes.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
-    copy.__qualname__ = fn.__qualname__ + suffix
-    copy.__module__ = fn.__module__
-    copy.__doc__ = fn.__doc__
-    copy.__kwdefaults__ = fn.__kwdefaults__
+    copy = function_copy(fn, {**fn.__globals__, **globals_}, suffix)
     kw = disp._supervisory_jit_options
     out = stamped(nb.njit(**kw)(copy))
     out._supervisory_jit_options = kw
@@ -338,11 +342,7 @@ def _logic_jit(name, inline=False):
     (``norm2``, the user system's ``|y|``, is compiled apart with the system's floating-point flags,
     not the engine's ``contract``: an FMA there would move ``s`` by an ulp; ``sysfn.NORM_CALL``.)
     """
-    fn = getattr(logic, name)
-    copy = pytypes.FunctionType(fn.__code__, _LOGIC_GLOBALS, fn.__name__, fn.__defaults__, fn.__closure__)
-    copy.__qualname__ = fn.__qualname__
-    copy.__module__ = fn.__module__
-    copy.__doc__ = fn.__doc__
+    copy = function_copy(getattr(logic, name), _LOGIC_GLOBALS)
     disp = (_jit_inline if inline else _jit)(copy)
     _LOGIC_GLOBALS[name] = disp
     return disp

@@ -26,7 +26,7 @@ from ..notice import compiling
 from ..problem import Problem
 from .rewrite import allocation_notice, tuple_returns
 from .primitives import (
-    ENGINE_STAMP, FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, KIND_DWELL, SYSFN_SIG, raised_code, stamped,
+    ENGINE_STAMP, FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, KIND_DWELL, SYSFN_SIG, function_copy, raised_code, stamped,
 )
 
 COMPILE_STATS: dict[str, float] = {}
@@ -352,12 +352,7 @@ def _norm_call():
     """
     from .. import logic
 
-    fn = logic.norm2
-    copy = pytypes.FunctionType(fn.__code__, vars(logic), fn.__name__, fn.__defaults__, fn.__closure__)
-    copy.__qualname__ = fn.__qualname__ + "__sysfn"
-    copy.__module__ = fn.__module__
-    copy.__doc__ = fn.__doc__
-    return stamped(nb.njit(cache=True, nogil=True)(copy))
+    return stamped(nb.njit(cache=True, nogil=True)(function_copy(logic.norm2, vars(logic), "__sysfn")))
 
 
 NORM_CALL = _norm_call()
