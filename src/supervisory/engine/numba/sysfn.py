@@ -129,12 +129,7 @@ def _uniquely_named(fn, ident: str):
     and the second would load the first's machine code.  With the identity in the name (which
     hashes constants, defaults and closure values, :func:`_cache_identity`) each has its own.
     """
-    copy = pytypes.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
-    copy.__kwdefaults__ = fn.__kwdefaults__
-    copy.__qualname__ = f"{fn.__qualname__}.id{ident[:20]}"
-    copy.__module__ = fn.__module__
-    copy.__doc__ = fn.__doc__
-    return copy
+    return function_copy(fn, fn.__globals__, f".id{ident[:20]}")
 
 
 def _python_function(fn):
