@@ -77,7 +77,7 @@ def test_log_resume_is_exact():
     outs = []
     for cap in (4, 100_000):
         ys, ss = np.empty((te.shape[0], 3)), np.empty(te.shape[0])
-        fo, io, log, st, sx, sq, _ = driver.run_core(P, a, sysfn, np.array(P.x0), te, ys, ss, log_cap=cap)
+        fo, io, log, st, sx, sq, _, _rec = driver.run_core(P, a, sysfn, np.array(P.x0), te, ys, ss, log_cap=cap)
         nl = int(io[layout.I_NLOG])
         outs.append((fo[:layout.NFO], io[:layout.NIO], [v[:nl] for v in log], st, sx, sq, ys, ss))
     (f1, i1, l1, *s1), (f2, i2, l2, *s2) = outs
