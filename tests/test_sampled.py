@@ -249,9 +249,10 @@ def test_bad_inner_and_shapes_known_only_at_the_run():
     with pytest.raises(ConfigError) as e:  # Mode without a plant: nothing to hold
         sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, hold_control=True), [1.0], (0.0, 2.0))
     assert e.value.field == "supervisor.hold_control"
-    with pytest.raises(ConfigError) as e:
-        sv.simulate(_decay(), SampledSupervisor(_hyst(), 1e-9), [1.0], (0.0, 100.0))
-    assert e.value.field == "supervisor.period"
+    for tiny in (1e-9, 5e-324):  # too many samples; a subnormal period (the count overflows to inf)
+        with pytest.raises(ConfigError) as e:
+            sv.simulate(_decay(), SampledSupervisor(_hyst(), tiny), [1.0], (0.0, 100.0))
+        assert e.value.field == "supervisor.period"
 
 
 def _runs_for_checking():

@@ -46,10 +46,11 @@ def sample_times(t0: float, t1: float, period: float, offset: float) -> np.ndarr
     span = t1 - t0 - offset
     if span < 0.0:
         return np.zeros(0)
-    est = math.floor(span / period) + 1
-    if est > MAX_SAMPLES:
-        raise ConfigError("supervisor.period", f"gives {est} samples over the span ({t0:g}, {t1:g}); at most "
+    ratio = span / period
+    if not ratio < MAX_SAMPLES:  # (also a ratio that overflows to inf: a subnormal period)
+        raise ConfigError("supervisor.period", f"gives {ratio:.3g} samples over the span ({t0:g}, {t1:g}); at most "
                                                f"{MAX_SAMPLES} per run")
+    est = math.floor(ratio) + 1
     k = np.arange(est + 1, dtype=float)
     t = t0 + offset + k * period
     return np.ascontiguousarray(t[t <= t1])
