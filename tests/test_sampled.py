@@ -394,12 +394,14 @@ def test_engines_agree_and_a_numba_batch_equals_its_single_runs():
         assert rs["numba"].metrics[k] == pytest.approx(rs["scipy"].metrics[k], rel=1e-9, abs=1e-12)
     assert sv.check_switch_log(rs["numba"], sup).ok
     X = np.array([x0, x0 * 0.5, x0 * 1.5])
-    b = sv.simulate_batch(system, sup, X, (0.0, 5.0), engine="numba", workers=2, **kw)
-    for i in range(3):
-        r = sv.simulate(system, sup, X[i], (0.0, 5.0), engine="numba", **kw)
-        for k in ("J_e", "J_a", "J_u", "peak_y", "peak_u"):
-            assert b.metrics[k][i] == r.metrics[k]
-        assert b.n_switches[i] == r.n_switches
+    for engine in ("numba", "scipy"):
+        b = sv.simulate_batch(system, sup, X, (0.0, 5.0), engine=engine, workers=2, **kw)
+        for i in range(3):
+            r = sv.simulate(system, sup, X[i], (0.0, 5.0), engine=engine, **kw)
+            for k in ("J_e", "J_a", "J_u", "peak_y", "peak_u", "n_samples", "noise_flips"):
+                assert b.metrics[k][i] == r.metrics[k], (engine, k)
+            assert b.n_switches[i] == r.n_switches
+        assert b.metrics["n_samples"][0] == 501  # t_k = 0.01 k, k = 0..500
 
 
 def test_a_full_log_resumes_with_the_sampled_state():

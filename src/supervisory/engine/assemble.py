@@ -61,6 +61,8 @@ def metrics_from(P: Problem, quad, peak_y, peak_u, switch_t, settle_t, t_final, 
 
 METRIC_NAMES = ("J_e", "J_a", "J_u", "peak_y", "peak_u", "min_gap", "t_final")
 """The per-run metrics of a batch (and ``settle_time`` when a settle level was given)."""
+SAMPLED_METRIC_NAMES = ("n_samples", "noise_flips")
+"""The batch columns a sampled supervisor adds (docs/sampled.md; a sweep keeps :data:`METRIC_NAMES` only)."""
 
 
 @dataclass(frozen=True)
@@ -107,7 +109,8 @@ def batch_metrics(P: Problem, int_y2, int_u2, int_tail_y2, peak_y, peak_u, min_g
 def columns_from_results(P: Problem, results, info: dict) -> BatchColumns:
     """:class:`BatchColumns` of runs done one by one (their metrics as they are, status codes by name)."""
     R = len(results)
-    names = list(METRIC_NAMES) + (["settle_time"] if P.options.settle_level is not None else [])
+    names = list(METRIC_NAMES) + (["settle_time"] if P.options.settle_level is not None else []) + (
+        list(SAMPLED_METRIC_NAMES) if P.sampling is not None else [])
     mets = {k: np.array([r.metrics[k] for r in results], dtype=float).reshape(R) for k in names}
     return BatchColumns(
         metrics=mets,

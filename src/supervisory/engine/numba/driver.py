@@ -389,6 +389,9 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
         raise errors[0]
     mets = batch_metrics(P, out_f[:, F_INT_Y2], out_f[:, F_INT_U2], out_f[:, F_INT_TAIL_Y2], out_f[:, F_PEAK_Y],
                          out_f[:, F_PEAK_U], out_f[:, F_MINGAP], out_f[:, F_TFINAL], out_f[:, F_SETTLE])
+    if P.sampling is not None:  # (assemble.SAMPLED_METRIC_NAMES)
+        mets["n_samples"] = out_i[:, I_SMP_N].astype(float)
+        mets["noise_flips"] = out_i[:, I_SMP_FLIPS].astype(float)
     return BatchColumns(
         metrics=mets, n_switches=out_i[:, I_NSW].copy(), status_code=out_i[:, I_STATUS].copy(),
         n_steps=out_i[:, I_STEPS].copy(), n_rhs=out_i[:, I_RHS].copy(), initial_interval=out_i[:, I_Q0].copy(),
