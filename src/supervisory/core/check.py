@@ -13,7 +13,7 @@ import numpy as np
 
 from .result import SimulationResult
 from .sampled import SampledSupervisor
-from .sampled_rules import sampled_violations
+from .sampled_rules import guard_down_open, guard_up_open, sampled_violations
 from .supervisors import DwellTimeSupervisor, FixedMode, HysteresisSupervisor, Supervisor
 
 __all__ = ["LogCheck", "check_switch_log"]
@@ -159,8 +159,8 @@ def check_switch_log(result: SimulationResult, supervisor: Supervisor, *, tol: f
             q = int(result.interval[k])
             s = result.s[k]
             # a neighbour whose band is empty (χ = Δ) can never be entered, so its guard is off
-            up_open = q < M and (q + 1 == M or entry[q + 1] > levels[q + 1])
-            down_open = q > 0 and entry[q - 1] > levels[q - 1]
+            up_open = guard_up_open(levels, entry, q, M)
+            down_open = guard_down_open(levels, entry, q)
             if up_open and s > levels[q + 1] + st(levels[q + 1]):
                 v.append(f"sample t={_num(result.t[k])}: s={_num(s)} above Δ_{q + 1} while in interval {q}")
                 break

@@ -20,19 +20,21 @@ def _num(v) -> str:
     return repr(float(v))
 
 
-def _up_open(levels, entry, q, M):
+def guard_up_open(levels, entry, q, M):
+    """Whether interval ``q``'s up guard is on (a neighbour whose band is empty, ``χ = Δ``, is never entered)."""
     return q < M and (q + 1 == M or entry[q + 1] > levels[q + 1])
 
 
-def _down_open(levels, entry, q):
+def guard_down_open(levels, entry, q):
+    """Whether interval ``q``'s down guard is on."""
     return q > 0 and entry[q - 1] > levels[q - 1]
 
 
 def _hysteresis(levels, entry, M, q, s):
     while True:
-        if _up_open(levels, entry, q, M) and s >= levels[q + 1]:
+        if guard_up_open(levels, entry, q, M) and s >= levels[q + 1]:
             q += 1
-        elif _down_open(levels, entry, q) and s < entry[q - 1]:
+        elif guard_down_open(levels, entry, q) and s < entry[q - 1]:
             q -= 1
         else:
             return q

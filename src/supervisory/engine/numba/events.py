@@ -23,6 +23,29 @@ from .roots import _brent, _extremum, _s_at
 
 
 @_jit_inline
+def dwell_time(sysfn, dwell, q, s, buf):
+    """``(T_q(s), value)``: the constant dwell or ``sysfn`` op 3; ``T`` is NaN when the value is out of range
+    (Assumption 2: finite, ``> 0``, ``T_0 = 0`` allowed)."""
+    T = dwell[q]
+    if math.isnan(T):
+        T = sys_call(sysfn, 3, q, s, ptr(buf), ptr(buf))
+        if not (math.isfinite(T) and T >= 0.0 and (T > 0.0 or q == 0)):
+            return math.nan, T
+    return T, T
+
+
+@_jit_inline
+def dwell_error(q, t, value, s, fo, io):
+    """Record a dwell time out of range (status user_error, the interval, time, value and ``s``)."""
+    io[I_MSG] = UE_DWELL
+    io[I_BADQ] = q
+    fo[F_TFAIL] = t
+    fo[F_BADVAL] = value
+    fo[F_BADS] = s
+    return ST_USER_ERROR
+
+
+@_jit_inline
 def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
                keep_log, log_t, log_f, log_to, log_s, fo, io, buf):
     """Process a supervisor event at ``(tnow, s)``: ``ev = 0`` arm in ``q``, ``1`` switch to ``k``, ``2`` end of dwell,
@@ -74,17 +97,10 @@ def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_swi
             lo_t = -1
             hi = math.inf
             hi_t = -1
-            T = dwell[q]
+            T, raw = dwell_time(sysfn, dwell, q, s, buf)
             if math.isnan(T):
-                T = sys_call(sysfn, 3, q, s, ptr(buf), ptr(buf))
-                if not (math.isfinite(T) and T >= 0.0 and (T > 0.0 or q == 0)):
-                    status = ST_USER_ERROR
-                    io[I_MSG] = UE_DWELL
-                    io[I_BADQ] = q
-                    fo[F_TFAIL] = tnow
-                    fo[F_BADVAL] = T
-                    fo[F_BADS] = s
-                    break
+                status = dwell_error(q, tnow, raw, s, fo, io)
+                break
             dwell_end = tnow + T
             if dwell_end <= tnow:
                 ev = 2

@@ -13,24 +13,12 @@ import math
 import numpy as np
 
 from .layout import (
-    F_BADS, F_BADVAL, F_TFAIL, FS_SMP_PEND_T, FS_SMP_UNTIL, I_BADQ, I_MSG, IS_SMP_FLIPS, IS_SMP_K, IS_SMP_PEND,
-    IS_SMP_PEND_Q, IS_SMP_QDEC, ST_COMPLETED, ST_USER_ERROR, UE_DWELL,
+    FS_SMP_PEND_T, FS_SMP_UNTIL, IS_SMP_FLIPS, IS_SMP_K, IS_SMP_PEND, IS_SMP_PEND_Q, IS_SMP_QDEC, ST_COMPLETED,
 )
-from .events import _supervise
+from .events import _supervise, dwell_error, dwell_time
 from .primitives import (
     KIND_DWELL, KIND_FIXED, _jit, interval_of, ptr, rt_int, sampled_dwell, sampled_hysteresis, sys_call,
 )
-
-
-@_jit
-def _dwell(sysfn, dwell, q, s, buf):
-    """``T_q(s)`` (constant or ``sysfn`` op 3); NaN when out of range (Assumption 2)."""
-    T = dwell[q]
-    if math.isnan(T):
-        T = sys_call(sysfn, 3, q, s, ptr(buf), ptr(buf))
-        if not (math.isfinite(T) and T >= 0.0 and (T > 0.0 or q == 0)):
-            return math.nan, T
-    return T, T
 
 
 @_jit
@@ -74,9 +62,9 @@ def smp_instant(sysfn, t, z, ybuf, buf, smp_t, smp_noise, smp_quant, period, del
             ref = 0 if sup_kind == KIND_FIXED else interval_of(levels, st)
             qn = 0 if sup_kind == KIND_FIXED else interval_of(levels, sm)
             if sup_kind == KIND_DWELL:
-                T, bad = _dwell(sysfn, dwell, qn, sm, buf)
+                T, bad = dwell_time(sysfn, dwell, qn, sm, buf)
                 if math.isnan(T):
-                    return _bad_dwell(qn, t, bad, sm, fo, io)
+                    return -1, dwell_error(qn, t, bad, sm, fo, io)
                 fo[FS_SMP_UNTIL] = t + T
         elif sup_kind == KIND_FIXED:
             ref = qd
@@ -86,9 +74,9 @@ def smp_instant(sysfn, t, z, ybuf, buf, smp_t, smp_noise, smp_quant, period, del
             ref = sampled_dwell(levels, entry, qd, st, over)
             qn = sampled_dwell(levels, entry, qd, sm, over)
             if qn != qd:
-                T, bad = _dwell(sysfn, dwell, qn, sm, buf)
+                T, bad = dwell_time(sysfn, dwell, qn, sm, buf)
                 if math.isnan(T):
-                    return _bad_dwell(qn, t, bad, sm, fo, io)
+                    return -1, dwell_error(qn, t, bad, sm, fo, io)
                 fo[FS_SMP_UNTIL] = t + T
         else:
             ref = sampled_hysteresis(levels, entry, qd, st)
@@ -113,16 +101,6 @@ def smp_instant(sysfn, t, z, ybuf, buf, smp_t, smp_noise, smp_quant, period, del
             else:
                 fo[FS_SMP_PEND_T] = smp_t[k] + period
     return eff, ST_COMPLETED
-
-
-@_jit
-def _bad_dwell(q, t, T, s, fo, io):
-    io[I_MSG] = UE_DWELL
-    io[I_BADQ] = q
-    fo[F_TFAIL] = t
-    fo[F_BADVAL] = T
-    fo[F_BADS] = s
-    return -1, ST_USER_ERROR
 
 
 @_jit
