@@ -16,7 +16,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import supervisory as sv
-from reliability_helpers import constant, first, identity, same_flow_system, scalar_linear_system, strictly_increasing
+from reliability_helpers import constant, identity, same_flow_system, scalar_linear_system, strictly_increasing
 
 TIGHT = dict(rtol=1e-10, atol=1e-12)
 

@@ -187,6 +187,82 @@ def reproduce(
         console.print(f"Figures written under {out_dir}: " + ", ".join(p.name for p in written), markup=False)
 
 
+def _numbers(text: str | None, option: str) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in text.replace(";", ",").split(",") if v.strip())
+    except ValueError:
+        raise _UserError(f"{option}: expected comma-separated numbers, got {text!r}") from None
+    if not vals:
+        raise _UserError(f"{option}: needs at least one number")
+    return vals
+
+
+@app.command()
+def robustness(
+    case: str = typer.Argument(..., metavar="CASE", help="lorenz (Tables 1–2 and the hysteresis margin) or pendulum "
+                                                         "(the hybrid observer)."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Directory for the figures [default: ./out/CASE]."),
+    fmt: str = typer.Option("table", "--format", "-f", help="table, json, csv or markdown."),
+    engine: str = typer.Option("numba", "--engine", help="numba or scipy (slow: thousands of samples per run)."),
+    ensemble: int = typer.Option(16, "--ensemble", min=1, max=10**5, help="Runs per cell (median)."),
+    periods: Optional[str] = typer.Option(None, "--periods", help="Sample periods, e.g. 1e-4,1e-3,1e-2 "
+                                                                  "[default: the study's]."),
+    noise: Optional[str] = typer.Option(None, "--noise", help="Noise standard deviations, e.g. 0,1e-3."),
+    design: Optional[str] = typer.Option(None, "--design", help="Lorenz: oat (one factor at a time, the default) or "
+                                                                "full (every combination)."),
+    hold: bool = typer.Option(True, "--hold/--no-hold", help="Include the held-control cells."),
+    chatter: bool = typer.Option(True, "--chatter/--no-chatter", help="Lorenz: also the hysteresis-margin study."),
+    seed: int = typer.Option(1, "--seed", min=0, max=2**63 - 1, help="Member k draws its noise with seed + k."),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="Write PNG figures under --out."),
+) -> None:
+    """What sampling, noise, quantization, delay and held control do to the paper's results (docs/robustness.md)."""
+    case = _choice(case, CASES, "CASE")
+    fmt = _choice(fmt, FORMATS, "--format")
+    engine = _engine(engine)
+    if design is not None and case != "lorenz":
+        raise _UserError("--design applies to the lorenz case only (the pendulum study is a full grid)")
+    design = _choice(design or "oat", ("oat", "full"), "--design")
+    grid = {k: v for k, v in (("periods", _numbers(periods, "--periods")), ("noise", _numbers(noise, "--noise")))
+            if v is not None}
+    for v in grid.get("periods", ()):
+        if not v > 0 or v != v or v == float("inf"):
+            raise _UserError(f"--periods: each period must be a finite number > 0, got {v:g}")
+    for v in grid.get("noise", ()):
+        if not v >= 0 or v == float("inf"):
+            raise _UserError(f"--noise: each standard deviation must be a finite number >= 0, got {v:g}")
+    out_dir = Path("out") / case if out is None else out
+    if figures:
+        _writable_dir(out_dir, "--out")
+    from ..paper import robustness as RB
+
+    holds = (False, True) if hold else (False,)
+    written: list[Path] = []
+    with _progress(f"robustness {case}", fmt, unit="runs") as pr:
+        if case == "lorenz":
+            settings = RB.lorenz_settings(design, holds=holds, **grid)
+            rep = RB.lorenz_robustness(settings, design=design + (", custom grid" if grid else ""), ensemble=ensemble,
+                                       seed=seed, engine=engine, chatter=chatter, progress=pr.stages(),
+                                       runs_done=pr.chunks())
+        else:
+            from ..paper.robustness_pendulum import pendulum_robustness
+
+            rep = pendulum_robustness(ensemble=ensemble, seed=seed, engine=engine, holds=holds, **grid,
+                                      progress=pr.stages(), runs_done=pr.chunks())
+        if figures:
+            from ..paper.robustness_figures import write_robustness_figures
+
+            pr.stage(f"writing the figures under {out_dir}")
+            written = write_robustness_figures(rep, out_dir)
+    from .render_robustness import print_robustness
+
+    console = render.console()
+    print_robustness(rep, fmt, console, written)
+    if written and fmt in ("table", "markdown"):
+        console.print(f"Figures written under {out_dir}: " + ", ".join(p.name for p in written), markup=False)
+
+
 @app.command()
 def analyze(
     case: str = typer.Argument(..., metavar="CASE", help="pendulum or lorenz."),
