@@ -39,6 +39,7 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts are plain: "[default: ./out/CASE]" is shown, not read as markup
     help="Supervisory switching control: simulate, reproduce the paper's case studies, analyze, benchmark.",
 )
 
