@@ -5,7 +5,10 @@ synchronization error ``e = (x1 - x2, y1 - y2, z1 - z2)``, control
 ``u = (u1, u2)`` acting on the slave's second and third equations, disturbance
 ``d`` (eq. 9) acting on the master only.
 
-Modes: ``cancellation`` (eq. 4), ``linear`` (eq. 5), ``no_control`` (eq. 6).
+Modes: ``cancellation`` (eq. 4), ``linear`` (eq. 5), ``no_control`` (eq. 6).  The two
+controlled modes keep their plant (the free dynamics with ``u`` added to the slave's second
+and third equations), so a sampled supervisor can hold their control (docs/sampled.md);
+``no_control`` has nothing to hold.
 The paper's supervisor is the hysteresis supervisor on ``Δ = (0.1, 1, 5)`` with
 ``θ = (no_control, linear, cancellation, no_control)``; the paper does not give
 the entry levels χ, so they are a parameter here (an entry ratio ``r`` with
@@ -112,6 +115,17 @@ def _make_functions(sigma, beta, rho, lam, alpha, disturbed):
                 x[3] * (rho - x[5]) - x[4] + alpha * (x[0] - x[3]),
                 x[3] * x[4] - beta * x[5])
 
+    # the free master–slave dynamics with the control u = (u1, u2) on the slave's 2nd and 3rd
+    # equations: rhs_cancel / rhs_linear are plant(t, x, control(t, x), d), term for term and in
+    # the same order, so that held control (docs/sampled.md) drives the very same plant
+    def plant(t, x, u, d):
+        return (sigma * (x[1] - x[0]) + d[0],
+                x[0] * (rho - x[2]) - x[1] + d[1],
+                x[0] * x[1] - beta * x[2] + d[2],
+                sigma * (x[4] - x[3]),
+                x[3] * (rho - x[5]) - x[4] + u[0],
+                x[3] * x[4] - beta * x[5] + u[1])
+
     def rhs_free(t, x, d):
         return (sigma * (x[1] - x[0]) + d[0],
                 x[0] * (rho - x[2]) - x[1] + d[1],
@@ -122,7 +136,7 @@ def _make_functions(sigma, beta, rho, lam, alpha, disturbed):
 
     return dict(
         disturbance=disturbance, output=output, ctrl_cancel=ctrl_cancel, ctrl_linear=ctrl_linear,
-        rhs_cancel=rhs_cancel, rhs_linear=rhs_linear, rhs_free=rhs_free,
+        rhs_cancel=rhs_cancel, rhs_linear=rhs_linear, rhs_free=rhs_free, plant=plant,
     )
 
 
@@ -142,8 +156,8 @@ def lorenz_system(disturbed: bool = False, **params) -> SwitchedSystem:
     p = {**PARAMS, **params}
     f = _make_functions(p["sigma"], p["beta"], p["rho"], p["lam"], p["alpha"], disturbed)
     modes = {
-        "cancellation": Mode(f["rhs_cancel"], f["ctrl_cancel"], "cancellation (4)"),
-        "linear": Mode(f["rhs_linear"], f["ctrl_linear"], "linear (5)"),
+        "cancellation": Mode(f["rhs_cancel"], f["ctrl_cancel"], "cancellation (4)", plant=f["plant"]),
+        "linear": Mode(f["rhs_linear"], f["ctrl_linear"], "linear (5)", plant=f["plant"]),
         "no_control": Mode(f["rhs_free"], None, "no control (6)"),
     }
     return SwitchedSystem(modes, f["output"], 6, f["disturbance"], params={**p, "disturbed": disturbed})

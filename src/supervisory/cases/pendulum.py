@@ -17,6 +17,10 @@ The paper gives neither the initial condition nor the entry levels χ: we use
 ``|e(0)| = 5.70 > 5``: the fast observer peaks at ``|e| = 9.0`` from there) and an
 entry ratio of 0.9 (``χ_q = 0.9 Δ_{q+1}``); both are parameters.  See
 docs/pendulum.md for how the outcome depends on the direction of ``e(0)``.
+
+Each mode keeps its plant ``(x2, -ω² sin x1 + d, z2 + u1, -ω² sin x1 + u2)`` with the output
+injection ``u = K (y - C z)`` as its input: a sampled supervisor with ``hold_control=True``
+samples and holds the injection (a digital observer's correction), docs/sampled.md.
 """
 
 from __future__ import annotations
@@ -79,6 +83,22 @@ def _observer_rhs(k1, k2, omega2):
     return rhs
 
 
+def _observer_plant(omega2):
+    # pendulum and observer driven by the injection u = (u1, u2): the observer's rhs is
+    # plant(t, x, control(t, x), d) term for term.  Under held control (docs/sampled.md) the
+    # injection is sampled and held (a digital observer's correction); the pendulum and the
+    # observer's prediction run continuously.
+    def plant(t, x, u, d):
+        out = np.empty(4)
+        out[0] = x[1]
+        out[1] = -omega2 * math.sin(x[0]) + d[0]
+        out[2] = x[3] + u[0]
+        out[3] = -omega2 * math.sin(x[0]) + u[1]
+        return out
+
+    return plant
+
+
 def _observer_control(k1, k2):
     # the observer's "control effort": the output injection K (y - C z)
     def control(t, x):
@@ -101,8 +121,10 @@ def pendulum_system(disturbed: bool = True, omega: float = 1.0, amplitude: float
     def output(x):
         return np.array([x[0] - x[2], x[1] - x[3]])
 
+    plant = _observer_plant(omega2)
     modes = {
-        name: Mode(_observer_rhs(k1, k2, omega2), _observer_control(k1, k2), f"{name} K=[{k1:g}, {k2:g}]")
+        name: Mode(_observer_rhs(k1, k2, omega2), _observer_control(k1, k2), f"{name} K=[{k1:g}, {k2:g}]",
+                   plant=plant)
         for name, (k1, k2) in GAINS.items()
     }
     return SwitchedSystem(modes, output, 4, disturbance,
