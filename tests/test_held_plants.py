@@ -141,3 +141,186 @@ def test_pendulum_hybrid_observer_held_runs_by_the_rules():
     assert r.ok and r.switches.t.size >= 2
     assert check_switch_log(r, sup).ok
     assert float(r.s[-1]) < 0.1
+
+
+# -- linear families: static gains, dynamic controllers (both conventions), observers -------------
+
+import control as ct  # noqa: E402
+
+from supervisory.models import DynamicController, ObserverGain, OutputFeedback, StateFeedback, linear_family  # noqa: E402
+
+A2 = np.array([[0.0, 1.0], [-2.0, -0.3]])
+B2 = np.array([[0.0], [1.5]])
+C2 = np.array([[1.0, 0.0]])
+E2 = np.array([[0.0], [0.7]])
+# two dynamic controllers: an error-driven PI with a reference, an output-driven lead (both written here)
+PI = (np.array([[0.0]]), np.array([[1.0]]), np.array([[0.8]]), np.array([[2.0]]))   # xc' = e, u = 0.8 xc + 2 e
+REF = 0.4
+LEAD = (np.array([[-5.0]]), np.array([[1.0]]), np.array([[-4.0]]), np.array([[1.5]]))  # u = -(-4 xc + 1.5 y)
+
+
+def _controller_rows(conv, active):
+    """``(F, c)`` with ``[xc_pi, xc_lead]' = F X + c`` (X = (x1, x2, xc_pi, xc_lead)) for the active mode."""
+    F, c = np.zeros((2, 4)), np.zeros(2)
+    if conv == "parallel" or active == "pi":
+        F[0] = [-1.0, 0.0, 0.0, 0.0]          # e = REF - x1
+        c[0] = REF
+    if conv == "parallel" or active == "lead":
+        F[1] = [1.0, 0.0, 0.0, -5.0]          # xc' = -5 xc + y
+    return F, c
+
+
+def _control_here(name, X):
+    if name == "pi":
+        return np.array([0.8 * X[2] + 2.0 * (REF - X[0])])
+    if name == "lead":
+        return np.array([-(-4.0 * X[3] + 1.5 * X[0])])
+    if name == "sf":
+        return np.array([-(1.0 * X[0] + 0.5 * X[1])])
+    return np.array([-(0.7 * X[0])])  # of
+
+
+def _family(conv):
+    return linear_family((A2, B2, C2, E2), {"pi": DynamicController(PI, reference=[REF]),
+                                            "lead": DynamicController(LEAD, input="output"),
+                                            "sf": StateFeedback([[1.0, 0.5]]), "of": OutputFeedback([[0.7]]),
+                                            "off": None}, convention=conv)
+
+
+@pytest.mark.parametrize("conv", ["parallel", "active"])
+def test_linear_controllers_plants_are_the_rhs_and_drive_only_the_plant(conv):
+    fam = _family(conv)
+    assert fam.params["model"]["blocks"] == {"plant": (0, 2), "controller:pi": (2, 3), "controller:lead": (3, 4)}
+    rng = np.random.default_rng(11)
+    for name in ("pi", "lead", "sf", "of"):
+        m = fam.modes[name]
+        F, c = _controller_rows(conv, name)
+        Bw = np.vstack([B2, np.zeros((2, 1))])  # the held u drives the plant only
+        for _ in range(50):
+            t, X, d, u = float(rng.uniform(0, 5)), rng.normal(size=4), rng.normal(size=1), rng.normal(size=1)
+            np.testing.assert_allclose(_a(m.control(t, X)), _control_here(name, X), rtol=1e-14, atol=1e-14)
+            np.testing.assert_allclose(_a(m.rhs(t, X, d)), _a(m.plant(t, X, m.control(t, X), d)),
+                                       rtol=1e-13, atol=1e-13)
+            free = np.concatenate([A2 @ X[:2] + E2 @ d, F @ X + c])  # the controllers run on the measurement
+            np.testing.assert_allclose(_a(m.plant(t, X, u, d)), free + Bw @ u, rtol=1e-13, atol=1e-13)
+        held = fam.params["model"]["closed_loop"][name]["held"]
+        np.testing.assert_array_equal(held["B"], Bw)
+    assert fam.modes["off"].plant is None  # no control: nothing to hold
+    if conv == "parallel":  # one plant for all (the controllers' dynamics do not depend on the mode)
+        assert len({id(fam.modes[k].plant) for k in ("pi", "lead", "sf", "of")}) == 1
+
+
+@pytest.mark.parametrize("conv", ["parallel", "active"])
+def test_held_dynamic_controllers_are_the_exact_zoh_discretization(conv):
+    # x' = a x + b u_k, y = x; two PI controllers xc_i' = -x (e = -y), u = ki xc_i - kp x, sampled and held
+    a, b, h, T = 0.5, 1.0, 0.05, 6.0
+    gains = {"pi_fast": (4.0, 3.0), "pi_gentle": (1.5, 0.5)}
+    fam = linear_family(([[a]], [[b]], [[1.0]]),
+                        {nm: DynamicController(ct.ss(0.0, 1.0, ki, kp)) for nm, (kp, ki) in gains.items()},
+                        convention=conv)
+    Ad = {}
+    for q, j in (("pi_fast", 1), ("pi_gentle", 2)):
+        M = np.zeros((4, 4))  # (x, xc_fast, xc_gentle, u)
+        M[0, 0], M[0, 3] = a, b
+        for i in (1, 2):
+            if conv == "parallel" or i == j:
+                M[i, 0] = -1.0
+        Ad[q] = expm(M * h)
+    part = sv.Partition(levels=[0.0, 1.0], modes=["pi_fast", "pi_gentle"], entry=[0.6])
+    sup = _held(sv.HysteresisSupervisor(part), h)
+    n = int(round(T / h))
+    X0 = [3.0, 0.0, 0.0]
+    r = sv.simulate(fam, sup, X0, (0.0, T), t_eval=np.arange(n + 1) * h, **TOL)
+    X, q, xs, sw = np.array(X0), "pi_gentle", [], []
+    for k in range(n + 1):
+        xs.append(X)
+        s = abs(X[0])
+        if q == "pi_gentle" and s < 0.6:
+            q = "pi_fast"
+            sw.append(k * h)
+        elif q == "pi_fast" and s >= 1.0:
+            q = "pi_gentle"
+            sw.append(k * h)
+        kp, ki = gains[q]
+        u = ki * X[1 if q == "pi_fast" else 2] - kp * X[0]
+        X = (Ad[q] @ np.concatenate([X, [u]]))[:3]
+    assert len(sw) >= (2 if conv == "parallel" else 1)
+    np.testing.assert_allclose(r.switches.t, sw, atol=1e-12)
+    np.testing.assert_allclose(r.x, np.array(xs), atol=1e-10)
+
+
+@pytest.mark.parametrize("with_K", [False, True])
+def test_held_observer_gains_are_the_exact_zoh_discretization(with_K):
+    # x' = A x + B u, z' = A z + B u + L C (x - z); without K the injection L C (x_k - z_k) is held,
+    # with K u_k = -K z_k is held and the observer runs continuously on the measured output
+    Ao = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    Bo = np.array([[0.0], [1.0]])
+    L = {"slow": np.array([[2.0], [1.0]]), "fast": np.array([[10.0], [25.0]])}
+    K = np.array([[1.0, 1.2]])
+    fam = linear_family((Ao, Bo, C2), {nm: ObserverGain(v, K if with_K else None) for nm, v in L.items()})
+    h, T = 0.02, 3.0
+    X0 = np.array([0.5, 0.0, -3.0, 1.0])
+    n = int(round(T / h))
+    rng = np.random.default_rng(5)
+    for nm, Lg in L.items():
+        m = fam.modes[nm]
+        Bw = np.vstack([Bo, Bo]) if with_K else np.vstack([np.zeros((2, 2)), np.eye(2)])
+        for _ in range(50):
+            t, X = float(rng.uniform(0, 5)), rng.normal(size=4)
+            w = rng.normal(size=Bw.shape[1])
+            np.testing.assert_allclose(_a(m.rhs(t, X, np.zeros(0))), _a(m.plant(t, X, m.control(t, X), np.zeros(0))),
+                                       rtol=1e-13, atol=1e-13)
+            inj = Lg @ C2 @ (X[:2] - X[2:]) if with_K else np.zeros(2)
+            free = np.concatenate([Ao @ X[:2], Ao @ X[2:] + inj])
+            np.testing.assert_allclose(_a(m.plant(t, X, w, np.zeros(0))), free + Bw @ w, rtol=1e-13, atol=1e-13)
+        M = np.zeros((4 + Bw.shape[1],) * 2)
+        M[:2, :2] = Ao
+        M[2:4, 2:4] = Ao
+        M[:4, 4:] = Bw
+        if with_K:
+            M[2:4, :2] = Lg @ C2
+            M[2:4, 2:4] -= Lg @ C2
+        Md = expm(M * h)
+        r = sv.simulate(fam, _held(sv.FixedMode(nm), h), X0, (0.0, T), t_eval=np.arange(n + 1) * h, **TOL)
+        X, xs = X0.copy(), []
+        for _ in range(n + 1):
+            xs.append(X)
+            w = -K @ X[2:] if with_K else Lg @ C2 @ (X[:2] - X[2:])
+            X = (Md @ np.concatenate([X, w]))[:4]
+        np.testing.assert_allclose(r.x, np.array(xs), atol=1e-10)
+
+
+def _nl_plant():
+    def upd(t, x, u, params):
+        return np.array([x[1], -math.sin(x[0]) - 0.1 * x[1] + u[0]])
+
+    def out(t, x, u, params):
+        return np.array([x[0]])
+
+    return ct.nlsys(upd, out, states=2, inputs=1, outputs=1, params={})
+
+
+@pytest.mark.parametrize("conv", ["parallel", "active"])
+def test_nonlinear_plant_modes_hold_their_control(conv):
+    fam = linear_family(_nl_plant(), {"sf": [[2.0, 1.0]], "pi": DynamicController(PI, reference=[REF]), "off": None},
+                        E=[[0.0], [1.0]], output=np.eye(3)[:2], convention=conv)
+    assert fam.modes["off"].plant is None
+    rng = np.random.default_rng(2)
+    for name in ("sf", "pi"):
+        m = fam.modes[name]
+        run_pi = conv == "parallel" or name == "pi"
+        for _ in range(50):
+            t, X, d, u = float(rng.uniform(0, 5)), rng.normal(size=3), rng.normal(size=1), rng.normal(size=1)
+            assert tuple(m.rhs(t, X, d)) == tuple(m.plant(t, X, m.control(t, X), d))  # the same lines
+            want = [X[1], -math.sin(X[0]) - 0.1 * X[1] + u[0] + d[0], (REF - X[0]) if run_pi else 0.0]
+            np.testing.assert_allclose(_a(m.plant(t, X, u, d)), want, rtol=1e-14, atol=1e-14)
+    # a held run against the same system written with closed_loop
+    here = sv.SwitchedSystem(
+        {"pi": sv.closed_loop(lambda t, x, u, d: np.array([x[1], -math.sin(x[0]) - 0.1 * x[1] + u[0], REF - x[0]]),
+                              lambda t, x: np.array([0.8 * x[2] + 2.0 * (REF - x[0])]))},
+        lambda x: np.array([x[0], x[1]]), 3)
+    h = 0.05
+    a = sv.simulate(fam, _held(sv.FixedMode("pi"), h), [1.0, 0.0, 0.0], (0.0, 5.0), **TOL)
+    b = sv.simulate(here, _held(sv.FixedMode("pi"), h), [1.0, 0.0, 0.0], (0.0, 5.0), t_eval=a.t, **TOL)
+    np.testing.assert_allclose(a.x, b.x, atol=1e-10)
+    assert a.metrics["J_u"] == pytest.approx(b.metrics["J_u"], rel=1e-10)

@@ -348,7 +348,6 @@ def test_scenario_sampled_keys_bad_input(edit, key):
 
 
 def test_held_control_of_a_linear_family_is_the_exact_zoh_discretization():
-    import control
     import scipy.linalg as sla
 
     A = np.array([[0.0, 1.0], [0.0, -2.0]])
@@ -371,12 +370,7 @@ def test_held_control_of_a_linear_family_is_the_exact_zoh_discretization():
         x = Ad @ x + Bd @ (-K[q] @ x)
     np.testing.assert_allclose(r.x, np.array(xs), atol=1e-11)
     np.testing.assert_allclose(r.switches.t, sw, atol=1e-15)
-    # a dynamic controller has no static law to hold
-    dyn = sv.linear_family(sv.LinearPlant(A, B, np.array([[1.0, 0.0]])),
-                           {"pi": sv.DynamicController(control.ss(-0.1, 1.0, -1.0, -2.0))})
-    with pytest.raises(ConfigError) as e:
-        sv.simulate(dyn, SampledSupervisor(sv.FixedMode("pi"), h, hold_control=True), [5.0, 0.0, 0.0], (0.0, 1.0))
-    assert e.value.field == "supervisor.hold_control"
+    # (dynamic controllers, observers and symbolic modes hold their control too: tests/test_held_plants.py)
 
 
 def test_engines_agree_and_a_numba_batch_equals_its_single_runs():

@@ -15,6 +15,16 @@ A plant ``x' = A x + B u + E d``, ``y = C x`` (numpy arrays, a ``control.StateSp
 
 :func:`linear_family` builds one :class:`~supervisory.SwitchedSystem` of all modes; dynamic
 controllers' states are part of the shared state (after the plant's, in the order of the modes).
+
+Every mode with a control also keeps its plant ``plant(t, X, w, d)`` for a sampled supervisor's
+held control (docs/sampled.md): ``w`` is the mode's reported control, sampled and held, and
+everything else keeps running.  For a static gain and a dynamic controller ``w = u`` drives the
+plant (``x' = A x + B w + E d``) while the controllers' states keep evolving continuously on the
+measured output or error (by the convention); for an observer gain without ``K`` ``w`` is the
+output injection ``L (y - C z)`` (``z' = A z + w``: a digital observer's correction), with ``K``
+it is ``u = -K z`` (the observer runs continuously on the measured output, like a dynamic
+controller's state).  Modes without control have no plant.
+
 Every function is generated as Python source with literal coefficients returning tuples
 (:mod:`._codegen`), so the family runs on both engines, at full speed on the numba one, without a
 line of numba from the user.
@@ -153,6 +163,7 @@ class DynamicController:
 
     ``input="error"``: ``e = r - y``, ``u = Cc xc + Dc e`` (``reference`` ``r``, default 0);
     ``input="output"``: ``u = -(Cc xc + Dc y)``.  Its state starts at ``x0``'s entries of its block.
+    Under held control only ``u`` is sampled and held; ``xc`` keeps evolving on the measured ``e``.
     """
 
     system: Any
@@ -166,6 +177,7 @@ class ObserverGain:
 
     A family of observer gains has the state ``(x, z)``; its supervised output defaults to the estimation
     error ``x - z``; a mode's reported control is ``u`` (with ``K``) or the output injection ``L (y - C z)``.
+    That reported control is what a sampled supervisor holds with ``hold_control=True``.
     """
 
     L: Any
@@ -281,7 +293,8 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
     SwitchedSystem
         Its ``params["model"]`` holds the layout (``"blocks"``: name → ``(start, stop)`` of the state),
         the convention and, for a linear plant, each mode's closed loop ``X' = A_cl X + c + E_cl d``,
-        ``u = U X + u0``.
+        ``u = U X + u0`` and (a mode with control) its held plant ``"held": {"A", "c", "B"}``,
+        ``X' = A X + c + B w + E_cl d`` with the held ``w``.
     """
     P = as_plant(plant, E)
     if not isinstance(modes, Mapping) or not modes:
@@ -356,24 +369,31 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
     ds = [f"d[{j}]" for j in range(k)]
     src = []
     closed = {}
+    plant_of: dict[str, str] = {}  # mode -> the name of its held plant's function (shared when equal)
+    bodies: dict[str, str] = {}
     if isinstance(P, LinearPlant):
         for idx, name in enumerate(specs):
-            M, c, Ed, U, u0 = _closed_loop(P, ctrl, name, blocks, N, convention)
+            M, c, Ed, U, u0, held = _closed_loop(P, ctrl, name, blocks, N, convention)
             closed[name] = {"A": M, "c": c, "E": Ed, "U": U, "u0": u0}
             rows = [affine(np.concatenate([M[r], Ed[r]]), c[r], xs + ds) for r in range(N)]
             src.append(function(f"rhs_{idx}", "t, x, d", rows))
             if U is not None:
                 src.append(function(f"ctrl_{idx}", "t, x", [affine(U[j], u0[j], xs)
                                                                for j in range(U.shape[0])]))
-        if N == n and m:
-            # the plant alone, for a sampled supervisor's held control (docs/sampled.md): x' = A x + B u + E d
-            us = [f"u[{j}]" for j in range(m)]
-            A_, B_, E_ = P.A, P.B, P.E
-            src.append(function("plant", "t, x, u, d", [affine(np.concatenate([A_[r], B_[r], E_[r]]), 0.0, xs + us + ds)
-                                                        for r in range(n)]))
+            if held is not None:
+                # the plant of held control (docs/sampled.md): X' = A_w X + c_w + B_w w + E d, w held
+                Aw, cw, Bw = held
+                closed[name]["held"] = {"A": Aw, "c": cw, "B": Bw}
+                ws = [f"u[{j}]" for j in range(Bw.shape[1])]
+                body = "\n".join(affine(np.concatenate([Aw[r], Bw[r], Ed[r]]), cw[r], xs + ws + ds)
+                                 for r in range(N))
+                if body not in bodies:
+                    bodies[body] = f"plant_{idx}"
+                    src.append(function(f"plant_{idx}", "t, x, u, d", body.split("\n")))
+                plant_of[name] = bodies[body]
         extra = None
     else:
-        extra = _nonlinear_sources(P, ctrl, specs, blocks, N, convention, src)
+        extra = _nonlinear_sources(P, ctrl, specs, blocks, N, convention, src, plant_of)
     if Cs is not None:
         src.append(function("output", "x", [affine(Cs[r], -offset[r], xs) for r in range(q)]))
     src.append(dist_src)
@@ -381,7 +401,7 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
     fmodes = {}
     for idx, name in enumerate(specs):
         ctl = getattr(mod, f"ctrl_{idx}", None)
-        held = getattr(mod, "plant", None) if ctrl[name][0] in ("sf", "of") else None  # a static gain only
+        held = getattr(mod, plant_of[name]) if name in plant_of else None  # None: no control to hold
         fmodes[name] = Mode(getattr(mod, f"rhs_{idx}"), ctl, _describe(ctrl[name]), plant=held)
     out_fn = mod.output
     d_fn = dist_fn if dist_fn is not None else getattr(mod, "disturbance", None)
@@ -417,7 +437,13 @@ def _disturbance(disturbance, k, dparams):
 
 
 def _closed_loop(P: LinearPlant, ctrl, name, blocks, N, convention):
-    """``(A_cl, c, E_cl, U, u0)`` of mode ``name`` (``U = None``: no control reported)."""
+    """``(A_cl, c, E_cl, U, u0, held)`` of mode ``name`` (``U = None``: no control reported).
+
+    ``held = (A_w, c_w, B_w)`` is the mode's plant for held control, ``X' = A_w X + c_w + B_w w + E_cl d``
+    with ``w`` the reported control ``U X + u0`` (so that ``A_cl = A_w + B_w U``, ``c = c_w + B_w u0``);
+    ``None`` without control.  The closed loop itself is computed as before (its own sums), so the
+    continuous rhs does not depend on this decomposition.
+    """
     n, m = P.n, P.m
     A, B, C, E = P.A, P.B, P.C, P.E
     M = np.zeros((N, N))
@@ -429,20 +455,27 @@ def _closed_loop(P: LinearPlant, ctrl, name, blocks, N, convention):
     U = u0 = None
     if kind == "obs":
         Lg, Kg = data
+        Aw = M.copy()  # the held plant: x' = A x + B u + E d, z' = A z + B u + (L (y - C z) or held)
         M[n:, :n] = Lg @ C
         M[n:, n:] = A - Lg @ C
         if Kg is not None:
+            # an observer-based controller: the observer is the controller's state and runs on the
+            # measured output; only u = -K z is held (as for a dynamic controller)
             U = np.zeros((m, N))
             U[:, n:] = -Kg
             u0 = np.zeros(m)
+            Aw[n:, :] = M[n:, :]
+            Bw = np.vstack([B, B])
             M[:n, n:] += -B @ Kg
             M[n:, n:] += -B @ Kg
-        else:  # the reported "control": the output injection L (y - C z)
+        else:  # the reported "control": the output injection L (y - C z), held as a whole
             U = np.zeros((n, N))
             U[:, :n] = Lg @ C
             U[:, n:] = -Lg @ C
             u0 = np.zeros(n)
-        return M, c, Ed, U, u0
+            Aw[n:, n:] = A
+            Bw = np.vstack([np.zeros((n, n)), np.eye(n)])
+        return M, c, Ed, U, u0, (Aw, np.zeros(N), Bw)
     # every dynamic controller's dynamics (all of them: parallel; the active one only: active)
     for other, (kd, dd) in ctrl.items():
         if kd != "dyn" or (convention == "active" and other != name):
@@ -474,14 +507,21 @@ def _closed_loop(P: LinearPlant, ctrl, name, blocks, N, convention):
         U += Dc @ Ey
         u0 = Dc @ e0
         U, u0 = sign * U, sign * u0
+    held = None
     if U is not None:
+        # the held plant: everything but the control's term (the controllers' states keep evolving)
+        held = (M.copy(), c.copy(), np.vstack([B, np.zeros((N - n, m))]))
         M += np.vstack([B @ U, np.zeros((N - n, N))])
         c[:n] += B @ u0
-    return M, c, Ed, U, u0
+    return M, c, Ed, U, u0, held
 
 
-def _nonlinear_sources(P: NonlinearPlant, ctrl, specs, blocks, N, convention, src):
-    """Generated functions of a NonlinearIOSystem plant (they call its ``updfcn``/``outfcn``); returns their globals."""
+def _nonlinear_sources(P: NonlinearPlant, ctrl, specs, blocks, N, convention, src, plant_of):
+    """Generated functions of a NonlinearIOSystem plant (they call its ``updfcn``/``outfcn``); returns their globals.
+
+    ``plant_of`` receives mode -> the name of its held plant ``plant_<i>(t, x, u, d)``: the rhs with the
+    held ``u`` in place of the control law (the controllers' states keep evolving on the measured output).
+    """
     from numba.extending import register_jitable
 
     s = P.system
@@ -534,6 +574,12 @@ def _nonlinear_sources(P: NonlinearPlant, ctrl, specs, blocks, N, convention, sr
         lines.append(f"    return {tuple_expr(rows)}")
         src.append("\n".join(lines) + "\n")
         if ue:
+            # held control: the same lines with the held u in place of the control law
+            held = [f"def plant_{idx}(t, x, uh, d):", "    " + y_line,
+                    f"    u = np.array([{', '.join(f'uh[{j}]' for j in range(m))}{',' if m == 1 else ''}], "
+                    "dtype=np.float64)", *lines[3:]]
+            src.append("\n".join(held) + "\n")
+            plant_of[name] = f"plant_{idx}"
             src.append("\n".join([f"def ctrl_{idx}(t, x):", "    " + y_line,
                                   f"    return {tuple_expr(ue)}"]) + "\n")
     if s.outfcn is not None:
