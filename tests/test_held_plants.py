@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 
+import control as ct
 import numpy as np
 import pytest
 from scipy.linalg import expm
@@ -26,6 +27,9 @@ import supervisory as sv
 from supervisory import SampledSupervisor, check_switch_log
 from supervisory.cases import lorenz as Lz
 from supervisory.cases import pendulum as Pd
+from supervisory.io.scenario import build_scenario
+from supervisory.models import (DynamicController, ObserverGain, OutputFeedback, StateFeedback, linear_family,
+                                symbolic_family)
 
 TOL = dict(rtol=1e-11, atol=1e-13)
 
@@ -144,10 +148,6 @@ def test_pendulum_hybrid_observer_held_runs_by_the_rules():
 
 
 # -- linear families: static gains, dynamic controllers (both conventions), observers -------------
-
-import control as ct  # noqa: E402
-
-from supervisory.models import DynamicController, ObserverGain, OutputFeedback, StateFeedback, linear_family  # noqa: E402
 
 A2 = np.array([[0.0, 1.0], [-2.0, -0.3]])
 B2 = np.array([[0.0], [1.5]])
@@ -324,3 +324,136 @@ def test_nonlinear_plant_modes_hold_their_control(conv):
     b = sv.simulate(here, _held(sv.FixedMode("pi"), h), [1.0, 0.0, 0.0], (0.0, 5.0), t_eval=a.t, **TOL)
     np.testing.assert_allclose(a.x, b.x, atol=1e-10)
     assert a.metrics["J_u"] == pytest.approx(b.metrics["J_u"], rel=1e-10)
+
+
+# -- symbolic modes and scenario files -------------------------------------------------------------
+
+OBS = dict(rhs=["x2", "-omega**2*sin(x1) + d1", "z2 + u1", "-omega**2*sin(x1) + u2"],
+           output=["x1 - z1", "x2 - z2"], disturbance=["a*sin(w*t)"], params={"omega": 1.2, "a": 0.05, "w": 0.3})
+OBS_GAINS = {"slow": (2.0, 1.0), "fast": (10.0, 25.0)}
+
+
+def _obs_family(extra=None):
+    modes = {nm: {"control": [f"{k1}*(x1 - z1)", f"{k2}*(x1 - z1)"]} for nm, (k1, k2) in OBS_GAINS.items()}
+    return symbolic_family(["x1", "x2", "z1", "z2"], {**modes, **(extra or {})}, **OBS)
+
+
+def _obs_here(p=OBS["params"]):
+    """The same observer family written by hand with closed_loop."""
+    w2 = p["omega"] ** 2
+
+    def plant(t, x, u, d):
+        return np.array([x[1], -w2 * math.sin(x[0]) + d[0], x[3] + u[0], -w2 * math.sin(x[0]) + u[1]])
+
+    def ctrl(k1, k2):
+        return lambda t, x: np.array([k1 * (x[0] - x[2]), k2 * (x[0] - x[2])])
+
+    return sv.SwitchedSystem({nm: sv.closed_loop(plant, ctrl(*k)) for nm, k in OBS_GAINS.items()},
+                             lambda x: np.array([x[0] - x[2], x[1] - x[3]]), 4,
+                             lambda t: np.array([p["a"] * math.sin(p["w"] * t)]))
+
+
+def test_symbolic_plants_are_the_rhs_with_the_inputs_left_free():
+    # "own": a mode with its own rhs (the injection scaled); "off": no control, so no plant
+    fam = _obs_family({"own": {"rhs": ["x2", "-omega**2*sin(x1) + d1", "z2 + 2*u1", "-omega**2*sin(x1) + u2*x2"],
+                               "control": ["x1 - z1", "3*(x1 - z1)"]},
+                       "off": {}})
+    assert fam.modes["off"].plant is None and fam.modes["off"].control is None
+    assert fam.modes["slow"].plant is fam.modes["fast"].plant  # the shared rhs: one plant
+    rng = np.random.default_rng(9)
+    w2 = 1.44
+    for name in ("slow", "fast", "own"):
+        m = fam.modes[name]
+        for _ in range(100):
+            t, x, d, u = float(rng.uniform(0, 9)), rng.normal(scale=2.0, size=4), rng.normal(size=1), rng.normal(size=2)
+            np.testing.assert_allclose(_a(m.rhs(t, x, d)), _a(m.plant(t, x, m.control(t, x), d)), rtol=1e-13,
+                                       atol=1e-13)
+            s = -w2 * math.sin(x[0])
+            want = ([x[1], s + d[0], x[3] + 2 * u[0], s + u[1] * x[1]] if name == "own" else
+                    [x[1], s + d[0], x[3] + u[0], s + u[1]])
+            np.testing.assert_allclose(_a(m.plant(t, x, u, d)), want, rtol=1e-14, atol=1e-14)
+
+
+def test_symbolic_held_run_equals_the_closed_loop_system():
+    fam, here = _obs_family(), _obs_here()
+    sup = _held(sv.DwellTimeSupervisor(sv.Partition((0.1, 2.0, 5.0), ("slow", "fast", "slow", "slow"), entry=0.9),
+                                       0.01), 1e-2, delay=4e-3)
+    x0 = [0.5, 0.0, -5.0, -1.5]
+    a = sv.simulate(fam, sup, x0, (0.0, 6.0), **TOL)
+    b = sv.simulate(here, sup, x0, (0.0, 6.0), t_eval=a.t, **TOL)
+    assert a.ok and len(a.switches) >= 2
+    np.testing.assert_array_equal(a.switches.t, b.switches.t)  # the same sample-grid doubles
+    np.testing.assert_allclose(a.x, b.x, atol=1e-9)
+    assert a.metrics["J_u"] == pytest.approx(b.metrics["J_u"], rel=1e-9)
+    cont = sv.simulate(here, sup.inner, x0, (0.0, 6.0), t_eval=a.t, **TOL)
+    assert np.max(np.abs(cont.x - a.x)) > 1e-3  # (the hold changes the run)
+
+
+SCENARIO = """
+[system]
+output = ["x1 - z1", "x2 - z2"]
+disturbance = ["a*sin(w*t)"]
+params = {omega = 1.2, a = 0.05, w = 0.3}
+rhs = ["x2", "-omega**2*sin(x1) + d1", "z2 + u1", "-omega**2*sin(x1) + u2"]
+[system.states]
+names = ["x1", "x2", "z1", "z2"]
+[system.modes.fast]
+control = ["10*(x1 - z1)", "25*(x1 - z1)"]
+[system.modes.slow]
+control = ["2*(x1 - z1)", "1*(x1 - z1)"]
+[supervisor]
+kind = "dwell"
+levels = [0.1, 2.0, 5.0]
+modes = ["slow", "fast", "slow", "slow"]
+entry_ratio = 0.9
+dwell = 0.01
+period = 0.01
+delay = 0.004
+hold_control = true
+[run]
+x0 = [0.5, 0.0, -5.0, -1.5]
+t_span = [0.0, 6.0]
+engine = "scipy"
+[run.options]
+rtol = 1e-11
+atol = 1e-13
+"""
+
+
+def test_a_scenario_file_builds_the_same_held_plants_and_run():
+    b = build_scenario(SCENARIO)
+    fam = _obs_family()
+    rng = np.random.default_rng(4)
+    for name in ("slow", "fast"):
+        m, ref = b.system.modes[name], fam.modes[name]
+        assert m.plant is not None
+        for _ in range(20):
+            t, x, d, u = float(rng.uniform(0, 9)), rng.normal(size=4), rng.normal(size=1), rng.normal(size=2)
+            assert tuple(m.plant(t, x, u, d)) == tuple(ref.plant(t, x, u, d))
+    (sup,) = b.supervisors.values()
+    assert sup.hold_control
+    r = sv.run_scenario(b)
+    ref = sv.simulate(_obs_here(), sup, b.x0, b.t_span, t_eval=r.t, **TOL)
+    assert r.ok and len(r.switches) >= 2
+    np.testing.assert_array_equal(r.switches.t, ref.switches.t)
+    np.testing.assert_allclose(r.x, ref.x, atol=1e-9)
+
+
+# -- every plant compiles with numba (the fast form: the numba engine can hold them too) -----------
+
+def test_plants_compile_with_numba_and_agree():
+    numba = pytest.importorskip("numba")
+    fams = {"lorenz": (Lz.lorenz_system(disturbed=True), "cancellation", 6, 2, 3),
+            "pendulum": (Pd.pendulum_system(), "fast", 4, 2, 1),
+            "linear": (_family("active"), "pi", 4, 1, 1),
+            "observer": (linear_family((A2, B2, C2), {"o": ObserverGain([[2.0], [1.0]])}), "o", 4, 2, 0),
+            "symbolic": (_obs_family(), "fast", 4, 2, 1),
+            "nonlinear": (linear_family(_nl_plant(), {"pi": DynamicController(PI, reference=[REF])},
+                                        E=[[0.0], [1.0]]), "pi", 3, 1, 1)}
+    rng = np.random.default_rng(1)
+    for what, (fam, mode, n, m, k) in fams.items():
+        py = fam.modes[mode].plant
+        jit = numba.njit(py)
+        for _ in range(5):
+            t, x, u, d = float(rng.uniform(0, 5)), rng.normal(size=n), rng.normal(size=m), rng.normal(size=k)
+            assert tuple(_a(jit(t, x, u, d))) == pytest.approx(tuple(_a(py(t, x, u, d))), rel=1e-14, abs=1e-14), what

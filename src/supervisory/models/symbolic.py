@@ -344,6 +344,9 @@ def symbolic_family(states: Sequence[str], modes: Mapping[str, Any], *, output: 
     rhs
         The plant's right-hand side shared by the modes that give none (over states, inputs,
         disturbances, parameters and ``t``); the inputs are replaced by each mode's ``control``.
+        A mode with a ``control`` also keeps its plant ``plant(t, x, u, d)``, the rhs with the
+        inputs left as the argument ``u``, for held control (docs/sampled.md); a mode without
+        ``control`` has no plant (nothing to hold).
     inputs
         Input names (default ``u1..um``, ``m`` the length of the modes' ``control``).
     disturbances
@@ -438,12 +441,23 @@ def symbolic_family(states: Sequence[str], modes: Mapping[str, Any], *, output: 
                                  "the symbols of the disturbance are the params and t")
             src.append(_function_source("disturbance", "t", d_exprs, names))
     has_ctrl = {}
+    # held control (docs/sampled.md): a mode's plant is its rhs with the inputs left as the argument u
+    pnames = {**names, **{nm: f"u[{j}]" for j, nm in enumerate(inputs)}}
+    plant_of: dict[str, str] = {}
+    bodies: dict[str, str] = {}
     for idx, (name, (r, c)) in enumerate(mtables.items()):
         f = f"{pre}modes.{name}"
         rr = parse_list(r, rhs_scope, f"{f}.rhs", where_rhs, n) if r is not None else shared
         cc = parse_list(c, ctrl_scope, f"{f}.control",
                         "the symbols of a control are the states, params and t (control(t, x) sees no d)") \
             if c is not None else None
+        if cc is not None:
+            # (a mode without control has nothing to hold and no plant: it runs its own rhs)
+            body = _function_source("plant", "t, x, u, d", rr, pnames)
+            if body not in bodies:
+                bodies[body] = f"plant_{idx}"
+                src.append(body.replace("def plant(", f"def plant_{idx}(", 1))
+            plant_of[name] = bodies[body]
         sub = {S[u]: (cc[j] if cc is not None else sp.Integer(0)) for j, u in enumerate(inputs)}
         rr = [e.xreplace(sub) if sub else e for e in rr]
         src.append(_function_source(f"rhs_{idx}", "t, x, d", rr, names))
@@ -451,7 +465,8 @@ def symbolic_family(states: Sequence[str], modes: Mapping[str, Any], *, output: 
             src.append(_function_source(f"ctrl_{idx}", "t, x", cc, names))
         has_ctrl[name] = cc is not None
     mod = load("\n".join(src))
-    fmodes = {name: Mode(getattr(mod, f"rhs_{idx}"), getattr(mod, f"ctrl_{idx}", None), name)
+    fmodes = {name: Mode(getattr(mod, f"rhs_{idx}"), getattr(mod, f"ctrl_{idx}", None), name,
+                         plant=getattr(mod, plant_of[name]) if name in plant_of else None)
               for idx, name in enumerate(mtables)}
     model = {"kind": "symbolic", "states": tuple(states), "inputs": tuple(inputs),
              "disturbances": tuple(disturbances), "source": mod.__file__}
