@@ -138,6 +138,15 @@ def test_pendulum_held_injection_is_the_zoh_error_dynamics():
         assert r.metrics["J_u"] == pytest.approx(float(np.sum((k1 ** 2 + k2 ** 2) * ek ** 2) * h / T), rel=1e-8)
 
 
+def test_pendulum_held_injection_is_stable_iff_the_period_is_below_2_over_k1():
+    # F = Φ - Γ K C = [[1 - h k1 - h² k2/2, h], [-h k2, 1]]: Jury's 1 + tr F + det F = 4 - 2 h k1 > 0
+    # (and det F < 1: h < 2 k1 / k2, weaker for these gains): fast (k1 = 10) is stable iff h < 0.2
+    sys_ = Pd.pendulum_system(disturbed=False)
+    for h, stable in ((0.18, True), (0.22, False)):
+        r = sv.simulate(sys_, _held(sv.FixedMode("fast"), h), Pd.X0, (0.0, 12.0), rtol=1e-10, atol=1e-12)
+        assert (float(r.s[-1]) < 1e-6) if stable else (float(r.s[-1]) > 1e3), (h, r.s[-1])
+
+
 def test_pendulum_hybrid_observer_held_runs_by_the_rules():
     sys_ = Pd.pendulum_system()
     sup = _held(Pd.pendulum_supervisors()["hybrid"], 1e-2, delay=5e-3)
