@@ -87,14 +87,13 @@ def _observer_plant(omega2):
     # pendulum and observer driven by the injection u = (u1, u2): the observer's rhs is
     # plant(t, x, control(t, x), d) term for term.  Under held control (docs/sampled.md) the
     # injection is sampled and held (a digital observer's correction); the pendulum and the
-    # observer's prediction run continuously.
+    # observer's prediction run continuously.  (A tuple: no allocation per evaluation on the numba
+    # engine; the same arithmetic as the rhs, element for element.)
     def plant(t, x, u, d):
-        out = np.empty(4)
-        out[0] = x[1]
-        out[1] = -omega2 * math.sin(x[0]) + d[0]
-        out[2] = x[3] + u[0]
-        out[3] = -omega2 * math.sin(x[0]) + u[1]
-        return out
+        return (x[1],
+                -omega2 * math.sin(x[0]) + d[0],
+                x[3] + u[0],
+                -omega2 * math.sin(x[0]) + u[1])
 
     return plant
 
