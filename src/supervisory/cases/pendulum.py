@@ -71,14 +71,13 @@ def error_matrix(k1: float, k2: float) -> np.ndarray:
 
 
 def _observer_rhs(k1, k2, omega2):
+    # tuples: no allocation per evaluation on the numba engine (docs/engines.md)
     def rhs(t, x, d):
-        out = np.empty(4)
-        out[0] = x[1]
-        out[1] = -omega2 * math.sin(x[0]) + d[0]
         e1 = x[0] - x[2]
-        out[2] = x[3] + k1 * e1
-        out[3] = -omega2 * math.sin(x[0]) + k2 * e1
-        return out
+        return (x[1],
+                -omega2 * math.sin(x[0]) + d[0],
+                x[3] + k1 * e1,
+                -omega2 * math.sin(x[0]) + k2 * e1)
 
     return rhs
 
@@ -102,7 +101,7 @@ def _observer_control(k1, k2):
     # the observer's "control effort": the output injection K (y - C z)
     def control(t, x):
         e1 = x[0] - x[2]
-        return np.array([k1 * e1, k2 * e1])
+        return (k1 * e1, k2 * e1)
 
     return control
 
@@ -115,10 +114,10 @@ def pendulum_system(disturbed: bool = True, omega: float = 1.0, amplitude: float
     w = float(frequency)
 
     def disturbance(t):
-        return np.array([amp * math.sin(w * t)])
+        return (amp * math.sin(w * t),)
 
     def output(x):
-        return np.array([x[0] - x[2], x[1] - x[3]])
+        return (x[0] - x[2], x[1] - x[3])
 
     plant = _observer_plant(omega2)
     modes = {
