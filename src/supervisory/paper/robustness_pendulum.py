@@ -25,7 +25,7 @@ from .robustness import SEED, TOLERANCE, Setting, _check_common, _grid, _median,
 __all__ = ["PENDULUM_PERIODS", "PENDULUM_NOISE", "PENDULUM_OBSERVERS", "PendulumCell", "PendulumRobustness",
            "pendulum_robustness"]
 
-PENDULUM_PERIODS = (1e-3, 1e-2, 1e-1)
+PENDULUM_PERIODS = (1e-3, 1e-2, 5e-2, 1e-1, 1.5e-1)  # the fast observer's held injection is stable iff h < 2/k1 = 0.2 s
 PENDULUM_NOISE = (0.0, 1e-3, 1e-2, 1e-1)
 PENDULUM_OBSERVERS = ("slow", "fast", "hybrid")
 ENSEMBLE = 16
