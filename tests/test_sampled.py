@@ -246,9 +246,14 @@ def test_bad_inner_and_shapes_known_only_at_the_run():
     with pytest.raises(ConfigError) as e:
         sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, quantization=[0.1, 0.2]), [1.0], (0.0, 2.0))
     assert e.value.field == "supervisor.quantization"
-    with pytest.raises(ConfigError) as e:  # Mode without a plant: nothing to hold
-        sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, hold_control=True), [1.0], (0.0, 2.0))
-    assert e.value.field == "supervisor.hold_control"
+    # a mode with a control but no plant: its control cannot drive anything (a mode without a control holds
+    # nothing and runs its own rhs: tests/test_sampled_hold.py)
+    no_plant = sv.SwitchedSystem(modes={"lo": sv.Mode(lambda t, x, d: (-x[0],), lambda t, x: (-x[0],)),
+                                        "hi": sv.Mode(lambda t, x, d: (-x[0],))}, output=lambda x: (x[0],), n_state=1)
+    for eng in ("scipy", "numba"):
+        with pytest.raises(ConfigError) as e:
+            sv.simulate(no_plant, SampledSupervisor(_hyst(), 0.1, hold_control=True), [1.0], (0.0, 2.0), engine=eng)
+        assert e.value.field == "supervisor.hold_control" and "'lo'" in str(e.value)
     for tiny in (1e-9, 5e-324):  # too many samples; a subnormal period (the count overflows to inf)
         with pytest.raises(ConfigError) as e:
             sv.simulate(_decay(), SampledSupervisor(_hyst(), tiny), [1.0], (0.0, 100.0))

@@ -61,7 +61,8 @@ def plan(sup: SampledSupervisor, spec: SupervisorSpec, t0: float, t1: float, p: 
 
     ``modes``: the system's :class:`~supervisory.core.system.Mode` of each mode index (for ``hold_control``).
     Raises :class:`ConfigError` naming the argument when the noise or the quantization does not fit the
-    output, or when a held control has no plant to drive.
+    output, or when a held control has no plant to drive (a mode with a control but no ``plant``; a mode
+    without a control has nothing to hold and runs its own right-hand side).
     """
     times = sample_times(t0, t1, sup.period, sup.offset)
     times.setflags(write=False)
@@ -90,10 +91,11 @@ def plan(sup: SampledSupervisor, spec: SupervisorSpec, t0: float, t1: float, p: 
     if noise is not None:
         noise.setflags(write=False)
     if sup.hold_control:
+        # a mode without a control holds nothing (it runs its own rhs); one with a control needs its plant
         for i in sorted(set(int(j) for j in spec.mode_index)):
             name = spec.mode_names[i]
             m = modes[i]
-            if m.plant is None or m.control is None:
+            if m.control is not None and m.plant is None:
                 raise ConfigError("supervisor.hold_control", f"mode {name!r} has no separate plant and controller "
                                   "to hold (build it with closed_loop(plant, controller); docs/sampled.md)")
     return SamplingPlan(times=times, period=sup.period, delay=sup.delay, noise=noise, quantization=quant,
@@ -200,7 +202,10 @@ class SampledRun:
         return float(pl.times[k + 1]) if k + 1 < self.n else float(pl.times[k]) + pl.period
 
     def sample(self, t: float, x, ctrl_of, hold: bool):
-        """Measure and decide at the sample ``k`` (at time ``t``); returns ``(interval, held control or None)``."""
+        """Measure and decide at the sample ``k`` (at time ``t``); returns ``(interval, held control or None)``.
+
+        The held control is ``None`` also when ``hold`` and the decided mode has no control (nothing to hold).
+        """
         k = self.k
         y = self.output(x)
         st = self.s_of(x)
@@ -220,8 +225,9 @@ class SampledRun:
         self.k = k + 1
         self._why = (t, sm, st)
         u = None
-        if hold:
-            u = np.asarray(ctrl_of[int(self.spec.mode_index[q])](t, np.array(x)), dtype=float)
+        ctrl = ctrl_of[int(self.spec.mode_index[q])] if hold else None
+        if ctrl is not None:
+            u = np.asarray(ctrl(t, np.array(x)), dtype=float)
         return q, u
 
     def instant(self, t: float, x, ctrl_of, hold: bool) -> list:

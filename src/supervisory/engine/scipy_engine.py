@@ -104,6 +104,11 @@ def root_in(f, a: float, b: float, fa_sign_ok) -> float:
     return r
 
 
+def _held_norm(u) -> float:
+    """``|u|`` of a held control (0 for ``None``: a mode without a control holds nothing)."""
+    return 0.0 if u is None else math.sqrt(float(np.dot(u, u)))
+
+
 def check(P: Problem) -> None:
     """Nothing beyond :func:`supervisory.engine.problem.prepare`: the scipy engine compiles nothing."""
 
@@ -128,7 +133,7 @@ def run(P: Problem) -> SimulationResult:
     SP = P.sampling  # a sampled supervisor's plan (docs/sampled.md), else None
     hold = SP is not None and SP.hold_control
     plant_of = {i: _guarded(modes[i].plant, f"system.modes[{names[i]!r}].plant", n)
-                for i in set(spec.mode_index.tolist())} if hold else {}
+                for i in set(spec.mode_index.tolist()) if modes[i].control is not None} if hold else {}
     bps = P.breakpoints
     ib = 0  # the first declared breakpoint after the segment's start
     levels, entry = spec.levels, spec.entry
@@ -322,15 +327,17 @@ def run(P: Problem) -> SimulationResult:
     if SP is not None:
         smp = SampledRun(SP, spec, dwell_of, h, s_of)
         if hold:
-            u_hold = np.asarray(ctrl_of[int(spec.mode_index[q])](t0, P.x0), dtype=float)  # the power-up output
-            peak_u = math.sqrt(float(np.dot(u_hold, u_hold)))
+            # the power-up mode's output at (t0, x0) (None: a mode without a control holds nothing, docs/sampled.md)
+            c0 = ctrl_of[int(spec.mode_index[q])]
+            u_hold = None if c0 is None else np.asarray(c0(t0, P.x0), dtype=float)
+            peak_u = _held_norm(u_hold)
         if smp.n and SP.times[0] == t0 and SP.delay == 0.0:
             # the first sample at t0 decides the initial interval at once (no switch)
             q, u0 = smp.sample(t0, P.x0, ctrl_of, hold)
             q0 = q
             if hold:
                 u_hold = u0
-                peak_u = math.sqrt(float(np.dot(u_hold, u_hold)))
+                peak_u = _held_norm(u_hold)
             else:
                 peak_u = u_norm(int(spec.mode_index[q]), t0, P.x0)
     elif kind == logic.KIND_HYSTERESIS:
@@ -345,7 +352,7 @@ def run(P: Problem) -> SimulationResult:
             qn, un, sampled_why = eff
             if hold:
                 u_hold = un
-                peak_u = max(peak_u, math.sqrt(float(np.dot(un, un))))
+                peak_u = max(peak_u, _held_norm(un))
             if qn != q:
                 do_switch(tnow, qn, s_of(z[:n]))
 
