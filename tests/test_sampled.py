@@ -187,13 +187,13 @@ def test_sample_at_the_horizon_end_and_the_window_start(engine):
     assert r.metrics["J_a"] == pytest.approx((math.exp(-1.0) - math.exp(-2.0)) / 2.0 / 0.5, rel=1e-9)
 
 
-def test_held_control_is_a_zero_order_hold():
+def test_held_control_is_a_zero_order_hold(engine):
     # x' = u, u = -k x sampled and held: x_{j+1} = (1 - k h) x_j exactly; J_u = sum u_j^2 h / T
     k, h, T = 2.0, 0.1, 1.0
     mode = sv.closed_loop(lambda t, x, u, d: (u[0],), lambda t, x: (-k * x[0],))
     system = sv.SwitchedSystem(modes={"only": mode}, output=lambda x: (x[0],), n_state=1)
     sup = SampledSupervisor(sv.FixedMode("only"), h, hold_control=True)
-    r = sv.simulate(system, sup, [1.0], (0.0, T), t_eval=np.arange(11) * h, **TOL)
+    r = sv.simulate(system, sup, [1.0], (0.0, T), t_eval=np.arange(11) * h, engine=engine, **TOL)
     xs = (1.0 - k * h) ** np.arange(11)
     np.testing.assert_allclose(r.x[:, 0], xs, rtol=1e-12)
     u = -k * xs[:10]
@@ -352,7 +352,7 @@ def test_scenario_sampled_keys_bad_input(edit, key):
     assert e.value.field == key or e.value.field.startswith(key + ".")  # (a union names its member)
 
 
-def test_held_control_of_a_linear_family_is_the_exact_zoh_discretization():
+def test_held_control_of_a_linear_family_is_the_exact_zoh_discretization(engine):
     import control
     import scipy.linalg as sla
 
@@ -366,7 +366,7 @@ def test_held_control_of_a_linear_family_is_the_exact_zoh_discretization():
     Ad, Bd = Md[:2, :2], Md[:2, 2:]
     part = sv.Partition(levels=[0.0, 1.0], modes=["aggressive", "gentle"], entry=[0.9])
     sup = SampledSupervisor(sv.HysteresisSupervisor(part), h, hold_control=True)
-    r = sv.simulate(fam, sup, [5.0, 0.0], (0.0, 2.0), t_eval=np.arange(201) * h, **TOL)
+    r = sv.simulate(fam, sup, [5.0, 0.0], (0.0, 2.0), t_eval=np.arange(201) * h, engine=engine, **TOL)
     x, q, xs, sw = np.array([5.0, 0.0]), "gentle", [], []
     for k in range(201):
         xs.append(x)
@@ -380,7 +380,8 @@ def test_held_control_of_a_linear_family_is_the_exact_zoh_discretization():
     dyn = sv.linear_family(sv.LinearPlant(A, B, np.array([[1.0, 0.0]])),
                            {"pi": sv.DynamicController(control.ss(-0.1, 1.0, -1.0, -2.0))})
     with pytest.raises(ConfigError) as e:
-        sv.simulate(dyn, SampledSupervisor(sv.FixedMode("pi"), h, hold_control=True), [5.0, 0.0, 0.0], (0.0, 1.0))
+        sv.simulate(dyn, SampledSupervisor(sv.FixedMode("pi"), h, hold_control=True), [5.0, 0.0, 0.0], (0.0, 1.0),
+                    engine=engine)
     assert e.value.field == "supervisor.hold_control"
 
 

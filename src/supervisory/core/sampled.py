@@ -78,8 +78,9 @@ class SampledSupervisor(Supervisor):
         Seed of the noise generator (an integer ``>= 0``).
     hold_control
         Sample and hold the control too: ``u(t) = controller(t_k, x(t_k))`` of the decided mode on
-        ``[t_k + delay, t_{k+1} + delay)``.  Needs modes that keep their plant and controller apart
-        (:func:`~supervisory.closed_loop`, the linear and symbolic models).
+        ``[t_k + delay, t_{k+1} + delay)``, on both engines.  A mode with a controller needs its plant
+        kept apart (:func:`~supervisory.closed_loop`, the static gains of the linear models); a mode without
+        a controller holds nothing and runs its own right-hand side (docs/sampled.md).
     """
 
     inner: Supervisor

@@ -173,9 +173,19 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
     sampling = None
     if isinstance(supervisor, SampledSupervisor):
         sampling = sampling_plan(supervisor, spec, t0, t1, n_output, [system.modes[nm] for nm in spec.mode_names])
-        if engine != "scipy" and sampling.hold_control:
-            raise ConfigError("supervisor.hold_control", f"engine={engine!r} does not hold the control yet "
-                                                         "(docs/sampled.md): use engine='scipy'")
+        if sampling.hold_control:  # the plants a held control drives, probed at (t0, x0, u(t0, x0), d(t0))
+            for i in used:
+                name = spec.mode_names[i]
+                mode = system.modes[name]
+                if mode.control is None:
+                    continue  # nothing to hold: the mode runs its own rhs (docs/sampled.md)
+                u0 = np.asarray(_python_version(mode.control)(t0, x0a.copy()), dtype=float).reshape(-1)
+                try:
+                    dx = _python_version(mode.plant)(t0, x0a.copy(), u0, d0)
+                except Exception as exc:
+                    raise ConfigError(f"system.modes[{name!r}].plant",
+                                      f"raised {type(exc).__name__} at (t0, x0, u): {exc}") from exc
+                _probe(dx, f"system.modes[{name!r}].plant(t0, x0, u, d)", n)
 
     return Problem(
         system=system,

@@ -22,8 +22,8 @@ from .layout import (
     F_BADS, F_BADVAL, F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL,
     F_TLAST, I_BADQ, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS, I_SMP_FLIPS, I_SMP_N,
     I_STATUS, I_STEPS, NFO, NIO, NOF, NOI, OF_BLOW, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_RTOL, OF_SETTLE,
-    OF_DELAY, OF_PERIOD, OF_T0, OF_T1, OF_TAIL, OI_GEN, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS,
-    OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
+    OF_DELAY, OF_PERIOD, OF_T0, OF_T1, OF_TAIL, OI_GEN, OI_HOLD, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES,
+    OI_NEV, OI_NS, OI_NU, OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
     ST_USER_ERROR, UE_DWELL, new_outputs, work_size,
 )
 from .loop import KERNELS, batch_core
@@ -125,6 +125,9 @@ def _prepare_arrays(P: Problem) -> dict:
     opt_i[OI_SAMPLED] = 0 if SP is None else 1
     opt_f[OF_PERIOD] = math.nan if SP is None else SP.period
     opt_f[OF_DELAY] = math.nan if SP is None else SP.delay
+    hold = SP is not None and SP.hold_control  # (the held control lives in work: layout.hold_size)
+    opt_i[OI_HOLD] = 1 if hold else 0
+    opt_i[OI_NU] = int(P.n_control) if hold else 0
     smp = _NO_SAMPLING if SP is None else (
         np.array(SP.times, float),
         np.zeros(0) if SP.noise is None else np.array(SP.noise, float).reshape(-1),
@@ -132,7 +135,7 @@ def _prepare_arrays(P: Problem) -> dict:
     levels, entry, mode_index, has_ctrl, dwell = _spec_arrays(P)
     a = dict(tab=tab, opt_f=opt_f, opt_i=opt_i, atol=atol, levels=levels, entry=entry, mode_index=mode_index,
              has_ctrl=has_ctrl, dwell=dwell, bps=np.array(P.breakpoints, float), method_name=name, kind=kind, ns=ns,
-             n_ev=int(P.options.event_points), smp=smp, n_out=int(P.n_output))
+             n_ev=int(P.options.event_points), smp=smp, n_out=int(P.n_output), hold=hold, nu=int(opt_i[OI_NU]))
     # simulate_core's arguments before and after x0, in its order (run_core passes them on as they are)
     a["args_tab"] = tab + (opt_f, opt_i)
     a["args_prob"] = (atol, levels, entry, mode_index, has_ctrl, dwell, a["bps"])
@@ -240,7 +243,9 @@ def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, d
 def _length_field(P: Problem, fn: int, mname: str) -> str:
     """The user function a length code names, as the field of the system."""
     if fn == FN_RHS:
-        return f"system.modes[{mname!r}].rhs"
+        held = (P.sampling is not None and P.sampling.hold_control and mname in P.system.modes
+                and P.system.modes[mname].control is not None)  # a held control drives the plant (sysfn op 0, m < 0)
+        return f"system.modes[{mname!r}].{'plant' if held else 'rhs'}"
     if fn == FN_CONTROL:
         return f"system.modes[{mname!r}].control"
     if fn == FN_OUTPUT:

@@ -47,9 +47,15 @@ NIO_ALL = NIO + 16
 OF_T0, OF_T1, OF_RTOL, OF_MAX_STEP, OF_FIRST_STEP, OF_SETTLE, OF_TAIL, OF_BLOW, OF_ERR_EXP, OF_PERIOD, OF_DELAY = range(11)
 NOF = 11
 (OI_KIND, OI_NS, OI_ORDER_E, OI_MAX_SWITCHES, OI_MAX_STEPS, OI_NEV, OI_SUP_KIND, OI_KEEP_LOG,
- OI_RESTART, OI_LAZY, OI_GEN, OI_SAMPLED) = range(12)
-NOI = 12
+ OI_RESTART, OI_LAZY, OI_GEN, OI_SAMPLED, OI_HOLD, OI_NU) = range(14)
+NOI = 14
 # OI_SAMPLED: 1 for a sampled supervisor (docs/sampled.md; OF_PERIOD, OF_DELAY)
+# OI_HOLD: 1 when it holds the control (its held and pending control in ``work``: :func:`hold_size`);
+# OI_NU: the longest control of the system's modes (0 without a held control)
+# a held control in ``work`` (after the segment descriptor): ``hb`` = [mode, u...], the mode in effect and its
+# held control (what sysfn op 0 reads at the address -m, primitives.addr_of), then ``hp`` = the norm of the
+# held control, the norm of the pending one (a decision not yet in effect), then the pending control itself
+HP_NORM, HP_PEND_NORM, HP_PEND = range(3)
 # OI_GEN: 1 when the tableau arrays are exactly DOP853's (dop853.dop853_matches, checked in Python):
 # the generated kernels with literal coefficients run
 #: lazy dense output (DOP853): a step is screened on the Hermite part only within ``LZ_AGE`` steps of
@@ -68,7 +74,13 @@ def work_size(a: dict, n: int) -> int:
     S = A.shape[0]
     nF = 7 if a["kind"] == KIND_DOP853 else a["tab"][5].shape[1]
     n_ev = a["n_ev"]
-    return S * N + nF * N + 8 * N + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1) + SEG_SIZE + a["n_out"]
+    return (S * N + nF * N + 8 * N + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1) + SEG_SIZE + a["n_out"]
+            + sum(hold_size(n, a["nu"]) if a["hold"] else (0, 0)))
+
+
+def hold_size(n: int, nu: int) -> tuple[int, int]:
+    """The floats a held control adds to ``work``: ``hb`` (the mode and its held control) and ``hp`` (``HP_*``)."""
+    return 1 + nu, HP_PEND + nu
 
 
 def new_outputs(n: int):

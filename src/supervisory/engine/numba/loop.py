@@ -24,17 +24,18 @@ from .layout import (
     FS_DWELL_END, FS_H_PREV, FS_HI, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
     FS_T_RUN, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS, I_SMP_FLIPS, I_SMP_N, I_STATUS,
     I_STEPS, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS, IS_SMP_FLIPS, IS_SMP_K, IS_STEPS, IS_TAIL, LZ_AGE, LZ_SF, NFO,
-    NIO, OF_BLOW, OF_DELAY, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_PERIOD, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_KEEP_LOG,
-    OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS, OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND,
+    HP_NORM, HP_PEND, NIO, OF_BLOW, OF_DELAY, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_PERIOD, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL,
+    OI_HOLD, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS, OI_NU, OI_ORDER_E, OI_RESTART, OI_SAMPLED,
+    OI_SUP_KIND,
     RESTART_PREVIOUS, ST_BLOW_UP, ST_COMPLETED, ST_LOG_FULL, ST_NON_FINITE, ST_STEP_SIZE,
 )
 from .primitives import (
     EPS, FLAG_CLAMP, FLAG_TAIL, KIND_DOP853, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, SEG_CODE, SEG_SIZE, SEG_THI,
-    SEG_TLO, _jit, atomic_next, dense_consistent, eval_aug, first_crossing, hermite_rows, hysteresis_guards,
+    SEG_TLO, _jit, addr_of, atomic_next, dense_consistent, eval_aug, first_crossing, hermite_rows, hysteresis_guards,
     call_at, interval_of, peak_candidates, ptr, rt_int, specialised, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
-from .sampled import _smp_at, smp_instant, smp_next
+from .sampled import _smp_at, hold_u, smp_instant, smp_next
 
 
 @_jit
@@ -54,9 +55,9 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     fewer rows than ``te``: then only those).
 
     When the log is full the run stops between two segments with ``io[I_STATUS] =
-    ST_LOG_FULL`` and its state saved in ``fo`` / ``io``; the caller passes larger log
-    arrays (holding the entries so far) with ``io[I_RESUME] = 1`` and the run continues
-    exactly where it stopped (the same numbers as with a large enough log at once).
+    ST_LOG_FULL`` and its state saved in ``fo`` / ``io`` (a held control's in ``work``); the caller
+    passes larger log arrays (holding the entries so far), the same ``work`` and ``io[I_RESUME] = 1``
+    and the run continues exactly where it stopped (the same numbers as with a large enough log at once).
     """
     sysfn = sysj  # the jit entry address of the system function (primitives.sys_call)
     t0 = opt_f[OF_T0]
@@ -82,6 +83,10 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     sampled = opt_i[OI_SAMPLED] != 0
     period = opt_f[OF_PERIOD]
     delay = opt_f[OF_DELAY]
+    # ... that holds the control: x' = plant(t, x, u_held, d) in the modes with a control (sysfn op 0 with
+    # m < 0: the address of hb = [mode, u_held...])
+    hold = sampled and opt_i[OI_HOLD] != 0
+    nu = opt_i[OI_NU] if hold else 0
     n = x0.shape[0]
     N = n + 3
     S = A.shape[0]
@@ -121,6 +126,11 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     o += n_ev + 1
     seg = work[o:o + SEG_SIZE]  # the segment descriptor of eval_aug
     o += SEG_SIZE
+    hb = work[o:o + (1 + nu if hold else 0)]  # a held control: the mode in effect, then its held u (uh)
+    uh = hb[1:]
+    o += hb.shape[0]
+    hp = work[o:o + (HP_PEND + nu if hold else 0)]  # the held control's norm, the pending one and its norm (HP_*)
+    o += hp.shape[0]
     ybuf = work[o:o + work.shape[0] - o]  # the rest: a sampled supervisor's measured output
     svH1 = svH[1:]
     Xbf1 = Xbf[N:]
@@ -198,14 +208,22 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         _copy(z_run, z, N)
 
         if sampled:
-            if smp_t.shape[0] > 0 and smp_t[0] == t0 and delay == 0.0:
+            if hold:  # before the first effect: the power-up mode's output at (t0, x0) is held
+                status = hold_u(sysfn, mode_index[q], has_ctrl[mode_index[q]], t0, z, uh, rt_int(0), rt_int(HP_NORM),
+                                hp, fo, io)
+                peak_u = hp[HP_NORM]
+            if status == ST_COMPLETED and smp_t.shape[0] > 0 and smp_t[0] == t0 and delay == 0.0:
                 # the first sample at t0 decides the initial interval at once (no switch)
                 qn, status = smp_instant(sysfn, t0, z, ybuf, buf, smp_t, smp_noise, smp_quant, period, delay,
-                                         sup_kind, levels, entry, dwell, fo, io, rec_sm, rec_st, rec_q)
+                                         sup_kind, levels, entry, dwell, fo, io, rec_sm, rec_st, rec_q, hold,
+                                         mode_index, has_ctrl, uh, hp)
                 if qn >= 0:
                     q = qn
                 io[I_Q0] = q
-                peak_u = sys_call(sysfn, 2, mode_index[q], t0, ptr(z), ptr(buf)) if has_ctrl[mode_index[q]] else 0.0
+                if hold:
+                    peak_u = hp[HP_NORM]
+                else:
+                    peak_u = sys_call(sysfn, 2, mode_index[q], t0, ptr(z), ptr(buf)) if has_ctrl[mode_index[q]] else 0.0
         elif sup_kind == KIND_HYSTERESIS:
             lo, lo_t, hi, hi_t = hysteresis_guards(levels, entry, q)
         elif sup_kind == KIND_DWELL:
@@ -248,11 +266,14 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status = _smp_at(
                 sysfn, t, z, s_cur, q, ybuf, buf, smp_t, smp_noise, smp_quant, period, delay, sup_kind, levels, entry,
                 dwell, max_switches, nsw, last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io, rec_sm,
-                rec_st, rec_q)
+                rec_st, rec_q, hold, mode_index, has_ctrl, uh, hp)
+            if hold and hp[HP_NORM] > peak_u:  # the held control's peak: taken when it takes effect
+                peak_u = hp[HP_NORM]
             if status != ST_COMPLETED:
                 break
         m = mode_index[q]
-        hc = has_ctrl[m]
+        # |u| is followed along the steps unless it is held (constant on the segment, its peak taken above)
+        hc = has_ctrl[m] and not hold
         while ie < nte and te[ie] <= t:
             samp_t[ie] = te[ie]
             _copy(samp_x[ie], z, n)
@@ -277,6 +298,12 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             seg[SEG_THI] = np.nextafter(nb_, -math.inf)
         flags = (FLAG_TAIL if tail_on else 0) | (
             FLAG_CLAMP if (seg[SEG_TLO] > -math.inf or seg[SEG_THI] < math.inf) else 0)
+        # the mode the right-hand side is evaluated in: with a held control, minus the address of hb = [m, u]
+        # (sysfn op 0 drives m's plant with u there; every other call keeps m)
+        me = m
+        if hold and has_ctrl[m]:
+            hb[0] = m
+            me = -addr_of(hb)
         # --- a fresh solver on [t, nb_]; a mode that fails (NaN/Inf) inside a step is restarted from the
         # last finite state with max_step half the distance to the failure (at most 100 restarts per
         # segment), so that the failure time is located, as in the scipy engine
@@ -298,7 +325,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             if need:
                 need = False
                 lz_ncal = 0  # a fresh solver (a segment's start or a restart after a failure): recalibrate
-                ok = eval_aug(sysfn, m, flags, seg, ts, y, f)
+                ok = eval_aug(sysfn, me, flags, seg, ts, y, f)
                 n_rhs += 1
                 if ok:
                     if not math.isnan(first_step):
@@ -309,7 +336,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                         # restart_step="previous": the step-size proposal of the last accepted step
                         h_abs = min(h_prev, nb_ - ts, ms)
                     else:
-                        h_abs, ok = select_initial_step(sysfn, m, flags, seg, ts, y, nb_, ms, f, order_e, rtol,
+                        h_abs, ok = select_initial_step(sysfn, me, flags, seg, ts, y, nb_, ms, f, order_e, rtol,
                                                            atol, wrk, work2)
                         n_rhs += 1
                         if not ok:
@@ -325,7 +352,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                         break
                     need = True
                     continue
-            code, t_new, h_abs, h, nev = step_impl(sysfn, m, flags, seg, kind, ts, y, f, h_abs, nb_, ms, rtol,
+            code, t_new, h_abs, h, nev = step_impl(sysfn, me, flags, seg, kind, ts, y, f, h_abs, nb_, ms, rtol,
                                                      atol, error_exponent, A, C, B, E0, E1, ns, K, y_new, wrk)
             n_rhs += nev
             if code == STEP_NON_FINITE and seg[SEG_CODE] != 0.0:
@@ -384,7 +411,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 h_prev = h_abs
                 sv[n_ev] = svH[n_ev]  # (the full dense output's value too: both are y_old + (y_new - y_old))
             else:
-                ok, t_stage = dense_prepare(sysfn, m, flags, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk)
+                ok, t_stage = dense_prepare(sysfn, me, flags, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk)
                 if kind == KIND_DOP853:
                     n_rhs += S - ns - 1
                 if not ok and seg[SEG_CODE] != 0.0:
@@ -597,7 +624,9 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status = _smp_at(
             sysfn, t, z, s_cur, q, ybuf, buf, smp_t, smp_noise, smp_quant, period, delay, sup_kind, levels, entry,
             dwell, max_switches, nsw, last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io, rec_sm,
-            rec_st, rec_q)
+            rec_st, rec_q, hold, mode_index, has_ctrl, uh, hp)
+        if hold and hp[HP_NORM] > peak_u:
+            peak_u = hp[HP_NORM]
     if status != ST_COMPLETED:
         t = t_run
         _copy(z, z_run, N)

@@ -7,7 +7,13 @@
   ``op = 0`` writes ``dx`` of mode ``m`` into ``out[:n]`` and ``|y|²``, ``|u|²`` into
   ``out[n]``, ``out[n + 1]``; ``op = 1`` returns ``|y(z[:n])|``; ``op = 2`` returns ``|u|`` of
   mode ``m``; ``op = 3`` returns the dwell time ``T_m(t)`` (``t`` carries ``s``); ``op = 4``
-  writes the output into ``out`` and returns its norm.  Because the kernels only see this
+  writes the output into ``out`` and returns its norm; ``op = 5`` / ``6``: ``|y|`` / the largest ``|u|`` at
+  several states; ``op = 8``: the norm of the output-sized vector at ``z``.  Only in the ``sysfn`` of a run
+  that holds the control (docs/sampled.md): op 0 with ``m < 0`` drives the plant with a held control,
+  ``-m`` the address (:func:`addr_of`) of ``[mode, u...]`` (a negative ``m`` is no mode index, so the
+  evaluators pass it through unchanged), and ``op = 9`` writes the control of mode ``m`` at
+  ``(t, z[:n])`` into ``out`` and returns its norm (a negative length code when its length changed).
+  Because the kernels only see this
   signature they compile once and are cached on disk (``cache=True``); only the small
   user-side ``sysfn`` (:mod:`.sysfn`) compiles in a new process.
 * :func:`cached_jit` and :data:`ENGINE_STAMP`: every cached engine function is stamped with a
@@ -272,6 +278,33 @@ def ptr_at(typingctx, arr, k):
     return sig, codegen
 
 
+@intrinsic
+def addr_of(typingctx, arr):
+    """The data address of ``arr`` as an ``int64`` (a held control's ``[mode, u...]`` passed as ``sysfn``'s ``m``)."""
+    if not isinstance(arr, types.Array):
+        return None
+    sig = types.int64(arr)
+
+    def codegen(context, builder, sig, args):
+        data = context.make_array(sig.args[0])(context, builder, args[0]).data
+        return builder.ptrtoint(data, context.get_value_type(types.int64))
+
+    return sig, codegen
+
+
+@intrinsic
+def at_addr(typingctx, addr):
+    """The ``float64`` pointer at the address ``addr`` (:func:`addr_of`; used by the generated ``sysfn``)."""
+    if not isinstance(addr, types.Integer):
+        return None
+    sig = types.CPointer(types.float64)(addr)
+
+    def codegen(context, builder, sig, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return sig, codegen
+
+
 @_jit
 def rms_norm(v):
     """RMS norm ``|v|_2 / sqrt(len(v))``."""
@@ -290,7 +323,8 @@ def eval_aug(sysfn, m, tail, seg, t, z, out):
     ulp inside a declared breakpoint that bounds the segment, ``∓inf`` on an open side).  ``seg``
     holds those bounds (see :data:`SEG_SIZE`); a non-zero return of
     the system function (a result of the wrong length, :func:`length_code`) is kept in
-    ``seg[SEG_CODE]`` and the evaluation fails.
+    ``seg[SEG_CODE]`` and the evaluation fails.  ``m < 0``: a held control (docs/sampled.md, the
+    ``sysfn`` op 0 of a run that holds it).
     """
     n = z.shape[0] - 3
     tt = t

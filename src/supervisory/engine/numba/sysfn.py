@@ -26,7 +26,8 @@ from ..notice import compiling
 from ..problem import Problem
 from .rewrite import allocation_notice, tuple_returns
 from .primitives import (
-    ENGINE_STAMP, FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, KIND_DWELL, SYSFN_SIG, function_copy, raised_code, stamped,
+    ENGINE_STAMP, FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, KIND_DWELL, SYSFN_SIG, at_addr, function_copy, raised_code,
+    stamped,
 )
 
 COMPILE_STATS: dict[str, float] = {}
@@ -221,7 +222,7 @@ def _as_floats(var, vk, w, indent):
         w(f"{indent}{var} = ({items}{',' if vk[1] == 1 else ''})")
 
 
-def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False):
+def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold=False):
     """The source of the system function ``sysfn(op, m, t, zp, outp)`` (ops in the comments below).
 
     ``lengths``: what the probe at ``(t0, x0)`` found (``"OUT"``, ``"DIST"``, ``"CTRL_<i>"``).  A result
@@ -229,7 +230,10 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False):
     op 0 then fills its output with NaN and returns :func:`supervisory.engine.length_code`, the
     other ops return NaN, so that a result of another length can never be read or written out of bounds.
     ``guarded``: every user call is wrapped in ``try/except`` (the variant a run falls back to when a user
-    function raised: ~3 % slower, so not the default).
+    function raised: ~3 % slower, so not the default).  ``hold``: a sampled supervisor holds the control
+    (docs/sampled.md): op 0 with ``m < 0`` (the plants ``PLANT_<i>`` of the modes with a control, driven by
+    the control held at the address ``-m``) and op 9 (the control at a sample); only then, so the source,
+    the compile and the cache of every other run are the same as without them.
     """
     L = []
     w = L.append
@@ -270,8 +274,29 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False):
     call("d", "DIST(t)", FN_DISTURBANCE, "        ", True)
     check("d", "DIST", FN_DISTURBANCE, "        ", True)
     w("        uu = 0.0")
-    for j, i in enumerate(used):
-        w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
+    own = [i for i in used if f"RHS_{i}" in kinds]  # (with a held control, only the modes without one)
+    held = [i for i in used if ctrl_of[i]] if hold else []
+    nu = max((lengths[f"CTRL_{i}"] for i in held), default=0)
+    if held:
+        # a held control (docs/sampled.md): -m is the address of [mode, u...] (primitives.addr_of); the plant of
+        # that mode driven by u, and |u|^2 the held control's
+        w("        if m < 0:")
+        w(f"            hb = carray(AT_ADDR(-m), ({1 + nu},))")
+        w("            mh = int(hb[0])")
+        for j, i in enumerate(held):
+            mu = lengths[f"CTRL_{i}"]
+            w(f"            {'if' if j == 0 else 'elif'} mh == {i}:")
+            w(f"                u = hb[1:{1 + mu}]")
+            call("dx", f"PLANT_{i}(t, x, u, d)", FN_RHS, "                ", True)
+            check("dx", f"PLANT_{i}", FN_RHS, "                ", True)
+            for k in range(n):
+                w(f"                out[{k}] = dx[{k}]")
+            _sumsq("u", ("tuple", mu), "uu", w, "                ")
+        w("            else:")
+        w(f"                for k in range({n}):")
+        w("                    out[k] = math.nan")
+    for j, i in enumerate(own):
+        w(f"        {'if' if j == 0 and not held else 'elif'} m == {i}:")
         call("dx", f"RHS_{i}(t, x, d)", FN_RHS, "            ", True)
         check("dx", f"RHS_{i}", FN_RHS, "            ", True)
         for k in range(n):
@@ -281,7 +306,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False):
             check("u", f"CTRL_{i}", FN_CONTROL, "            ", True)
             _sumsq("u", kinds[f"CTRL_{i}"], "uu", w, "            ")
     w("        else:")
-    w("            for k in range(%d):" % n)
+    w(f"            for k in range({n}):")
     w("                out[k] = math.nan")
     call("y", "OUT(x)", FN_OUTPUT, "        ", True)
     check("y", "OUT", FN_OUTPUT, "        ", True)
@@ -357,6 +382,29 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False):
     # op 8: the norm of the output-sized vector at zp (a sampled supervisor's measurement, docs/sampled.md)
     w("    elif op == 8:")
     w(f"        return NORM(carray(zp, ({lengths['OUT']},)))")
+    if held:
+        # op 9: the control of mode m at (t, x) into outp[:len(u)] (a sampled supervisor holds it), returns |u|;
+        # a result of another length, or an exception (guarded), returns the control's length code (< 0)
+        w("    elif op == 9:")
+        for j, i in enumerate(held):
+            mu = lengths[f"CTRL_{i}"]
+            w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
+            if guarded:
+                w("            try:")
+                w(f"                u = CTRL_{i}(t, x)")
+                w("            except Exception:")
+                w(f"                return {raised_code(FN_CONTROL)!r}")
+            else:
+                w(f"            u = CTRL_{i}(t, x)")
+            if kinds[f"CTRL_{i}"][0] == "array":
+                w(f"            if u.shape[0] != {mu}:")
+                w(f"                return -(1.0 + {FN_CONTROL} + 4.0 * u.shape[0])")
+            _as_floats("u", kinds[f"CTRL_{i}"], w, "            ")
+            w(f"            o9 = carray(outp, ({mu},))")
+            for k in range(mu):
+                w(f"            o9[{k}] = u[{k}]")
+            w("            return NORM(u)")
+        w("        return 0.0")
     w("    else:")
     if has_dwell:
         call("T", "float(DWELL(m, t))", 0, "        ", False)
@@ -432,7 +480,7 @@ def _sysfn_file(src, fns, kinds, stamp):
 
 
 _KIND_FIELDS = {"OUT": "system.output", "DIST": "system.disturbance", "RHS_": "system.modes[..].rhs",
-                "CTRL": "system.modes[..].control"}
+                "CTRL": "system.modes[..].control", "PLAN": "system.modes[..].plant"}
 
 
 def compile_system(P: Problem, guarded: bool = False):
@@ -448,12 +496,17 @@ def compile_system(P: Problem, guarded: bool = False):
     used = sorted(set(int(i) for i in spec.mode_index))
     dist = system.disturbance if system.disturbance is not None else _no_disturbance
     dwell_fn = spec.dwell_fn if spec.kind == KIND_DWELL else None
+    # a held control (docs/sampled.md) drives the plant of each mode with a control, whose rhs is then not
+    # compiled at all (closed_loop's rhs calls two Python functions); the plants are compiled only then
+    hold = P.sampling is not None and P.sampling.hold_control
     fns = [system.output, dist, dwell_fn]
     for i in used:
         md = system.modes[names[i]]
-        fns += [md.rhs, md.control]
+        fns += [None if (hold and md.control is not None) else md.rhs, md.control]
+    if hold:
+        fns += [system.modes[names[i]].plant for i in used if system.modes[names[i]].control is not None]
     key = (P.system.n_state, tuple(used), tuple(id(f) for f in fns), P.n_output, P.n_disturbance,
-           tuple(P.control_lengths), bool(guarded))
+           tuple(P.control_lengths), bool(guarded), hold)
     with _SYS_LOCK:
         hit = _SYS_CACHE.get(key)
         # reused only while the values numba froze into it (globals, closure cells, defaults) are unchanged
@@ -462,38 +515,49 @@ def compile_system(P: Problem, guarded: bool = False):
         frozen_now = frozen.snapshot(fns)
         t_start = time.perf_counter()
         with compiling("the system's functions for numba", "once per system"):
-            sysfn = _build(P, system, names, used, dist, dwell_fn, fns, guarded)
+            sysfn = _build(P, system, names, used, dist, dwell_fn, fns, guarded, hold)
         COMPILE_STATS["system"] = time.perf_counter() - t_start
         _SYS_CACHE[key] = (sysfn, fns, frozen_now)
         return sysfn
 
 
-def _compile_modes(g, system, names, used, dist, n, fast_dist):
-    """Every used mode's right-hand side and control, for the disturbance's result type.
+def _compile_modes(g, system, names, used, dist, n, fast_dist, hold=False):
+    """Every used mode's right-hand side and control (and, ``hold``, its plant), for the disturbance's result type.
 
     ``fast_dist``: the disturbance already compiled as returning a tuple (:func:`_as_tuples`), or
-    ``None``: the disturbance as written.
+    ``None``: the disturbance as written.  ``hold``: a sampled supervisor holds the control; the plant
+    ``plant(t, x, u, d)`` of each mode with a control is compiled too, ``u`` a float array.
     """
     g["DIST"], d_type = fast_dist or _compile_user(dist, (_F8,), "system.disturbance", rewrite=False)
     ctrl_of, rhs_kinds, ctrl_kinds = {}, {}, {}
     for i in used:
         md = system.modes[names[i]]
-        g[f"RHS_{i}"], rt = _compile_user(md.rhs, (_F8, _A1C, d_type), f"system.modes[{names[i]!r}].rhs")
-        vk = _vector_kind(rt)
-        rhs_kinds[i] = vk
-        if vk[0] == "tuple" and vk[1] != n:
-            raise ConfigError(f"system.modes[{names[i]!r}].rhs", f"returns {vk[1]} values, the state has {n}")
         ctrl_of[i] = md.control is not None
+        if not (hold and ctrl_of[i]):  # (a held control drives the plant instead)
+            g[f"RHS_{i}"], rt = _compile_user(md.rhs, (_F8, _A1C, d_type), f"system.modes[{names[i]!r}].rhs")
+            vk = _vector_kind(rt)
+            rhs_kinds[i] = vk
+            if vk[0] == "tuple" and vk[1] != n:
+                raise ConfigError(f"system.modes[{names[i]!r}].rhs", f"returns {vk[1]} values, the state has {n}")
         if md.control is not None:
             g[f"CTRL_{i}"], rt = _compile_user(md.control, (_F8, _A1C), f"system.modes[{names[i]!r}].control")
             ctrl_kinds[f"CTRL_{i}"] = _vector_kind(rt)
+            if hold:
+                field = f"system.modes[{names[i]!r}].plant"
+                g[f"PLANT_{i}"], rt = _compile_user(md.plant, (_F8, _A1C, _A1C, d_type), field)
+                vk = _vector_kind(rt)
+                if vk[0] == "tuple" and vk[1] != n:
+                    raise ConfigError(field, f"returns {vk[1]} values, the state has {n}")
+                ctrl_kinds[f"PLANT_{i}"] = vk
     return d_type, (ctrl_of, rhs_kinds, ctrl_kinds)
 
 
-def _build(P, system, names, used, dist, dwell_fn, fns, guarded):
+def _build(P, system, names, used, dist, dwell_fn, fns, guarded, hold=False):
     """Compile the user's functions and the generated ``sysfn`` of ``P``'s system (:func:`compile_system`)."""
     n = system.n_state
     g: dict[str, Any] = {"math": math, "np": np, "carray": nb.carray}
+    if hold:
+        g["AT_ADDR"] = at_addr
     kinds: dict[str, Any] = {}
     g["OUT"], rt = _compile_user(system.output, (_A1C,), "system.output")
     kinds["OUT"] = _vector_kind(rt)
@@ -502,25 +566,26 @@ def _build(P, system, names, used, dist, dwell_fn, fns, guarded):
     # compile (it may compute with d as an array, e.g. ``-x + d``): then the disturbance as written
     fast_dist = None if dist is _no_disturbance else _as_tuples(dist, (_F8,))
     try:
-        d_type, rhs = _compile_modes(g, system, names, used, dist, n, fast_dist)
+        d_type, rhs = _compile_modes(g, system, names, used, dist, n, fast_dist, hold)
     except ConfigError:
         if fast_dist is None:
             raise
-        d_type, rhs = _compile_modes(g, system, names, used, dist, n, None)
+        d_type, rhs = _compile_modes(g, system, names, used, dist, n, None, hold)
     kinds["DIST"] = _vector_kind(d_type) or ("array", None)
     ctrl_of, rhs_kinds, ctrl_kinds = rhs
     kinds.update(ctrl_kinds)
     if dwell_fn is not None:
         g["DWELL"], _ = _compile_user(dwell_fn, (types.int64, _F8), "supervisor.dwell", want_array=False)
-    for i in used:
+    for i in rhs_kinds:
         kinds[f"RHS_{i}"] = rhs_kinds[i]
     lengths = {"OUT": P.n_output, "DIST": P.n_disturbance, **{f"RHS_{i}": n for i in used},
-               **{f"CTRL_{i}": int(P.control_lengths[i]) for i in used if ctrl_of[i]}}
+               **{f"CTRL_{i}": int(P.control_lengths[i]) for i in used if ctrl_of[i]},
+               **({f"PLANT_{i}": n for i in used if ctrl_of[i]} if hold else {})}
     for fname_, vk in kinds.items():
         if vk[0] == "tuple" and fname_ in lengths and vk[1] != lengths[fname_]:
             raise ConfigError(_KIND_FIELDS.get(fname_[:4], "system"), f"returns {vk[1]} values in numba, "
                               f"{lengths[fname_]} in Python at (t0, x0)")
-    src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds, lengths, guarded)
+    src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds, lengths, guarded, hold)
     fname = _sysfn_file(src, fns, kinds, ENGINE_STAMP)
     cache = fname is not None
     if fname is None:
