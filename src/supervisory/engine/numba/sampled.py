@@ -4,9 +4,10 @@
 effect of a delayed decision): first the pending effect, then the sample (measure ``ŝ_k``, decide
 with the rules of ``engine/logic.py``, record).  Its state lives in ``fo`` / ``io``
 (``FS_SMP_*``, ``IS_SMP_*``), so a run stopped by a full log resumes with it.  A held control
-(``hold_control``) lives in ``work``, which the caller passes again on a resume: the held ``u``
-after the segment descriptor (``uh``, what :func:`.primitives.eval_aug` drives the plant with) and
-the pending ``u`` of a delayed decision with both norms (``hp``, ``HP_*``).
+(``hold_control``) lives in ``work``, which the caller passes again on a resume: ``hb = [mode, u...]``
+after the segment descriptor (the held ``u`` is ``uh = hb[1:]``; the loop passes the address of ``hb``
+to the right-hand side, where ``sysfn`` op 0 drives the mode's plant with it) and the pending ``u`` of a
+delayed decision with both norms (``hp``, ``HP_*``).
 """
 
 from __future__ import annotations
