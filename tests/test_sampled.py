@@ -187,13 +187,13 @@ def test_sample_at_the_horizon_end_and_the_window_start(engine):
     assert r.metrics["J_a"] == pytest.approx((math.exp(-1.0) - math.exp(-2.0)) / 2.0 / 0.5, rel=1e-9)
 
 
-def test_held_control_is_a_zero_order_hold():
+def test_held_control_is_a_zero_order_hold(engine):
     # x' = u, u = -k x sampled and held: x_{j+1} = (1 - k h) x_j exactly; J_u = sum u_j^2 h / T
     k, h, T = 2.0, 0.1, 1.0
     mode = sv.closed_loop(lambda t, x, u, d: (u[0],), lambda t, x: (-k * x[0],))
     system = sv.SwitchedSystem(modes={"only": mode}, output=lambda x: (x[0],), n_state=1)
     sup = SampledSupervisor(sv.FixedMode("only"), h, hold_control=True)
-    r = sv.simulate(system, sup, [1.0], (0.0, T), t_eval=np.arange(11) * h, **TOL)
+    r = sv.simulate(system, sup, [1.0], (0.0, T), t_eval=np.arange(11) * h, engine=engine, **TOL)
     xs = (1.0 - k * h) ** np.arange(11)
     np.testing.assert_allclose(r.x[:, 0], xs, rtol=1e-12)
     u = -k * xs[:10]
@@ -246,9 +246,14 @@ def test_bad_inner_and_shapes_known_only_at_the_run():
     with pytest.raises(ConfigError) as e:
         sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, quantization=[0.1, 0.2]), [1.0], (0.0, 2.0))
     assert e.value.field == "supervisor.quantization"
-    with pytest.raises(ConfigError) as e:  # Mode without a plant: nothing to hold
-        sv.simulate(_decay(), SampledSupervisor(_hyst(), 0.1, hold_control=True), [1.0], (0.0, 2.0))
-    assert e.value.field == "supervisor.hold_control"
+    # a mode with a control but no plant: its control cannot drive anything (a mode without a control holds
+    # nothing and runs its own rhs: tests/test_sampled_hold.py)
+    no_plant = sv.SwitchedSystem(modes={"lo": sv.Mode(lambda t, x, d: (-x[0],), lambda t, x: (-x[0],)),
+                                        "hi": sv.Mode(lambda t, x, d: (-x[0],))}, output=lambda x: (x[0],), n_state=1)
+    for eng in ("scipy", "numba"):
+        with pytest.raises(ConfigError) as e:
+            sv.simulate(no_plant, SampledSupervisor(_hyst(), 0.1, hold_control=True), [1.0], (0.0, 2.0), engine=eng)
+        assert e.value.field == "supervisor.hold_control" and "'lo'" in str(e.value)
     for tiny in (1e-9, 5e-324):  # too many samples; a subnormal period (the count overflows to inf)
         with pytest.raises(ConfigError) as e:
             sv.simulate(_decay(), SampledSupervisor(_hyst(), tiny), [1.0], (0.0, 100.0))
@@ -347,7 +352,7 @@ def test_scenario_sampled_keys_bad_input(edit, key):
     assert e.value.field == key or e.value.field.startswith(key + ".")  # (a union names its member)
 
 
-def test_held_control_of_a_linear_family_is_the_exact_zoh_discretization():
+def test_held_control_of_a_linear_family_is_the_exact_zoh_discretization(engine):
     import scipy.linalg as sla
 
     A = np.array([[0.0, 1.0], [0.0, -2.0]])
@@ -360,7 +365,7 @@ def test_held_control_of_a_linear_family_is_the_exact_zoh_discretization():
     Ad, Bd = Md[:2, :2], Md[:2, 2:]
     part = sv.Partition(levels=[0.0, 1.0], modes=["aggressive", "gentle"], entry=[0.9])
     sup = SampledSupervisor(sv.HysteresisSupervisor(part), h, hold_control=True)
-    r = sv.simulate(fam, sup, [5.0, 0.0], (0.0, 2.0), t_eval=np.arange(201) * h, **TOL)
+    r = sv.simulate(fam, sup, [5.0, 0.0], (0.0, 2.0), t_eval=np.arange(201) * h, engine=engine, **TOL)
     x, q, xs, sw = np.array([5.0, 0.0]), "gentle", [], []
     for k in range(201):
         xs.append(x)
