@@ -191,7 +191,8 @@ def test_run_members_are_the_direct_runs_with_seed_plus_k():
 
 
 def test_lorenz_cells_are_medians_over_direct_runs_and_their_ratio():
-    settings = (RB.Setting(1e-2), RB.Setting(1e-2, noise=1e-2), RB.Setting(1e-3, delay_periods=1))
+    settings = (RB.Setting(1e-2), RB.Setting(1e-2, noise=1e-2), RB.Setting(1e-3, delay_periods=1),
+                RB.Setting(1e-2, hold=True))
     calls = []
     rep = RB.lorenz_robustness(settings, tables=(T2,), ics=("ic7",), ensemble=3, seed=2, t_final=3.0,
                                runs_done=lambda d, t: calls.append((d, t)))
@@ -203,19 +204,22 @@ def test_lorenz_cells_are_medians_over_direct_runs_and_their_ratio():
         assert rep.continuous[(T2, "ic7")][fn] == np.median([c[fn] for c in cont])
     for s in settings:
         runs = [_direct(system, sv.SampledSupervisor(inner, s.period, delay=s.delay, noise=s.noise or None,
-                                                     seed=2 + k), X[k], 3.0).metrics for k in range(3)]
+                                                     seed=2 + k, hold_control=s.hold), X[k], 3.0).metrics
+                for k in range(3)]
         c = rep.cell(s, T2, "ic7")
         for fn in ("J_e", "J_a", "J_u"):
             med = float(np.median([r[fn] for r in runs]))
             assert c.median[fn] == med
             assert c.ratio[fn] == med / rep.continuous[(T2, "ic7")][fn]
         assert c.median["noise_flips"] == np.median([r["noise_flips"] for r in runs])
-    assert calls[-1] == (3 * 4, 3 * 4) and [d for d, _ in calls] == list(range(1, 13))
+    assert calls[-1] == (3 * 5, 3 * 5) and [d for d, _ in calls] == list(range(1, 16))
+    held = rep.cell(settings[3], T2, "ic7")
+    assert held.median["J_u"] != rep.cell(settings[0], T2, "ic7").median["J_u"]  # the hold does act
     for key, p in rep.largest.items():
         ok = [c.within(rep.tolerance) for c in rep.cells if c.setting.factors() == key]
         assert (p is None) == (not ok[0])
     data = json.loads(json.dumps(rep.to_json(), allow_nan=False))
-    assert len(data["cells"]) == 3 and data["settings"]["design"] == "custom"
+    assert len(data["cells"]) == 4 and data["settings"]["design"] == "custom"
 
 
 def test_chatter_excess_is_the_median_paired_difference():

@@ -28,6 +28,13 @@ def _r(v: float) -> str:
     return f"{v:.3f}"
 
 
+def _count(v: float) -> str:
+    """A median count: an integer as one, a half (even ensembles) as ``12.5``."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return num(v)
+    return f"{int(v)}" if float(v).is_integer() else f"{v:g}"
+
+
 def _period(p: float | None) -> str:
     return "none in the grid" if p is None else f"{p:g} s"
 
@@ -42,13 +49,13 @@ def lorenz_sections(rep) -> list[tuple[str, list[str], list[list[str]], list[lis
                [f"switches {ic}" for ic in ics] + [f"noise flips {ic}" for ic in ics]
         rows = [["continuous", "medians (not ratios)"] + [num(rep.continuous[(table, ic)][fn]) for fn in _FN
                                                           for ic in ics]
-                + [num(rep.continuous[(table, ic)]["n_switches"]) for ic in ics] + ["0" for _ in ics]]
+                + [_count(rep.continuous[(table, ic)]["n_switches"]) for ic in ics] + ["0" for _ in ics]]
         flags = [[False] * len(head)]
         for s in rep.settings:
             cells = {c.ic: c for c in rep.cells if c.table == table and c.setting == s}
             row = [f"{s.period:g}", s.factor_label()] + [_r(cells[ic].ratio[fn]) for fn in _FN for ic in ics] + \
-                  [f"{num(cells[ic].median['n_switches'])} (×{_r(cells[ic].ratio['n_switches'])})" for ic in ics] + \
-                  [num(cells[ic].median["noise_flips"]) for ic in ics]
+                  [f"{_count(cells[ic].median['n_switches'])} (×{_r(cells[ic].ratio['n_switches'])})" for ic in ics] + \
+                  [_count(cells[ic].median["noise_flips"]) for ic in ics]
             fl = [False, False] + [abs(cells[ic].ratio[fn] - 1.0) > tol or cells[ic].incomplete > 0
                                    for fn in _FN for ic in ics] + [False] * (2 * len(ics))
             rows.append(row)
@@ -89,13 +96,13 @@ def _sig(v) -> str:
 def pendulum_sections(rep):
     head = ["observer", "h [s]", "noise σ", "held", "peak |e|", "settle [s]", "switches", "noise flips",
             "peak ratio", "settle ratio", "runs"]
-    rows = [[o, "continuous", "—", "—", num(m["peak_e"]), num(m["settle_time"]), num(m["n_switches"]), "0", "1",
+    rows = [[o, "continuous", "—", "—", num(m["peak_e"]), num(m["settle_time"]), _count(m["n_switches"]), "0", "1",
              "1", "1"] for o, m in rep.continuous.items()]
     flags = [[False] * len(head) for _ in rows]
     for c in rep.cells:
         s = c.setting
         rows.append([c.observer, f"{s.period:g}", f"{s.noise:g}", "yes" if s.hold else "no", num(c.median["peak_e"]),
-                     num(c.median["settle_time"]), num(c.median["n_switches"]), num(c.median["noise_flips"]),
+                     num(c.median["settle_time"]), _count(c.median["n_switches"]), _count(c.median["noise_flips"]),
                      _r(c.ratio["peak_e"]), _r(c.ratio["settle_time"]), str(c.n)])
         flags.append([False] * 8 + [abs(c.ratio[f] - 1.0) > rep.tolerance for f in ("peak_e", "settle_time")]
                      + [False])
