@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -160,6 +161,35 @@ _entry_lock = threading.Lock()
 _entries: dict[str, Any] = {}
 
 
+#: LLVM's optimisation level for the kernels' module passes (numba's default is 3).  Level 2 compiles the
+#: kernel ~2 s faster on the 2-core machine; the warm run time and the results (to the last bit,
+#: tools/digests.py) are the same (BENCHMARKS.md, docs/engines.md "Compile time").
+KERNEL_OPT = 2
+
+
+@contextlib.contextmanager
+def kernel_opt_level():
+    """numba's ``config.OPT`` at :data:`KERNEL_OPT` while the engine's kernels compile (restored after).
+
+    numba reads the level each time it optimises a finished module, under its compiler lock, so only
+    the modules finished here (the kernel and its helpers) get it; a level the user chose with
+    ``NUMBA_OPT`` is kept.
+    """
+    import os
+
+    from numba.core import config
+
+    if "NUMBA_OPT" in os.environ:
+        yield
+        return
+    old = config.OPT
+    config.OPT = type(old)(KERNEL_OPT)
+    try:
+        yield
+    finally:
+        config.OPT = old
+
+
 def _entry(name, gen=True):
     """The cached, explicitly typed entry points (``"core"``: ``simulate_core``, ``"batch"``: ``batch_core``).
 
@@ -177,7 +207,7 @@ def _entry(name, gen=True):
                 fn, sig = (KERNELS[bool(gen)], CORE_SIG) if name == "core" else (batch_core, BATCH_SIG)
                 with compiling(f"the numba engine's {'batch ' if name == 'batch' else ''}kernel",
                                "first run on this machine: ~1 s on 2 cores" if name == "batch" else
-                               "first run on this machine: ~20-30 s on 2 cores"):
+                               "first run on this machine: ~20 s on 2 cores"), kernel_opt_level():
                     fn.compile(sig)
                 fn.disable_compile()
                 e = fn
