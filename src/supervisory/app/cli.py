@@ -81,16 +81,21 @@ def _engine(value: str) -> str:
     return _choice(value, ("numba", "scipy"), "--engine")
 
 
-def _ratios(text: str | None) -> tuple[float, ...] | None:
+def _numbers(text: str | None, option: str, empty: str = "needs at least one number") -> tuple[float, ...] | None:
+    """A comma- (or semicolon-) separated list of numbers, or ``None`` when the option was not given."""
     if text is None:
         return None
     try:
         vals = tuple(float(v) for v in text.replace(";", ",").split(",") if v.strip())
     except ValueError:
-        raise _UserError(f"--ratios: expected comma-separated numbers, got {text!r}") from None
+        raise _UserError(f"{option}: expected comma-separated numbers, got {text!r}") from None
     if not vals:
-        raise _UserError("--ratios: needs at least one entry ratio")
+        raise _UserError(f"{option}: {empty}")
     return vals
+
+
+def _ratios(text: str | None) -> tuple[float, ...] | None:
+    return _numbers(text, "--ratios", "needs at least one entry ratio")
 
 
 def _writable_dir(path: Path, option: str) -> None:
@@ -186,18 +191,6 @@ def reproduce(
     render.reproduction(rep, fmt, console, written)
     if written and fmt in ("table", "markdown"):
         console.print(f"Figures written under {out_dir}: " + ", ".join(p.name for p in written), markup=False)
-
-
-def _numbers(text: str | None, option: str) -> tuple[float, ...] | None:
-    if text is None:
-        return None
-    try:
-        vals = tuple(float(v) for v in text.replace(";", ",").split(",") if v.strip())
-    except ValueError:
-        raise _UserError(f"{option}: expected comma-separated numbers, got {text!r}") from None
-    if not vals:
-        raise _UserError(f"{option}: needs at least one number")
-    return vals
 
 
 @app.command()

@@ -5,7 +5,8 @@
 controllers, functionals, initial conditions) and which rows can only be compared in
 magnitude (:data:`CHAOTIC`) or are sensitive to perturbations (:data:`SWITCHING`);
 :func:`relative_deviation` and :func:`within_paper` are the comparison rule, and a
-:class:`Cell` is one compared cell of a table.  :mod:`supervisory.paper.reproduce` runs the
+:class:`Cell` is one compared cell of a table; :func:`check_names` checks a caller's table, controller or
+initial-condition names against them.  :mod:`supervisory.paper.reproduce` runs the
 simulations and fills the cells.
 """
 
@@ -16,7 +17,10 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any, Mapping
 
+from ..errors import ConfigError
+
 __all__ = [
+    "check_names",
     "TABLES",
     "CONTROLLERS",
     "FUNCTIONALS",
@@ -38,6 +42,13 @@ ICS = ("ic7", "ic8")
 CHAOTIC = frozenset({"no_control"})
 #: Rows whose event times sit on thresholds: small perturbations move switches (sensitive cells).
 SWITCHING = frozenset({"supervisory"})
+
+def check_names(values, allowed, field: str, what: str) -> None:
+    """``ConfigError`` naming ``field[i]`` for the first of ``values`` that is not in ``allowed``."""
+    for i, v in enumerate(values):
+        if v not in allowed:
+            raise ConfigError(f"{field}[{i}]", f"unknown {what} {v!r}; choose from {list(allowed)}")
+
 
 # ----------------------------------------------------------------------------- the comparison
 

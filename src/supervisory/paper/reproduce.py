@@ -24,7 +24,8 @@ from ..core.reprs import Summarized
 from ..core.result import SimulationResult
 from ..core.system import SwitchedSystem
 from ..io.formats import json_safe
-from .reference import CHAOTIC, CONTROLLERS, FUNCTIONALS, ICS, SWITCHING, TABLES, Cell, load_paper_tables, \
+from .reference import CHAOTIC, CONTROLLERS, FUNCTIONALS, ICS, SWITCHING, TABLES, Cell, check_names, \
+    load_paper_tables, \
     relative_deviation
 
 __all__ = [
@@ -341,12 +342,8 @@ def reproduce_lorenz(
     n_samples = _check_samples(n_samples)
     ensemble = int_at_least(ensemble, "ensemble", 0)
     ensemble_engine = check_engine(ensemble_engine)
-    for i, c in enumerate(controllers):
-        if c not in CONTROLLERS:
-            raise ConfigError(f"controllers[{i}]", f"unknown controller {c!r}; choose from {list(CONTROLLERS)}")
-    for i, t in enumerate(tables):
-        if t not in TABLES:
-            raise ConfigError(f"tables[{i}]", f"unknown table {t!r}; choose from {list(TABLES)}")
+    check_names(controllers, CONTROLLERS, "controllers", "controller")
+    check_names(tables, TABLES, "tables", "table")
     paper = load_paper_tables()
     runs = _lorenz_runs(r, engine, method, rtol, atol, n_samples, tables, controllers, max_switches, progress)
     switching = [c for c in controllers if c in SWITCHING] if ensemble >= 2 else []

@@ -32,7 +32,7 @@ from ..core.reprs import Summarized
 from ..engine.options import check_engine
 from ..errors import ConfigError
 from ..io.formats import json_safe
-from .reference import FUNCTIONALS, ICS, TABLES
+from .reference import FUNCTIONALS, ICS, TABLES, check_names
 
 __all__ = [
     "Setting",
@@ -47,6 +47,7 @@ __all__ = [
     "crossing",
     "run_members",
     "precheck",
+    "positive_number",
     "LORENZ_PERIODS",
     "LORENZ_NOISE",
     "LORENZ_QUANTIZATION",
@@ -231,8 +232,20 @@ def _ratio(a: float, b: float) -> float:
     return a / b
 
 
+class _Judged:
+    """A cell judged on the functionals named by ``JUDGED``: its median ratios to the continuous run."""
+
+    JUDGED: tuple[str, ...] = ()
+    ratio: Mapping[str, float]
+    incomplete: int
+
+    def within(self, tolerance: float = TOLERANCE) -> bool:
+        """Every judged functional within ``tolerance`` of the continuous run (and every run completed)."""
+        return self.incomplete == 0 and all(abs(self.ratio[f] - 1.0) <= tolerance for f in self.JUDGED)
+
+
 @dataclass(frozen=True)
-class RobustCell:
+class RobustCell(_Judged):
     """One (setting, table, initial condition) of the Lorenz study.
 
     ``median``: metric → ensemble median; ``ratio``: ``J_e, J_a, J_u, n_switches`` → median / the
@@ -247,9 +260,7 @@ class RobustCell:
     n: int
     incomplete: int
 
-    def within(self, tolerance: float = TOLERANCE) -> bool:
-        """Every functional within ``tolerance`` of the continuous supervisor (and every run completed)."""
-        return self.incomplete == 0 and all(abs(self.ratio[f] - 1.0) <= tolerance for f in FUNCTIONALS)
+    JUDGED = FUNCTIONALS
 
 
 def largest_periods(cells: Sequence[RobustCell], tolerance: float = TOLERANCE) -> dict[tuple, float | None]:
@@ -336,14 +347,17 @@ class LorenzRobustness(Summarized):
         }, nonfinite="string")
 
 
+def positive_number(v, field: str) -> float:
+    """``v`` as a float if it is a finite number ``> 0``, else a ``ConfigError`` naming ``field``."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+        raise ConfigError(field, f"must be a finite number > 0, got {v!r}")
+    return float(v)
+
+
 def _check_common(engine, rtol, atol, n, seed, t_final):
-    engine = check_engine(engine)
-    for name, v in (("rtol", rtol), ("atol", atol), ("t_final", t_final)):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-            raise ConfigError(name, f"must be a finite number > 0, got {v!r}")
-    n = int_at_least(n, "ensemble", 1)
-    seed = int_at_least(seed, "seed", 0)
-    return engine, float(rtol), float(atol), n, seed, float(t_final)
+    """The options every study shares, checked: ``(engine, rtol, atol, ensemble, seed, t_final)``."""
+    return (check_engine(engine), positive_number(rtol, "rtol"), positive_number(atol, "atol"),
+            int_at_least(n, "ensemble", 1), int_at_least(seed, "seed", 0), positive_number(t_final, "t_final"))
 
 
 def lorenz_robustness(
@@ -400,14 +414,9 @@ def lorenz_robustness(
     settings = lorenz_settings(design or "oat") if settings is None else tuple(settings)
     if not settings or not all(isinstance(s, Setting) for s in settings):
         raise ConfigError("settings", "must be a non-empty sequence of Setting")
-    for i, t in enumerate(tables):
-        if t not in TABLES:
-            raise ConfigError(f"tables[{i}]", f"unknown table {t!r}; choose from {list(TABLES)}")
-    for i, ic in enumerate(ics):
-        if ic not in ICS:
-            raise ConfigError(f"ics[{i}]", f"unknown initial condition {ic!r}; choose from {list(ICS)}")
-    if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and tolerance > 0):
-        raise ConfigError("tolerance", f"must be a number > 0, got {tolerance!r}")
+    check_names(tables, TABLES, "tables", "table")
+    check_names(ics, ICS, "ics", "initial condition")
+    tolerance = positive_number(tolerance, "tolerance")
     chatter_kw = dict(chatter_options or {})
     ch_total = _chatter_runs(**chatter_kw) if chatter else 0
     systems = {t: L.lorenz_system(TABLES[t]) for t in tables}
@@ -552,16 +561,11 @@ def chatter_study(
     if ic not in ICS:
         raise ConfigError("ic", f"unknown initial condition {ic!r}; choose from {list(ICS)}")
     tables = tuple(tables)
-    for i, t in enumerate(tables):
-        if t not in TABLES:
-            raise ConfigError(f"tables[{i}]", f"unknown table {t!r}; choose from {list(TABLES)}")
+    check_names(tables, TABLES, "tables", "table")
     ratios = _grid(ratios, "ratios", positive=True)
     noise = _grid(noise, "noise")
-    if isinstance(period, bool) or not isinstance(period, (int, float)) or not (math.isfinite(period) and period > 0):
-        raise ConfigError("period", f"must be a finite number > 0, got {period!r}")
-    if isinstance(max_rate, bool) or not isinstance(max_rate, (int, float)) or not (
-            math.isfinite(max_rate) and max_rate > 0):
-        raise ConfigError("max_rate", f"must be a finite number > 0, got {max_rate!r}")
+    period = positive_number(period, "period")
+    max_rate = positive_number(max_rate, "max_rate")
     delta1 = L.LEVELS[0]
     band = {r: (1.0 - r) * delta1 for r in ratios}
     predicted = {r: band[r] / band_rule(1.0, period, max_rate) for r in ratios}

@@ -10,7 +10,6 @@ observer applies its correction, and the fixed observers change as well.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
@@ -19,8 +18,9 @@ import numpy as np
 from ..core.reprs import Summarized
 from ..errors import ConfigError
 from ..io.formats import json_safe
-from .robustness import SEED, TOLERANCE, Setting, _check_common, _grid, _median, _ratio, largest_periods, \
-    precheck, run_members
+from .reference import check_names
+from .robustness import SEED, Setting, TOLERANCE, _Judged, _check_common, _grid, _median, _ratio, \
+    largest_periods, positive_number, precheck, run_members
 
 __all__ = ["PENDULUM_PERIODS", "PENDULUM_NOISE", "PENDULUM_OBSERVERS", "PendulumCell", "PendulumRobustness",
            "pendulum_robustness"]
@@ -34,7 +34,7 @@ PENDULUM_FUNCTIONALS = ("peak_e", "settle_time")
 
 
 @dataclass(frozen=True)
-class PendulumCell:
+class PendulumCell(_Judged):
     """One (observer, setting): medians of ``peak_e`` (peak ``|e|``), ``settle_time``, ``n_switches``,
     ``noise_flips``, ``J_u``; ``ratio`` of ``peak_e`` and ``settle_time`` to the continuous observer's."""
 
@@ -45,8 +45,7 @@ class PendulumCell:
     n: int
     incomplete: int
 
-    def within(self, tolerance: float = TOLERANCE) -> bool:
-        return self.incomplete == 0 and all(abs(self.ratio[f] - 1.0) <= tolerance for f in PENDULUM_FUNCTIONALS)
+    JUDGED = PENDULUM_FUNCTIONALS
 
 
 @dataclass(frozen=True, repr=False)
@@ -137,13 +136,10 @@ def pendulum_robustness(
     if not holds:
         raise ConfigError("holds", "needs at least one value")
     observers = tuple(observers)
-    for i, o in enumerate(observers):
-        if o not in ("slow", "median", "fast", "hybrid"):
-            raise ConfigError(f"observers[{i}]", f"unknown observer {o!r}; choose from slow, median, fast, hybrid")
+    check_names(observers, ("slow", "median", "fast", "hybrid"), "observers", "observer")
     if not observers:
         raise ConfigError("observers", "needs at least one observer")
-    if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and tolerance > 0):
-        raise ConfigError("tolerance", f"must be a number > 0, got {tolerance!r}")
+    tolerance = positive_number(tolerance, "tolerance")
     sups = Pd.pendulum_supervisors(case.entry_ratio, case.dwell)
     system = Pd.pendulum_system(True)
     x0 = np.asarray(case.x0, dtype=float)
