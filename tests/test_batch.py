@@ -32,7 +32,7 @@ def test_batch_equals_single_runs(case):
 
 
 def test_batch_equals_single_runs_dopri5(case):
-    # the generic-tableau copy of the kernel (engine/numba/loop.KERNELS[False]) through the one batch
+    # the generic-tableau copy of the kernel (engine/numba/loop.KERNELS[False, False]) through the one batch
     # kernel, which calls it at its address: the numbers of the runs one by one
     system, sup, X = case
     b = sv.simulate_batch(system, sup, X[:4], (0.0, 3.0), method="DOPRI5", workers=2, **KW)

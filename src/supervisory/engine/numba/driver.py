@@ -190,21 +190,22 @@ def kernel_opt_level():
         config.OPT = old
 
 
-def _entry(name, gen=True):
+def _entry(name, gen=True, sampled=False):
     """The cached, explicitly typed entry points (``"core"``: ``simulate_core``, ``"batch"``: ``batch_core``).
 
-    ``gen`` (``"core"``): the copy with DOP853's generated code (the tableau is exactly DOP853's), else
-    the one of the generic tableau (:data:`.loop.KERNELS`); each compiles on first use only.  The one
-    ``batch_core`` calls either at its address (:func:`_core_address`).
+    ``gen``, ``sampled`` (``"core"``): the copy with DOP853's generated code (the tableau is exactly
+    DOP853's) or the one of the generic tableau, for a sampled or a continuous supervisor
+    (:data:`.loop.KERNELS`); each compiles on first use only.  The one ``batch_core`` calls any of them
+    at its address (:func:`_core_address`).
     """
-    key = (name, bool(gen)) if name == "core" else (name,)
+    key = (name, bool(gen), bool(sampled)) if name == "core" else (name,)
     e = _entries.get(key)
     if e is None:
         with _entry_lock:
             e = _entries.get(key)
             if e is None:
                 t_start = time.perf_counter()
-                fn, sig = (KERNELS[bool(gen)], CORE_SIG) if name == "core" else (batch_core, BATCH_SIG)
+                fn, sig = (KERNELS[bool(gen), bool(sampled)], CORE_SIG) if name == "core" else (batch_core, BATCH_SIG)
                 with compiling(f"the numba engine's {'batch ' if name == 'batch' else ''}kernel",
                                "first run on this machine: ~1 s on 2 cores" if name == "batch" else
                                "first run on this machine: ~20 s on 2 cores"), kernel_opt_level():
@@ -216,9 +217,14 @@ def _entry(name, gen=True):
     return e
 
 
-def _core_address(gen) -> int:
-    """The jit entry address of the compiled ``simulate_core`` of a method family (what ``batch_core`` calls)."""
-    core = _entry("core", gen)
+def _core_of(a: dict):
+    """``(gen, sampled)`` of the kernel copy the arrays ``a`` of :func:`prepare_arrays` run on."""
+    return a["opt_i"][OI_GEN] != 0, a["opt_i"][OI_SAMPLED] != 0
+
+
+def _core_address(gen, sampled=False) -> int:
+    """The jit entry address of the compiled ``simulate_core`` of a copy (what ``batch_core`` calls)."""
+    core = _entry("core", gen, sampled)
     cres = core.overloads[core.signatures[0]]
     addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
     if not addr:  # pragma: no cover - numba always provides it
@@ -303,7 +309,7 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     """
     keep_log = bool(a["opt_i"][OI_KEEP_LOG])
     n = x0.shape[0]
-    core = _entry("core", a["opt_i"][OI_GEN] != 0)
+    core = _entry("core", *_core_of(a))
     c_addr, jit_addr = _addresses(sysfn)
     head, prob = a["args_tab"], a["args_prob"]
     fo, io, x_last = new_outputs(n)
@@ -381,7 +387,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     a = prepare_arrays(P)
     sysfn = compile_system(P)
     c_addr, jit_addr = _addresses(sysfn)
-    core_addr = _core_address(a["opt_i"][OI_GEN] != 0)
+    core_addr = _core_address(*_core_of(a))
     kern = _entry("batch")
     A, C, B, E0, E1, Dn = a["tab"]
     X = np.ascontiguousarray(x0s, dtype=float)

@@ -37,6 +37,9 @@ from .primitives import (
 from .roots import _brent, _extremum, _s_at
 from .sampled import _smp_at, hold_u, smp_instant, smp_next
 
+SAMPLED = False
+"""Whether this copy of :func:`simulate_core` runs a sampled supervisor (a constant of each copy, :data:`KERNELS`)."""
+
 
 @_jit
 def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, entry, mode_index, has_ctrl,
@@ -80,12 +83,12 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     restart_prev = opt_i[OI_RESTART] == RESTART_PREVIOUS
     lazy = opt_i[OI_LAZY] != 0 and kind == KIND_DOP853
     # a sampled supervisor (docs/sampled.md): decisions at the instants smp_t, no guards, no event search
-    sampled = opt_i[OI_SAMPLED] != 0
+    # (the copy's constant SAMPLED: in the other copy these branches are pruned before typing, KERNELS)
     period = opt_f[OF_PERIOD]
     delay = opt_f[OF_DELAY]
     # ... that holds the control: x' = plant(t, x, u_held, d) in the modes with a control (sysfn op 0 with
     # m < 0: the address of hb = [mode, u_held...])
-    hold = sampled and opt_i[OI_HOLD] != 0
+    hold = SAMPLED and opt_i[OI_HOLD] != 0
     nu = opt_i[OI_NU] if hold else 0
     n = x0.shape[0]
     N = n + 3
@@ -207,7 +210,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         t_run = t
         _copy(z_run, z, N)
 
-        if sampled:
+        if SAMPLED:
             if hold:  # before the first effect: the power-up mode's output at (t0, x0) is held
                 status = hold_u(sysfn, mode_index[q], has_ctrl[mode_index[q]], t0, z, uh, rt_int(0), rt_int(HP_NORM),
                                 hp, fo, io)
@@ -262,7 +265,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         # a switch exactly at the start of the J_a window opens the window too
         if not tail_on and t >= tail_start:
             tail_on = True
-        if sampled:
+        if SAMPLED:
             q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status = _smp_at(
                 sysfn, t, z, s_cur, q, ybuf, buf, smp_t, smp_noise, smp_quant, period, delay, sup_kind, levels, entry,
                 dwell, max_switches, nsw, last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io, rec_sm,
@@ -284,7 +287,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             nb_ = min(nb_, tail_start)
         if dwell_end > t:
             nb_ = min(nb_, dwell_end)
-        if sampled:
+        if SAMPLED:
             nb_ = min(nb_, smp_next(t, smp_t, fo, io))
         # declared breakpoints: the segment ends at the next one; the user's functions are evaluated
         # one ulp inside a breakpoint that bounds the segment (their one-sided values there)
@@ -620,7 +623,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
             (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
                 rt_int(2), rt_int(-1), t, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
                 keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
-    if sampled and status == ST_COMPLETED and t >= t1:  # a sample (or an effect) exactly at t1
+    if SAMPLED and status == ST_COMPLETED and t >= t1:  # a sample (or an effect) exactly at t1
         q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status = _smp_at(
             sysfn, t, z, s_cur, q, ybuf, buf, smp_t, smp_noise, smp_quant, period, delay, sup_kind, levels, entry,
             dwell, max_switches, nsw, last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io, rec_sm,
@@ -689,9 +692,13 @@ def batch_core(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, le
             out_i[r, k] = io[k]
 
 
-# The kernels per method family, compiled only when a run needs them: ``KERNELS[gen]`` is the copy of
-# simulate_core calling the step and dense output of DOP853's generated code (``gen = True``: the
-# tableau arrays are exactly DOP853's, opt_i[OI_GEN]) or those of the generic tableau (DOPRI5, any
-# other tableau).  batch_core serves both: it calls the copy at its address.
-KERNELS = {g: specialised(simulate_core, "__dop853" if g else "__generic", step_impl=STEP_IMPL[g],
-                          dense_prepare=DENSE_PREPARE[g], dense_rows=DENSE_ROWS[g]) for g in (True, False)}
+# The kernels per method family and supervisor kind, compiled only when a run needs them:
+# ``KERNELS[gen, sampled]`` is the copy of simulate_core calling the step and dense output of DOP853's
+# generated code (``gen = True``: the tableau arrays are exactly DOP853's, opt_i[OI_GEN]) or those of the
+# generic tableau (DOPRI5, any other tableau), for a sampled supervisor or a continuous one (``sampled``:
+# opt_i[OI_SAMPLED]; a continuous run never compiles the sampled supervisor's code).  batch_core serves
+# all four: it calls the copy at its address.
+KERNELS = {(g, smp): specialised(simulate_core, ("__dop853" if g else "__generic") + ("_sampled" if smp else ""),
+                                 step_impl=STEP_IMPL[g], dense_prepare=DENSE_PREPARE[g], dense_rows=DENSE_ROWS[g],
+                                 SAMPLED=smp)
+           for g in (True, False) for smp in (False, True)}
