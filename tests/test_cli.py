@@ -559,11 +559,35 @@ def test_bench_argparse_patch_is_scoped(monkeypatch):
 def test_bench_first_result_line_reports_cold_new_system_and_warm_against_the_targets():
     from supervisory.app.bench import FIRST_RESULT_TARGETS, first_result_line
 
-    def d(wall):
-        return dict(wall_s=wall, simulate_s=wall - 0.3, load_kernel_s=0.1, compile_system_s=0.2)
+    def d(first):  # (the process's exit after its result: 0.25 s more, not part of the time to the result)
+        return dict(first_result_s=first, wall_s=first + 0.25, simulate_s=first - 0.3, load_kernel_s=0.1,
+                    compile_system_s=0.2)
 
     line = first_result_line({"cold_cache": d(22.0), "new_system": d(1.2), "warm_cache": d(0.9)})
     assert FIRST_RESULT_TARGETS == {"cold_cache": 20.0, "new_system": 1.5, "warm_cache": 1.0}
     assert "cold cache 22.00 s (target <= 20 s: not met" in line
     assert "new system 1.20 s (target <= 1.5 s: met" in line
-    assert "warm cache 0.90 s (target <= 1 s: met" in line
+    assert "warm cache 0.90 s (target <= 1 s: met" in line and "process with its exit 1.15 s" in line
+    # a result file of before the field: the process's wall is the time
+    old = first_result_line({"warm_cache": dict(wall_s=1.1, simulate_s=0.6, load_kernel_s=0.1, compile_system_s=0.2)})
+    assert "warm cache 1.10 s (target <= 1 s: not met" in old
+
+
+def test_bench_times_the_first_result_from_the_start_of_the_process(monkeypatch):
+    # the time to the first result runs from just before the process is spawned to the stamp the
+    # process prints when its result exists (not to its exit)
+    import subprocess
+    import time
+
+    from supervisory.app import bench
+
+    class Done:
+        stdout = "0.5 0.4 2596 0.2 0.05 1000.75"
+
+    clock, perf = iter([1000.0]), iter([5.0, 6.0])  # the process: 1 s from its spawn to its exit
+    monkeypatch.setattr(time, "time", lambda: next(clock))
+    monkeypatch.setattr(time, "perf_counter", lambda: next(perf))
+    monkeypatch.setattr(subprocess, "run", lambda *a, **k: Done)
+    r = bench._new_process(None)
+    assert r["first_result_s"] == pytest.approx(0.75) and r["wall_s"] == 1.0
+    assert r["in_process_s"] == 0.5 and r["n_switches"] == 2596

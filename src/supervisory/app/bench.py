@@ -133,9 +133,10 @@ t_sim = time.perf_counter()
 r = sv.simulate(system, L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic7"), (0, 30),
                 engine="numba", rtol=1e-9, atol=1e-12)
 t1 = time.perf_counter()
+stamp = time.time()
 from supervisory.engine import numba as ne
 print(t1 - t0, t1 - t_sim, r.metrics["n_switches"], ne.COMPILE_STATS.get("system", 0.0),
-      ne.COMPILE_STATS.get("kernel_core", 0.0))
+      ne.COMPILE_STATS.get("kernel_core", 0.0), repr(stamp))
 """
 
 FIRST_RESULT_TARGETS = {"cold_cache": 20.0, "new_system": 1.5, "warm_cache": 1.0}
@@ -144,19 +145,28 @@ a system never compiled before (the kernel cached), and a warm cache."""
 
 
 def _new_process(cache_dir: str | None, what: str = "lorenz") -> dict:
-    """Time to the first Lorenz result in a new process: ``wall_s`` (the process), ``in_process_s`` (import,
-    build, simulate), ``simulate_s`` (the ``simulate`` call), the compile times of the system's functions
-    and of the kernel.  ``what="new"``: a Lorenz system whose functions were never compiled."""
+    """Time to the first Lorenz result in a new process.
+
+    ``first_result_s``: from the start of the process (taken here, just before it is spawned) to the
+    moment its result exists (taken there, on the same wall clock); what the targets are about.
+    ``wall_s``: the whole process, its exit included (numba's and Python's teardown, ~0.2 s);
+    ``in_process_s`` (import, build, simulate), ``simulate_s`` (the ``simulate`` call), the compile times
+    of the system's functions and of the kernel.  ``what="new"``: a Lorenz system whose functions were
+    never compiled."""
     env = dict(os.environ)
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = cache_dir
     t = time.perf_counter()
+    t_spawn = time.time()
     out = subprocess.run([sys.executable, "-W", "ignore", "-c", _FIRST_RESULT, what], capture_output=True,
                          text=True, env=env, check=True)
     wall = time.perf_counter() - t
-    inner, t_simulate, nsw, t_sys, t_kernel = (float(v) for v in out.stdout.split())
-    return dict(wall_s=wall, in_process_s=inner, simulate_s=t_simulate, n_switches=nsw, compile_system_s=t_sys,
-                load_kernel_s=t_kernel)
+    inner, t_simulate, nsw, t_sys, t_kernel, stamp = (float(v) for v in out.stdout.split())
+    first = stamp - t_spawn
+    if not 0.0 < first <= wall:  # (the wall clock moved under the run: the process's own duration)
+        first = wall
+    return dict(first_result_s=first, wall_s=wall, in_process_s=inner, simulate_s=t_simulate,
+                n_switches=nsw, compile_system_s=t_sys, load_kernel_s=t_kernel)
 
 
 def first_result_times(progress=print) -> dict:
@@ -362,10 +372,13 @@ def first_result_line(npc: dict) -> str:
         if key not in npc:
             continue
         d = npc[key]
-        ok = "met" if d["wall_s"] <= tg[key] else "not met"
-        parts.append(f"{label} {d['wall_s']:.2f} s (target <= {tg[key]:g} s: {ok}; simulate() {d.get('simulate_s', math.nan):.2f} s, "
-                     f"kernel {d['load_kernel_s']:.2f} s, system's functions {d['compile_system_s']:.2f} s)")
-    return "first result in a new process (import + build Lorenz + simulate): " + "; ".join(parts)
+        first = d.get("first_result_s", d["wall_s"])  # (a file written before the field existed: the wall)
+        ok = "met" if first <= tg[key] else "not met"
+        parts.append(f"{label} {first:.2f} s (target <= {tg[key]:g} s: {ok}; simulate() {d.get('simulate_s', math.nan):.2f} s, "
+                     f"kernel {d['load_kernel_s']:.2f} s, system's functions {d['compile_system_s']:.2f} s, "
+                     f"process with its exit {d['wall_s']:.2f} s)")
+    return ("first result in a new process (from its start to the result of import + build Lorenz + simulate): "
+            + "; ".join(parts))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -12,6 +12,7 @@ threads) and :func:`check` (validate and compile without running).  Inside, one 
 * :mod:`.layout`: the layout of the loop's option and output arrays;
 * :mod:`.sysfn`: the user's functions as one compiled system function, cached on disk;
 * :mod:`.driver`: problem → arrays → kernel → results.
+* :mod:`.precompile`: a cold kernel compile on two cores (a helper process compiles the callees).
 
 Importing this package imports numba.
 """

@@ -27,6 +27,7 @@ from .layout import (
     OI_NEV, OI_NS, OI_NU, OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
     ST_USER_ERROR, UE_DWELL, new_outputs, work_size,
 )
+from . import precompile
 from .loop import KERNELS, batch_core
 from .primitives import FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, RAISED, decode_length_code
 from .sysfn import COMPILE_STATS, _addresses, compile_system
@@ -209,7 +210,10 @@ def _entry(name, gen=True, sampled=False):
                 with compiling(f"the numba engine's {'batch ' if name == 'batch' else ''}kernel",
                                "first run on this machine: ~1 s on 2 cores" if name == "batch" else
                                "first run on this machine: ~20 s on 2 cores"), kernel_opt_level():
-                    fn.compile(sig)
+                    if name == "core":  # (with a helper process on the other core when not cached yet)
+                        precompile.compile_kernel(fn, sig, precompile.copy_name(gen, sampled))
+                    else:
+                        fn.compile(sig)
                 fn.disable_compile()
                 e = fn
                 COMPILE_STATS[f"kernel_{name}"] = time.perf_counter() - t_start
@@ -220,6 +224,14 @@ def _entry(name, gen=True, sampled=False):
 def _core_of(a: dict):
     """``(gen, sampled)`` of the kernel copy the arrays ``a`` of :func:`prepare_arrays` run on."""
     return a["opt_i"][OI_GEN] != 0, a["opt_i"][OI_SAMPLED] != 0
+
+
+def _prestart(a: dict) -> None:
+    """The compile helper of :mod:`.precompile` for the kernel copy of ``a``, started before the system's
+    functions compile when that copy is not compiled yet (nothing when it is)."""
+    key = ("core", *(bool(v) for v in _core_of(a)))
+    if key not in _entries:
+        precompile.prestart(KERNELS[key[1:]], CORE_SIG, precompile.copy_name(*key[1:]))
 
 
 def _core_address(gen, sampled=False) -> int:
@@ -346,7 +358,7 @@ def check(P: Problem) -> None:
         A user function numba cannot compile (the message names the function, e.g.
         ``system.modes['fast'].rhs``, and suggests ``engine="scipy"``).
     """
-    prepare_arrays(P)
+    _prestart(prepare_arrays(P))
     compile_system(P)
 
 
@@ -365,6 +377,7 @@ def run(P: Problem) -> SimulationResult:
         A user function numba cannot compile (see :func:`check`).
     """
     a = prepare_arrays(P)
+    _prestart(a)
     sysfn = compile_system(P)
     try:
         return _run_with(P, a, sysfn)
@@ -385,6 +398,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     runs one by one.  The kernel releases the GIL.  ``P``'s own ``x0`` is not run.
     """
     a = prepare_arrays(P)
+    _prestart(a)
     sysfn = compile_system(P)
     c_addr, jit_addr = _addresses(sysfn)
     core_addr = _core_address(*_core_of(a))

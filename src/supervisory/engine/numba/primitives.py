@@ -127,6 +127,17 @@ fused multiply-add, as C compilers do by default), never reassociation or finite
 tolerances of order 1e-315: the reciprocal of a subnormal scale overflows, see tests/test_traps.py.)"""
 
 
+ENGINE_FUNCTIONS: dict = {}
+"""Every compiled engine function by ``"module:qualname"`` (of :func:`cached_jit` and :func:`specialised`):
+how the compile helper of :mod:`.precompile` finds the functions its manifest names."""
+
+
+def _registered(disp):
+    py = disp.py_func
+    ENGINE_FUNCTIONS[f"{py.__module__}:{py.__qualname__}"] = disp
+    return disp
+
+
 def cached_jit(**opts):
     """``numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False, **opts)`` stamped with :data:`ENGINE_STAMP`.
 
@@ -140,7 +151,7 @@ def cached_jit(**opts):
         kw.update(opts)
         disp = stamped(nb.njit(**kw)(fn))
         disp._supervisory_jit_options = kw
-        return disp
+        return _registered(disp)
     return deco
 
 
@@ -167,7 +178,7 @@ def specialised(disp, suffix: str, **globals_):
     kw = disp._supervisory_jit_options
     out = stamped(nb.njit(**kw)(copy))
     out._supervisory_jit_options = kw
-    return out
+    return _registered(out)
 
 
 _jit = cached_jit()

@@ -117,7 +117,9 @@ def _jitted(fn, py=None):
     ident = _cache_identity(py)
     if ident is not None:
         py = _uniquely_named(py, ident)
-    return nb.njit(cache=ident is not None, **opts)(py)
+    # called only from the compiled sysfn (Python probes the user's own function): no CPython or cfunc
+    # wrapper, whose boxing of the result tuple was about half of a small function's compile time
+    return nb.njit(cache=ident is not None, no_cpython_wrapper=True, no_cfunc_wrapper=True, **opts)(py)
 
 
 def _uniquely_named(fn, ident: str):
@@ -599,7 +601,8 @@ def _build(P, system, names, used, dist, dwell_fn, fns, guarded, hold=False):
     g = mod.__dict__
     exec(compile(src, fname, "exec"), g)
     try:
-        sysfn = nb.njit(cache=cache, nogil=True)(g["sysfn"])
+        # (the kernels call it at its address, never from Python: no CPython wrapper)
+        sysfn = nb.njit(cache=cache, nogil=True, no_cpython_wrapper=True)(g["sysfn"])
         sysfn.compile(SYSFN_SIG)
     except Exception as exc:
         raise ConfigError("system", f"numba cannot combine the system's functions ({type(exc).__name__}: "

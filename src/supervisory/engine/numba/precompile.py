@@ -1,0 +1,172 @@
+"""A cold kernel compile on two cores: a helper process compiles the kernel's callees from the other end.
+
+numba compiles in one thread (one global compiler lock), and a cold compile of a kernel copy
+(:data:`.loop.KERNELS`) is ~20 s on the 2-core machine: ~8 s of it the ~45 helper functions it calls,
+the rest ``simulate_core``'s own typing, lowering and LLVM.  The helpers are cached on disk one by one,
+and a compile that meets a callee already in the disk cache loads it instead of compiling it.  So
+when a copy is not cached yet, :func:`prestart` (as a run begins) starts one helper process
+(``python -m supervisory.engine.numba.precompile COPY``) that compiles the callees named in the
+manifest (:mod:`.precompile_manifest`, written by ``tools/gen_precompile.py``) from the *last*,
+while this process compiles them from the *first*: each loads what the other has saved, they meet
+in the middle, and then this process compiles ``simulate_core`` itself with every callee in memory.
+
+The helper changes no result: a callee is the same code whichever process compiles it (numba caches
+its object code and the LLVM bitcode that the kernel inlines, and both processes compile it at the
+kernels' level, :func:`.driver.kernel_opt_level`), and this process compiles everything the helper
+has not finished.  The helper only adds speed; any failure of it (no second core, no disk cache,
+``SUPERVISORY_COMPILE_HELPER=0``, a manifest that no longer matches the code, a process that cannot
+start) leaves the compile as it was without it (docs/engines.md, "Compile time").
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+HELPER_ENV = "SUPERVISORY_COMPILE_HELPER"
+"""Set to ``0`` to compile without the helper process (the helper itself runs with it set to ``0``)."""
+
+
+def copy_name(gen: bool, sampled: bool) -> str:
+    """The manifest's name of a kernel copy (``"dop853"``, ``"generic_sampled"``, ...)."""
+    return ("dop853" if gen else "generic") + ("_sampled" if sampled else "")
+
+
+def _callees(name: str):
+    """The manifest's ``(function, signature)`` pairs of a copy, resolved; ``None`` if any no longer exists."""
+    from .primitives import ENGINE_FUNCTIONS
+
+    try:
+        from .precompile_manifest import CALLEES
+    except ImportError:  # (a tree without the generated manifest)
+        return None
+    out = []
+    for key, sig in CALLEES.get(name, ()):
+        disp = ENGINE_FUNCTIONS.get(key)
+        if disp is None:
+            return None
+        out.append((disp, sig))
+    return out
+
+
+def is_cached(disp, sig) -> bool | None:
+    """Whether numba's disk cache holds ``disp`` for ``sig`` (``None``: cannot tell, e.g. no disk cache)."""
+    try:
+        cache = disp._cache
+        cache_file = getattr(cache, "_cache_file", None)
+        if cache_file is None:
+            return None
+        key = cache._index_key(sig, disp.targetctx.codegen())
+        return key in cache_file._load_index()
+    except Exception:  # numba's internals changed: no helper
+        return None
+
+
+def start_helper(name: str):
+    """Start the helper process for the copy ``name`` (a :class:`subprocess.Popen`), or ``None``."""
+    if os.environ.get(HELPER_ENV, "1") == "0" or (os.cpu_count() or 1) < 2:
+        return None
+    env = dict(os.environ)
+    env[HELPER_ENV] = "0"
+    try:
+        return subprocess.Popen([sys.executable, "-m", __name__, name], env=env, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except (OSError, ValueError, subprocess.SubprocessError):
+        return None
+
+
+def stop_helper(proc) -> None:
+    """End the helper process if it still runs (its saved cache entries stay valid)."""
+    if proc is None:
+        return
+    try:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(timeout=10)
+    except Exception:  # pragma: no cover - the helper has ended on its own
+        pass
+
+
+STATS: dict = {}
+"""The last :func:`compile_kernel` with a helper: ``copy``, ``done`` (callees this process compiled or
+loaded), ``loaded`` (of them, loaded from the disk cache: mostly the helper's work) and the helper's
+``returncode`` (after it was stopped)."""
+
+
+def compile_callees(callees, reverse: bool = False) -> tuple[int, int]:
+    """Compile (or load from the disk cache) each ``(dispatcher, signature)``; stops at the first failure.
+
+    Returns ``(done, loaded)``: how many were done, and how many of them came from the disk cache.  A
+    failure (a manifest entry the code no longer types) is no error: the kernel's own compile then
+    compiles what it needs.
+    """
+    done = loaded = 0
+    for disp, sig in (reversed(callees) if reverse else callees):
+        if sig in disp.overloads:
+            done += 1
+            continue
+        hits = disp.stats.cache_hits.total()
+        try:
+            disp.compile(sig)
+        except Exception:
+            break
+        done += 1
+        loaded += disp.stats.cache_hits.total() > hits
+    return done, loaded
+
+
+_STARTED: dict = {}  # copy name -> (helper process, its callees), from prestart() until compile_kernel()
+
+
+def prestart(fn, sig, name: str) -> None:
+    """Start the helper for the copy ``name`` now if it is not cached yet (before the system's functions
+    compile, so that the helper has a head start); :func:`compile_kernel` then uses it."""
+    if name in _STARTED:
+        return
+    try:
+        callees = _callees(name) if is_cached(fn, sig) is False else None
+        proc = start_helper(name) if callees else None
+    except Exception:  # the helper is an optimisation only: without it the compile is the same
+        proc = None
+    if proc is not None:
+        _STARTED[name] = (proc, callees)
+
+
+def compile_kernel(fn, sig, name: str) -> None:
+    """``fn.compile(sig)`` of a kernel copy, with the helper process when the copy is not cached yet."""
+    prestart(fn, sig, name)
+    proc, callees = _STARTED.pop(name, (None, None))
+    try:
+        if proc is not None:
+            done, loaded = compile_callees(callees)
+            STATS.clear()
+            STATS.update(copy=name, done=done, loaded=loaded)
+        fn.compile(sig)
+    finally:
+        stop_helper(proc)
+        if proc is not None:
+            STATS["returncode"] = proc.returncode
+
+
+def main(argv=None) -> int:
+    """The helper process: compile the manifest's callees of one copy from the last, then the batch kernel."""
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        return 2
+    from . import driver, loop
+
+    callees = _callees(args[0])
+    if not callees:
+        return 1
+    with driver.kernel_opt_level():
+        if compile_callees(callees, reverse=True)[0] == len(callees):
+            try:  # the first batch's kernel too, while this process is here (~1 s)
+                loop.batch_core.compile(driver.BATCH_SIG)
+            except Exception:
+                pass
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,145 @@
+"""The compile helper (engine/numba/precompile.py): the same numbers, a current manifest, no harm when it fails."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from supervisory.engine.numba import precompile
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_CHILD = textwrap.dedent(r"""
+    import hashlib, json
+    import numpy as np
+    import supervisory as sv
+    from supervisory.cases import lorenz as L
+    from supervisory.engine.numba import precompile
+    r = sv.simulate(L.lorenz_system(True), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic8"),
+                    (0.0, 10.0), engine="numba", rtol=1e-9, atol=1e-12)
+    h = hashlib.sha256()
+    for a in (r.t, r.x, r.s, r.switches.t, r.switches.s, np.array([r.metrics[k] for k in sorted(r.metrics)])):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    print(json.dumps({"digest": h.hexdigest(), "stats": precompile.STATS}))
+""")
+
+
+def _child(env_extra, tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), **env_extra)
+    out = subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, env=env, timeout=900)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_a_cold_compile_with_the_helper_gives_the_numbers_of_one_without(tmp_path):
+    # the kernel compiled cold with the helper process (callees loaded from its cache entries) runs the
+    # very numbers of the kernel this test session compiled or loaded
+    import hashlib
+
+    import numpy as np
+
+    import supervisory as sv
+    from supervisory.cases import lorenz as L
+
+    got = _child({precompile.HELPER_ENV: "1"}, tmp_path)
+    st = got["stats"]
+    assert st["copy"] == "dop853" and st["returncode"] == 0  # the helper ran and ended on its own
+    assert st["done"] == len(precompile._callees("dop853")) and st["loaded"] > 0  # some callees were the helper's
+    r = sv.simulate(L.lorenz_system(True), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic8"),
+                    (0.0, 10.0), engine="numba", rtol=1e-9, atol=1e-12)
+    h = hashlib.sha256()
+    for a in (r.t, r.x, r.s, r.switches.t, r.switches.s, np.array([r.metrics[k] for k in sorted(r.metrics)])):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    assert got["digest"] == h.hexdigest()
+
+
+def test_the_manifest_is_current_for_the_dop853_copy():
+    # a cold compile (no helper) of the DOP853 copy compiles exactly the callees and signatures the
+    # manifest lists, in that order (tools/gen_precompile.py --check)
+    out = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_precompile.py"), "--check", "dop853"],
+                         capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stdout + out.stderr[-2000:]
+
+
+def test_every_manifest_entry_names_an_engine_function():
+    from supervisory.engine.numba.precompile_manifest import CALLEES
+
+    assert set(CALLEES) == {precompile.copy_name(g, s) for g in (True, False) for s in (False, True)}
+    for name in CALLEES:
+        callees = precompile._callees(name)
+        assert callees is not None and len(callees) == len(CALLEES[name]) > 20
+
+
+def test_no_helper_when_switched_off_or_on_one_core(monkeypatch):
+    monkeypatch.setenv(precompile.HELPER_ENV, "0")
+    assert precompile.start_helper("dop853") is None
+    monkeypatch.delenv(precompile.HELPER_ENV)
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    assert precompile.start_helper("dop853") is None
+
+
+def test_a_helper_that_cannot_start_is_no_error(monkeypatch):
+    monkeypatch.delenv(precompile.HELPER_ENV, raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(sys, "executable", "/nonexistent/python")
+    assert precompile.start_helper("dop853") is None
+
+
+class _FakeDispatcher:
+    def __init__(self, fail=False):
+        self.overloads, self.fail, self.calls = {}, fail, []
+
+        class _Stats:
+            class cache_hits:  # noqa: N801 - numba's attribute name
+                @staticmethod
+                def total():
+                    return 0
+        self.stats = _Stats
+
+    def compile(self, sig):
+        self.calls.append(sig)
+        if self.fail:
+            raise TypeError("no such signature")
+        self.overloads[sig] = object()
+
+
+def test_compile_callees_stops_at_the_first_failure_and_skips_what_is_compiled():
+    a, b, c = _FakeDispatcher(), _FakeDispatcher(fail=True), _FakeDispatcher()
+    assert precompile.compile_callees([(a, (1,)), (b, (2,)), (c, (3,))]) == (1, 0)
+    assert c.calls == []
+    assert precompile.compile_callees([(a, (1,))]) == (1, 0) and a.calls == [(1,)]  # already in memory
+
+
+def test_compile_kernel_without_a_helper_is_the_plain_compile(monkeypatch):
+    k = _FakeDispatcher()
+    monkeypatch.setattr(precompile, "is_cached", lambda fn, sig: None)  # cannot tell: no helper
+    precompile.compile_kernel(k, ("sig",), "dop853")
+    assert k.calls == [("sig",)]
+
+
+def test_a_helper_that_fails_changes_nothing(monkeypatch):
+    # a helper process that ends at once (here: an unknown copy) and callees that do not compile: the
+    # kernel compiles all the same
+    k, bad = _FakeDispatcher(), _FakeDispatcher(fail=True)
+    monkeypatch.setattr(precompile, "is_cached", lambda fn, sig: False)
+    monkeypatch.setattr(precompile, "_callees", lambda name: [(bad, (0,))])
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.delenv(precompile.HELPER_ENV, raising=False)
+    precompile.compile_kernel(k, ("sig",), "no-such-copy")
+    assert k.calls == [("sig",)] and precompile.STATS["done"] == 0
+    assert precompile.STATS["returncode"] is not None  # the helper process has ended
+
+
+@pytest.mark.parametrize("argv, code", [([], 2), (["a", "b"], 2), (["no-such-copy"], 1)])
+def test_the_helper_refuses_bad_arguments(argv, code):
+    assert precompile.main(argv) == code
+
+
+def test_is_cached_cannot_tell_without_a_disk_cache():
+    assert precompile.is_cached(object(), ()) is None
