@@ -16,7 +16,7 @@ from .layout import (
     UE_LENGTH,
 )
 from .primitives import (
-    EPS, KIND_DWELL, KIND_HYSTERESIS, SEG_CODE, _jit_inline, band_of, dwell_guards, hysteresis_guards,
+    EPS, KIND_DWELL, KIND_HYSTERESIS, SEG_CODE, _jit, _jit_inline, band_of, dwell_guards, hysteresis_guards,
     next_sample_level, peak_window, ptr, ptr_at, rt_int, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
@@ -45,7 +45,7 @@ def dwell_error(q, t, value, s, fo, io):
     return ST_USER_ERROR
 
 
-@_jit_inline
+@_jit  # a call, not inlined: the kernel's own compile stays small (docs/engines.md, "Compile time")
 def _supervise(ev, k, tnow, s, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw, min_gap,
                keep_log, log_t, log_f, log_to, log_s, fo, io, buf):
     """Process a supervisor event at ``(tnow, s)``: ``ev = 0`` arm in ``q``, ``1`` switch to ``k``, ``2`` end of dwell,
@@ -122,7 +122,7 @@ def _window_max(sysfn, op, m, kind, ta, h, y_old, F, nF, buf, n, tl, vals, cnt, 
     return level
 
 
-@_jit_inline
+@_jit  # a call, not inlined: the kernel's own compile stays small (docs/engines.md, "Compile time")
 def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, cnt, peak_y, peak_u,
            settle_on, L, settle_t, uv):
     """Peaks and settling time over the evaluated points ``tl[0..cnt-1]`` (``track`` of the scipy engine).
@@ -241,7 +241,7 @@ def _lazy_quiet(svH, Xb, n_ev, n, lo, hi, peak_y, blow, M):
     return True
 
 
-@_jit_inline
+@_jit  # a call, not inlined: the kernel's own compile stays small (docs/engines.md, "Compile time")
 def _lazy_calibrate(sysfn, m, hc, ta, h, y_old, F, sv, tl, Xbf, buf, n_ev, n, N, ncal, rs, ru):
     """The largest gap of ``|y|`` (and ``|u|``) between the Hermite part and the full dense output, per h^4.
 

@@ -201,7 +201,7 @@ def step_impl(sysfn, m, tail, seg, kind, t, y, f, h_abs, t_bound, max_step, rtol
         step_rejected = True
 
 
-@_jit_inline
+@_jit  # a call, not inlined: the kernel's own compile stays small (docs/engines.md, "Compile time")
 def dense_prepare(sysfn, m, tail, seg, kind, t_old, h, y_old, y_new, K, A, C, Dn, ns, F, work):
     """Coefficients ``F`` of the step's dense output for the state (DOP853: 3 extra stages are evaluated).
 

@@ -183,7 +183,9 @@ def specialised(disp, suffix: str, **globals_):
 
 _jit = cached_jit()
 _jit_inline = cached_jit(forceinline=True)
-"""The per-step helpers: compiled once each, then inlined by LLVM (``alwaysinline``) into their callers.
+"""The per-step helpers: compiled once each, then inlined by LLVM (``alwaysinline``) into their callers
+(the four largest, ``_track``, ``_lazy_calibrate``, ``_supervise`` and ``dense_prepare``, are plain
+calls instead: docs/engines.md, "Compile time").
 
 Not numba's ``inline="always"``, which copies the callee's IR into every call site before
 typing: the kernel's IR then grew so large that numba's own passes (SSA reconstruction,
