@@ -23,7 +23,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	@echo "==> the paper's Lorenz Tables 1-2 with figures into out/lorenz (the first numba run on a machine compiles the engine: ~20-30 s; the live line on stderr shows the stage)"
+	@echo "==> the paper's Lorenz Tables 1-2 with figures into out/lorenz (the first numba run on a machine compiles the engine: ~15 s on 2 cores; the live line on stderr shows the stage)"
 	$(BIN)/supervisory reproduce lorenz --out out/lorenz
 	@echo "==> the same as one HTML file: out/lorenz/report.html (supervisory report, docs/report.md)"
 	$(BIN)/supervisory report lorenz --out out/lorenz/report.html

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from numba.core import config
 
-from supervisory.engine.numba import driver
+from supervisory.engine.numba import precompile
 
 
 def test_the_level_is_lowered_only_inside_and_restored(monkeypatch):
     monkeypatch.delenv("NUMBA_OPT", raising=False)
     before = config.OPT
-    with driver.kernel_opt_level():
-        assert int(config.OPT) == driver.KERNEL_OPT == 2
+    with precompile.kernel_opt_level():
+        assert int(config.OPT) == precompile.KERNEL_OPT == 2
         assert type(config.OPT) is type(before)
     assert config.OPT is before
 
@@ -20,7 +20,7 @@ def test_restored_after_an_error(monkeypatch):
     monkeypatch.delenv("NUMBA_OPT", raising=False)
     before = config.OPT
     try:
-        with driver.kernel_opt_level():
+        with precompile.kernel_opt_level():
             raise RuntimeError("compile failed")
     except RuntimeError:
         pass
@@ -30,5 +30,5 @@ def test_restored_after_an_error(monkeypatch):
 def test_a_user_level_is_kept(monkeypatch):
     monkeypatch.setenv("NUMBA_OPT", "1")
     before = config.OPT
-    with driver.kernel_opt_level():
+    with precompile.kernel_opt_level():
         assert config.OPT is before

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
 import threading
 import time
 from typing import Any
 
 import numpy as np
-from numba import types
 
 from ...core.result import SimulationResult, Status, SwitchLog
 from ...errors import ConfigError
@@ -27,7 +25,7 @@ from .layout import (
     OI_NEV, OI_NS, OI_NU, OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
     ST_USER_ERROR, UE_DWELL, new_outputs, work_size,
 )
-from . import precompile
+from .precompile import BATCH_SIG, CORE_SIG, compile_kernel, copy_name, kernel_opt_level, prestart
 from .loop import KERNELS, batch_core
 from .primitives import FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, RAISED, decode_length_code
 from .sysfn import COMPILE_STATS, _addresses, compile_system
@@ -146,49 +144,8 @@ def _prepare_arrays(P: Problem) -> dict:
 
 
 _NO_SAMPLING = (np.zeros(0), np.zeros(0), np.zeros(0))
-_I8 = types.int64
-_A1 = types.float64[::1]
-_A2 = types.float64[:, ::1]
-_AI = types.int64[::1]
-_TAB = (_A2, _A1, _A1, _A1, _A1, _A2)
-_PROB = (_A1, _AI, _A1, _A1, _A1, _A1, _AI, types.boolean[::1], _A1, _A1)  # opt_f, opt_i, x0, atol, ..., dwell, bps
-_SMP = (_A1, _A1, _A1)  # a sampled supervisor's instants, noise (flat) and quantization steps
-CORE_SIG = (_I8, _I8) + _TAB + _PROB + (_A1, _A1, _A1, _AI, _A1, _AI, _AI, _A1, _A1, _A2, _AI, _A1, _A2, _A1) + _SMP + (
-    _A1, _A1, _AI)
-BATCH_SIG = ((_I8, _I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, types.int64[:, ::1], _A1, _A1, _AI, _A1)
-             + _SMP)
-
 _entry_lock = threading.Lock()
 _entries: dict[str, Any] = {}
-
-
-#: LLVM's optimisation level for the kernels' module passes (numba's default is 3).  Level 2 compiles the
-#: kernel ~2 s faster on the 2-core machine; the warm run time and the results (to the last bit,
-#: tools/digests.py) are the same (BENCHMARKS.md, docs/engines.md "Compile time").
-KERNEL_OPT = 2
-
-
-@contextlib.contextmanager
-def kernel_opt_level():
-    """numba's ``config.OPT`` at :data:`KERNEL_OPT` while the engine's kernels compile (restored after).
-
-    numba reads the level each time it optimises a finished module, under its compiler lock, so only
-    the modules finished here (the kernel and its helpers) get it; a level the user chose with
-    ``NUMBA_OPT`` is kept.
-    """
-    import os
-
-    from numba.core import config
-
-    if "NUMBA_OPT" in os.environ:
-        yield
-        return
-    old = config.OPT
-    config.OPT = type(old)(KERNEL_OPT)
-    try:
-        yield
-    finally:
-        config.OPT = old
 
 
 def _entry(name, gen=True, sampled=False):
@@ -209,9 +166,9 @@ def _entry(name, gen=True, sampled=False):
                 fn, sig = (KERNELS[bool(gen), bool(sampled)], CORE_SIG) if name == "core" else (batch_core, BATCH_SIG)
                 with compiling(f"the numba engine's {'batch ' if name == 'batch' else ''}kernel",
                                "first run on this machine: ~1 s on 2 cores" if name == "batch" else
-                               "first run on this machine: ~20 s on 2 cores"), kernel_opt_level():
+                               "first run on this machine: ~15 s on 2 cores"), kernel_opt_level():
                     if name == "core":  # (with a helper process on the other core when not cached yet)
-                        precompile.compile_kernel(fn, sig, precompile.copy_name(gen, sampled))
+                        compile_kernel(fn, sig, copy_name(gen, sampled))
                     else:
                         fn.compile(sig)
                 fn.disable_compile()
@@ -231,7 +188,7 @@ def _prestart(a: dict) -> None:
     functions compile when that copy is not compiled yet (nothing when it is)."""
     key = ("core", *(bool(v) for v in _core_of(a)))
     if key not in _entries:
-        precompile.prestart(KERNELS[key[1:]], CORE_SIG, precompile.copy_name(*key[1:]))
+        prestart(KERNELS[key[1:]], CORE_SIG, copy_name(*key[1:]))
 
 
 def _core_address(gen, sampled=False) -> int:

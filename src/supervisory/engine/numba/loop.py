@@ -37,8 +37,7 @@ from .primitives import (
 from .roots import _brent, _extremum, _s_at
 from .sampled import _smp_at, hold_u, smp_instant, smp_next
 
-SAMPLED = False
-"""Whether this copy of :func:`simulate_core` runs a sampled supervisor (a constant of each copy, :data:`KERNELS`)."""
+SAMPLED = False  # this copy of simulate_core runs a sampled supervisor (a constant of each copy, KERNELS)
 
 
 @_jit
@@ -692,12 +691,9 @@ def batch_core(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, le
             out_i[r, k] = io[k]
 
 
-# The kernels per method family and supervisor kind, compiled only when a run needs them:
-# ``KERNELS[gen, sampled]`` is the copy of simulate_core calling the step and dense output of DOP853's
-# generated code (``gen = True``: the tableau arrays are exactly DOP853's, opt_i[OI_GEN]) or those of the
-# generic tableau (DOPRI5, any other tableau), for a sampled supervisor or a continuous one (``sampled``:
-# opt_i[OI_SAMPLED]; a continuous run never compiles the sampled supervisor's code).  batch_core serves
-# all four: it calls the copy at its address.
+# The copies of simulate_core, compiled only when a run needs them: KERNELS[gen, sampled] calls DOP853's
+# generated step and dense output (gen: opt_i[OI_GEN]) or the generic tableau's (DOPRI5, any other), for
+# a sampled supervisor or not (opt_i[OI_SAMPLED]); batch_core calls any of them at its address.
 KERNELS = {(g, smp): specialised(simulate_core, ("__dop853" if g else "__generic") + ("_sampled" if smp else ""),
                                  step_impl=STEP_IMPL[g], dense_prepare=DENSE_PREPARE[g], dense_rows=DENSE_ROWS[g],
                                  SAMPLED=smp)

@@ -12,7 +12,7 @@ in the middle, and then this process compiles ``simulate_core`` itself with ever
 
 The helper changes no result: a callee is the same code whichever process compiles it (numba caches
 its object code and the LLVM bitcode that the kernel inlines, and both processes compile it at the
-kernels' level, :func:`.driver.kernel_opt_level`), and this process compiles everything the helper
+kernels' level, :func:`kernel_opt_level`), and this process compiles everything the helper
 has not finished.  The helper only adds speed; any failure of it (no second core, no disk cache,
 ``SUPERVISORY_COMPILE_HELPER=0``, a manifest that no longer matches the code, a process that cannot
 start) leaves the compile as it was without it (docs/engines.md, "Compile time").
@@ -20,9 +20,55 @@ start) leaves the compile as it was without it (docs/engines.md, "Compile time")
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
+
+from numba import types
+
+# the explicit signatures of the kernels: simulate_core (every copy of loop.KERNELS) and batch_core
+_I8 = types.int64
+_A1 = types.float64[::1]
+_A2 = types.float64[:, ::1]
+_AI = types.int64[::1]
+_TAB = (_A2, _A1, _A1, _A1, _A1, _A2)
+_PROB = (_A1, _AI, _A1, _A1, _A1, _A1, _AI, types.boolean[::1], _A1, _A1)  # opt_f, opt_i, x0, atol, ..., dwell, bps
+_SMP = (_A1, _A1, _A1)  # a sampled supervisor's instants, noise (flat) and quantization steps
+CORE_SIG = (_I8, _I8) + _TAB + _PROB + (_A1, _A1, _A1, _AI, _A1, _AI, _AI, _A1, _A1, _A2, _AI, _A1, _A2, _A1) + _SMP + (
+    _A1, _A1, _AI)
+BATCH_SIG = ((_I8, _I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, types.int64[:, ::1], _A1, _A1, _AI, _A1)
+             + _SMP)
+
+
+#: LLVM's optimisation level for the kernels' module passes (numba's default is 3).  Level 2 compiles the
+#: kernel ~2 s faster on the 2-core machine; the warm run time and the results (to the last bit,
+#: tools/digests.py) are the same (BENCHMARKS.md, docs/engines.md "Compile time").
+KERNEL_OPT = 2
+
+
+@contextlib.contextmanager
+def kernel_opt_level():
+    """numba's ``config.OPT`` at :data:`KERNEL_OPT` while the engine's kernels compile (restored after).
+
+    numba reads the level each time it optimises a finished module, under its compiler lock, so only
+    the modules finished here (the kernel and its helpers) get it; a level the user chose with
+    ``NUMBA_OPT`` is kept.
+    """
+    import os
+
+    from numba.core import config
+
+    if "NUMBA_OPT" in os.environ:
+        yield
+        return
+    old = config.OPT
+    config.OPT = type(old)(KERNEL_OPT)
+    try:
+        yield
+    finally:
+        config.OPT = old
+
 
 HELPER_ENV = "SUPERVISORY_COMPILE_HELPER"
 """Set to ``0`` to compile without the helper process (the helper itself runs with it set to ``0``)."""
@@ -154,15 +200,15 @@ def main(argv=None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 1:
         return 2
-    from . import driver, loop
+    from .loop import batch_core
 
     callees = _callees(args[0])
     if not callees:
         return 1
-    with driver.kernel_opt_level():
+    with kernel_opt_level():
         if compile_callees(callees, reverse=True)[0] == len(callees):
             try:  # the first batch's kernel too, while this process is here (~1 s)
-                loop.batch_core.compile(driver.BATCH_SIG)
+                batch_core.compile(BATCH_SIG)
             except Exception:
                 pass
     return 0
