@@ -49,8 +49,11 @@ def test_a_cold_compile_with_the_helper_gives_the_numbers_of_one_without(tmp_pat
 
     got = _child({precompile.HELPER_ENV: "1"}, tmp_path)
     st = got["stats"]
-    assert st["copy"] == "dop853" and st["returncode"] == 0  # the helper ran and ended on its own
-    assert st["done"] == len(precompile._callees("dop853")) and st["loaded"] > 0  # some callees were the helper's
+    if (os.cpu_count() or 1) >= 2:
+        assert st["copy"] == "dop853" and st["returncode"] == 0  # the helper ran and ended on its own
+        assert st["done"] == len(precompile._callees("dop853")) and st["loaded"] > 0  # some callees were its
+    else:  # one core: no helper
+        assert st == {}
     r = sv.simulate(L.lorenz_system(True), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic8"),
                     (0.0, 10.0), engine="numba", rtol=1e-9, atol=1e-12)
     h = hashlib.sha256()

@@ -24,6 +24,7 @@ import contextlib
 import os
 import subprocess
 import sys
+import threading
 
 from numba import types
 
@@ -163,26 +164,29 @@ def compile_callees(callees, reverse: bool = False) -> tuple[int, int]:
 
 
 _STARTED: dict = {}  # copy name -> (helper process, its callees), from prestart() until compile_kernel()
+_STARTED_LOCK = threading.Lock()  # (runs on several threads start one helper per copy)
 
 
 def prestart(fn, sig, name: str) -> None:
     """Start the helper for the copy ``name`` now if it is not cached yet (before the system's functions
     compile, so that the helper has a head start); :func:`compile_kernel` then uses it."""
-    if name in _STARTED:
-        return
-    try:
-        callees = _callees(name) if is_cached(fn, sig) is False else None
-        proc = start_helper(name) if callees else None
-    except Exception:  # the helper is an optimisation only: without it the compile is the same
-        proc = None
-    if proc is not None:
-        _STARTED[name] = (proc, callees)
+    with _STARTED_LOCK:
+        if name in _STARTED:
+            return
+        try:
+            callees = _callees(name) if is_cached(fn, sig) is False else None
+            proc = start_helper(name) if callees else None
+        except Exception:  # the helper is an optimisation only: without it the compile is the same
+            proc = None
+        if proc is not None:
+            _STARTED[name] = (proc, callees)
 
 
 def compile_kernel(fn, sig, name: str) -> None:
     """``fn.compile(sig)`` of a kernel copy, with the helper process when the copy is not cached yet."""
     prestart(fn, sig, name)
-    proc, callees = _STARTED.pop(name, (None, None))
+    with _STARTED_LOCK:
+        proc, callees = _STARTED.pop(name, (None, None))
     try:
         if proc is not None:
             done, loaded = compile_callees(callees)
