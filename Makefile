@@ -18,6 +18,9 @@ $(STAMP): $(BIN)/python pyproject.toml
 	@echo "==> installing supervisory and its dependencies into $(VENV) (first time: a few minutes)"
 	@$(BIN)/python tools/heartbeat.py upgrading pip -- $(BIN)/python -m pip install -q --upgrade pip
 	@$(BIN)/python tools/heartbeat.py installing -- $(BIN)/python -m pip install --progress-bar off -e ".[test]"
+	@# byte-compiled as a regular (non-editable) install is: a new process then imports the package ~50 ms
+	@# sooner, also where PYTHONDONTWRITEBYTECODE keeps Python from writing the .pyc files itself
+	@$(BIN)/python -m compileall -q src > /dev/null
 	@touch $(STAMP)
 
 install: $(STAMP)

@@ -601,8 +601,8 @@ def _build(P, system, names, used, dist, dwell_fn, fns, guarded, hold=False):
     g = mod.__dict__
     exec(compile(src, fname, "exec"), g)
     try:
-        # (the kernels call it at its address, never from Python: no CPython wrapper)
-        sysfn = nb.njit(cache=cache, nogil=True, no_cpython_wrapper=True)(g["sysfn"])
+        # (the kernels call its jit entry at its address, never from Python or C: no CPython or cfunc wrapper)
+        sysfn = nb.njit(cache=cache, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)(g["sysfn"])
         sysfn.compile(SYSFN_SIG)
     except Exception as exc:
         raise ConfigError("system", f"numba cannot combine the system's functions ({type(exc).__name__}: "
@@ -612,12 +612,17 @@ def _build(P, system, names, used, dist, dwell_fn, fns, guarded, hold=False):
 
 
 def _addresses(sysfn):
-    """``(c_addr, jit_addr)`` of the compiled ``sysfn`` (looked up once; the kernels call the jit entry, :func:`.primitives.sys_call`)."""
+    """``(c_addr, jit_addr)`` of the compiled ``sysfn`` (looked up once; the kernels call the jit entry, :func:`.primitives.sys_call`).
+
+    The generated ``sysfn`` has no cfunc wrapper (the kernels never call one): ``c_addr`` is then its jit
+    entry too (the kernels' ``sysc`` argument is unused).
+    """
     addrs = getattr(sysfn, "_supervisory_addrs", None)
     if addrs is None:
         cres = sysfn.get_compile_result(SYSFN_SIG)
-        c_addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
         jit_addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+        c_addr = (cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
+                  if sysfn.targetoptions.get("no_cfunc_wrapper") is not True else jit_addr)
         if not (c_addr and jit_addr):  # pragma: no cover - numba always provides both
             raise RuntimeError("no address for the compiled system function")
         addrs = (int(c_addr), int(jit_addr))
