@@ -318,6 +318,44 @@ def at_addr(typingctx, addr):
     return sig, codegen
 
 
+@intrinsic
+def view(typingctx, p, n):
+    """The 1-D C array of the ``n`` floats at the pointer ``p`` (no owner: as numba's ``carray``).
+
+    An intrinsic is lowered in place, whereas ``carray``'s implementation is compiled anew in every
+    process that compiles a ``sysfn`` (~0.02 s of a new system's first run).
+    """
+    if not (isinstance(p, types.CPointer) and p.dtype == types.float64 and isinstance(n, types.Integer)):
+        return None
+    arrty = types.Array(types.float64, 1, "C")
+    sig = arrty(p, n)
+
+    def codegen(context, builder, sig, args):
+        from numba.np.arrayobj import populate_array
+
+        ary = context.make_array(arrty)(context, builder)
+        intp = context.get_value_type(types.intp)
+        count = builder.sext(args[1], intp) if args[1].type.width < intp.width else args[1]
+        itemsize = context.get_constant(types.intp, 8)
+        populate_array(ary, data=args[0], shape=[count], strides=[itemsize], itemsize=itemsize, meminfo=None)
+        return ary._getvalue()
+
+    return sig, codegen
+
+
+@intrinsic
+def to_int(typingctx, v):
+    """``int(v)`` of a float as an ``int64`` (truncation, as ``int``; lowered in place, see :func:`view`)."""
+    if not isinstance(v, types.Float):
+        return None
+    sig = types.int64(v)
+
+    def codegen(context, builder, sig, args):
+        return builder.fptosi(args[0], context.get_value_type(types.int64))
+
+    return sig, codegen
+
+
 @_jit
 def rms_norm(v):
     """RMS norm ``|v|_2 / sqrt(len(v))``."""

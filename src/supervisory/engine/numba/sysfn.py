@@ -27,7 +27,7 @@ from ..problem import Problem
 from .rewrite import allocation_notice, tuple_returns
 from .primitives import (
     ENGINE_STAMP, FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, KIND_DWELL, SYSFN_SIG, at_addr, function_copy, raised_code,
-    stamped,
+    stamped, to_int, view,
 )
 
 COMPILE_STATS: dict[str, float] = {}
@@ -271,8 +271,8 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     # z and out are raw data pointers (no array structs, so no reference counting on the hot path)
     w("def sysfn(op, m, t, zp, outp):")
     w("    if op == 0:  # the right-hand side first: the hot path")
-    w(f"        x = carray(zp, ({n},))")
-    w(f"        out = carray(outp, ({n + 3},))")
+    w(f"        x = VIEW(zp, {n})")
+    w(f"        out = VIEW(outp, {n + 3})")
     call("d", "DIST(t)", FN_DISTURBANCE, "        ", True)
     check("d", "DIST", FN_DISTURBANCE, "        ", True)
     w("        uu = 0.0")
@@ -283,8 +283,8 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
         # a held control (docs/sampled.md): -m is the address of [mode, u...] (primitives.addr_of); the plant of
         # that mode driven by u, and |u|^2 the held control's
         w("        if m < 0:")
-        w(f"            hb = carray(AT_ADDR(-m), ({1 + nu},))")
-        w("            mh = int(hb[0])")
+        w(f"            hb = VIEW(AT_ADDR(-m), {1 + nu})")
+        w("            mh = TO_INT(hb[0])")
         for j, i in enumerate(held):
             mu = lengths[f"CTRL_{i}"]
             w(f"            {'if' if j == 0 else 'elif'} mh == {i}:")
@@ -318,12 +318,12 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     w(f"        out[{n + 1}] = uu")
     w("        return 0.0")
     w("    if op == 5 or op == 6:")
-    w(f"        z = carray(zp, (int(t) * {n + 3},))")
-    w("        out = carray(outp, (int(t),))")
+    w(f"        z = VIEW(zp, TO_INT(t) * {n + 3})")
+    w("        out = VIEW(outp, TO_INT(t))")
     w("        x = z  # unused: ops 5 and 6 slice the rows of z themselves")
     w("    else:")
-    w(f"        x = carray(zp, ({n},))")
-    w(f"        out = carray(outp, ({n + 3},))")
+    w(f"        x = VIEW(zp, {n})")
+    w(f"        out = VIEW(outp, {n + 3})")
     w("    if op == 1:")
     call("y", "OUT(x)", FN_OUTPUT, "        ", False)
     check("y", "OUT", FN_OUTPUT, "        ", False)
@@ -339,7 +339,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     w("        return 0.0")
     # op 5: |y| of ``int(t)`` states, the rows of z (row length n + 3), into out[:int(t)]
     w("    elif op == 5:")
-    w("        for j in range(int(t)):")
+    w("        for j in range(TO_INT(t)):")
     if guarded:
         w("            try:")
         w(f"                y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
@@ -360,7 +360,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     w("        mx = -math.inf")
     for j, i in enumerate([i for i in used if ctrl_of[i]]):
         w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
-        w("            for j in range(1, int(t)):")
+        w("            for j in range(1, TO_INT(t)):")
         call("u", f"CTRL_{i}(out[j], z[j * {n + 3}:j * {n + 3} + {n}])", FN_CONTROL, "                ", False)
         check("u", f"CTRL_{i}", FN_CONTROL, "                ", False)
         _as_floats("u", kinds[f"CTRL_{i}"], w, "                ")
@@ -371,7 +371,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     # op 4: the output at a sample into outp[:n_output], returns |y|
     w("    elif op == 4:")
     call("y", "OUT(x)", FN_OUTPUT, "        ", False)
-    w(f"        o4 = carray(outp, ({lengths['OUT']},))")
+    w(f"        o4 = VIEW(outp, {lengths['OUT']})")
     if kinds["OUT"][0] == "array":
         w(f"        if y.shape[0] != {lengths['OUT']}:")
         w(f"            for k in range({lengths['OUT']}):")
@@ -383,7 +383,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     w("        return NORM(y)")
     # op 8: the norm of the output-sized vector at zp (a sampled supervisor's measurement, docs/sampled.md)
     w("    elif op == 8:")
-    w(f"        return NORM(carray(zp, ({lengths['OUT']},)))")
+    w(f"        return NORM(VIEW(zp, {lengths['OUT']}))")
     if held:
         # op 9: the control of mode m at (t, x) into outp[:len(u)] (a sampled supervisor holds it), returns |u|;
         # a result of another length, or an exception (guarded), returns the control's length code (< 0)
@@ -402,7 +402,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
                 w(f"            if u.shape[0] != {mu}:")
                 w(f"                return -(1.0 + {FN_CONTROL} + 4.0 * u.shape[0])")
             _as_floats("u", kinds[f"CTRL_{i}"], w, "            ")
-            w(f"            o9 = carray(outp, ({mu},))")
+            w(f"            o9 = VIEW(outp, {mu})")
             for k in range(mu):
                 w(f"            o9[{k}] = u[{k}]")
             w("            return NORM(u)")
@@ -557,7 +557,7 @@ def _compile_modes(g, system, names, used, dist, n, fast_dist, hold=False):
 def _build(P, system, names, used, dist, dwell_fn, fns, guarded, hold=False):
     """Compile the user's functions and the generated ``sysfn`` of ``P``'s system (:func:`compile_system`)."""
     n = system.n_state
-    g: dict[str, Any] = {"math": math, "np": np, "carray": nb.carray}
+    g: dict[str, Any] = {"math": math, "np": np, "VIEW": view, "TO_INT": to_int}
     if hold:
         g["AT_ADDR"] = at_addr
     kinds: dict[str, Any] = {}
