@@ -87,11 +87,22 @@ def test_no_helper_when_switched_off_or_on_one_core(monkeypatch):
     assert precompile.start_helper("dop853") is None
 
 
+def test_no_helper_from_a_frozen_or_embedding_application(monkeypatch):
+    # its executable would start the application again, not Python
+    monkeypatch.delenv(precompile.HELPER_ENV, raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(sys, "executable", "/opt/app/myapp")
+    assert precompile.start_helper("dop853") is None
+    monkeypatch.setattr(sys, "executable", "/usr/bin/python3")
+    monkeypatch.setattr(sys, "frozen", True, raising=False)
+    assert precompile.start_helper("dop853") is None
+
+
 def test_a_helper_that_cannot_start_is_no_error(monkeypatch):
     monkeypatch.delenv(precompile.HELPER_ENV, raising=False)
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     monkeypatch.setattr(sys, "executable", "/nonexistent/python")
-    assert precompile.start_helper("dop853") is None
+    assert precompile.start_helper("dop853") is None  # (Popen raises: no such file)
 
 
 class _FakeDispatcher:

@@ -114,6 +114,9 @@ def start_helper(name: str):
     """Start the helper process for the copy ``name`` (a :class:`subprocess.Popen`), or ``None``."""
     if os.environ.get(HELPER_ENV, "1") == "0" or (os.cpu_count() or 1) < 2:
         return None
+    exe = sys.executable or ""
+    if getattr(sys, "frozen", False) or "python" not in os.path.basename(exe).lower():
+        return None  # an embedding or frozen application: its executable is no Python to run a module with
     env = dict(os.environ)
     env[HELPER_ENV] = "0"
     try:
