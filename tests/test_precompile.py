@@ -98,6 +98,28 @@ def test_no_helper_from_a_frozen_or_embedding_application(monkeypatch):
     assert precompile.start_helper("dop853") is None
 
 
+def test_the_helper_runs_this_very_package_and_starts_no_helper_itself(monkeypatch):
+    import subprocess
+
+    import supervisory
+
+    seen = {}
+
+    def fake_popen(cmd, env, **kw):
+        seen.update(cmd=cmd, env=env)
+        return "proc"
+
+    monkeypatch.delenv(precompile.HELPER_ENV, raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setenv("PYTHONPATH", "/elsewhere")
+    monkeypatch.setattr(subprocess, "Popen", fake_popen)
+    assert precompile.start_helper("dop853") == "proc"
+    assert seen["cmd"][1:] == ["-m", "supervisory.engine.numba.precompile", "dop853"]
+    root = str(Path(supervisory.__file__).resolve().parents[1])
+    assert seen["env"]["PYTHONPATH"].split(os.pathsep) == [root, "/elsewhere"]
+    assert seen["env"][precompile.HELPER_ENV] == "0"
+
+
 def test_a_helper_that_cannot_start_is_no_error(monkeypatch):
     monkeypatch.delenv(precompile.HELPER_ENV, raising=False)
     monkeypatch.setattr(os, "cpu_count", lambda: 2)

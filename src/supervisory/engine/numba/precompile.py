@@ -119,6 +119,10 @@ def start_helper(name: str):
         return None  # an embedding or frozen application: its executable is no Python to run a module with
     env = dict(os.environ)
     env[HELPER_ENV] = "0"
+    # the very package this process runs (not another copy on the helper's path: its engine stamp, and
+    # so its cache entries, would differ)
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+    env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     try:
         return subprocess.Popen([sys.executable, "-m", __name__, name], env=env, stdin=subprocess.DEVNULL,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
