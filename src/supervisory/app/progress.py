@@ -163,8 +163,8 @@ class Progress:
         """Show ``title [k] message`` (``k`` counts the stages)."""
         self.n_stages += 1
         self._description = f"{self.title} [{self.n_stages}] {message}"
-        if self._live is not None:
-            self._live.update(self._task, description=self._description)
+        if self._live is not None:  # drawn now: a stage shorter than the 4 Hz refresh is shown too
+            self._live.update(self._task, description=self._description, refresh=True)
 
     def note(self, message: str | None) -> None:
         """Show ``message`` in place of the stage for a while (``None``: the stage again); no stage is counted."""
