@@ -15,18 +15,30 @@ from supervisory.engine.numba import precompile
 
 ROOT = Path(__file__).resolve().parents[1]
 
-_CHILD = textwrap.dedent(r"""
-    import hashlib, json
+def lorenz_digest() -> str:
+    """The digest of one disturbed Lorenz run on the numba engine (times, states, switches, metrics)."""
+    import hashlib
+
     import numpy as np
+
     import supervisory as sv
     from supervisory.cases import lorenz as L
-    from supervisory.engine.numba import precompile
+
     r = sv.simulate(L.lorenz_system(True), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic8"),
                     (0.0, 10.0), engine="numba", rtol=1e-9, atol=1e-12)
     h = hashlib.sha256()
     for a in (r.t, r.x, r.s, r.switches.t, r.switches.s, np.array([r.metrics[k] for k in sorted(r.metrics)])):
         h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-    print(json.dumps({"digest": h.hexdigest(), "stats": precompile.STATS}))
+    return h.hexdigest()
+
+
+_CHILD = textwrap.dedent(rf"""
+    import json, sys
+    sys.path.insert(0, {str(Path(__file__).resolve().parent)!r})
+    from test_precompile import lorenz_digest
+    from supervisory.engine.numba import precompile
+    digest = lorenz_digest()
+    print(json.dumps({{"digest": digest, "stats": precompile.STATS}}))
 """)
 
 
@@ -40,13 +52,6 @@ def _child(env_extra, tmp_path):
 def test_a_cold_compile_with_the_helper_gives_the_numbers_of_one_without(tmp_path):
     # the kernel compiled cold with the helper process (callees loaded from its cache entries) runs the
     # very numbers of the kernel this test session compiled or loaded
-    import hashlib
-
-    import numpy as np
-
-    import supervisory as sv
-    from supervisory.cases import lorenz as L
-
     got = _child({precompile.HELPER_ENV: "1"}, tmp_path)
     st = got["stats"]
     if (os.cpu_count() or 1) >= 2:
@@ -54,12 +59,7 @@ def test_a_cold_compile_with_the_helper_gives_the_numbers_of_one_without(tmp_pat
         assert st["done"] == len(precompile._callees("dop853")) and st["loaded"] > 0  # some callees were its
     else:  # one core: no helper
         assert st == {}
-    r = sv.simulate(L.lorenz_system(True), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic8"),
-                    (0.0, 10.0), engine="numba", rtol=1e-9, atol=1e-12)
-    h = hashlib.sha256()
-    for a in (r.t, r.x, r.s, r.switches.t, r.switches.s, np.array([r.metrics[k] for k in sorted(r.metrics)])):
-        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-    assert got["digest"] == h.hexdigest()
+    assert got["digest"] == lorenz_digest()
 
 
 def test_the_manifest_is_current_for_the_dop853_copy():

@@ -156,7 +156,7 @@ def _entry(name, gen=True, sampled=False):
     (:data:`.loop.KERNELS`); each compiles on first use only.  The one ``batch_core`` calls any of them
     at its address (:func:`_core_address`).
     """
-    key = (name, bool(gen), bool(sampled)) if name == "core" else (name,)
+    key = _entry_key(name, gen, sampled)
     e = _entries.get(key)
     if e is None:
         with _entry_lock:
@@ -178,6 +178,11 @@ def _entry(name, gen=True, sampled=False):
     return e
 
 
+def _entry_key(name, gen=True, sampled=False) -> tuple:
+    """The key of an entry point in ``_entries`` (a ``"core"`` per copy, one ``"batch"``)."""
+    return (name, bool(gen), bool(sampled)) if name == "core" else (name,)
+
+
 def _core_of(a: dict):
     """``(gen, sampled)`` of the kernel copy the arrays ``a`` of :func:`prepare_arrays` run on."""
     return a["opt_i"][OI_GEN] != 0, a["opt_i"][OI_SAMPLED] != 0
@@ -186,9 +191,9 @@ def _core_of(a: dict):
 def _prestart(a: dict) -> None:
     """The compile helper of :mod:`.precompile` for the kernel copy of ``a``, started before the system's
     functions compile when that copy is not compiled yet (nothing when it is)."""
-    key = ("core", *(bool(v) for v in _core_of(a)))
-    if key not in _entries:
-        prestart(KERNELS[key[1:]], CORE_SIG, copy_name(*key[1:]))
+    gen, sampled = _core_of(a)
+    if _entry_key("core", gen, sampled) not in _entries:
+        prestart(KERNELS[bool(gen), bool(sampled)], CORE_SIG, copy_name(gen, sampled))
 
 
 def _core_address(gen, sampled=False) -> int:

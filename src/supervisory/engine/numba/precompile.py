@@ -56,8 +56,6 @@ def kernel_opt_level():
     the modules finished here (the kernel and its helpers) get it; a level the user chose with
     ``NUMBA_OPT`` is kept.
     """
-    import os
-
     from numba.core import config
 
     if "NUMBA_OPT" in os.environ:
