@@ -116,6 +116,48 @@ def test_generated_functions_are_tuples_with_literal_coefficients(family):
     assert set(m.rhs.__code__.co_names) <= {"math"}  # reads no global but math: numba can cache it
 
 
+def test_declared_lengths_are_the_lengths_and_prepare_trusts_only_generated_functions(family, monkeypatch):
+    """A linear family's affine functions declare their result lengths, which prepare() uses instead of
+    calling them; the declaration must be what the function returns, and is ignored on a user's function."""
+    from supervisory.core.system import STATIC_LENGTH, static_length
+    from supervisory.engine.problem import prepare
+
+    x = np.array([0.3, -0.7])
+    for name, m in family.modes.items():
+        assert static_length(m.rhs) == len(m.rhs(0.0, x, np.zeros(0))) == 2
+        assert static_length(m.control) == len(m.control(0.0, x)) == 1
+    from supervisory.engine import problem
+
+    called = []
+    real = problem._python_version
+    monkeypatch.setattr(problem, "_python_version", lambda fn: called.append(fn) or real(fn))
+    P = prepare(family, _sup(), X0, (0.0, 1.0), {})
+    assert P.control_lengths == (1, 1, 1) and P.n_output == len(family.output(x))
+    # the generated right-hand sides and controls are not called by prepare (the output still is)
+    generated = {f for m in family.modes.values() for f in (m.rhs, m.control)}
+    assert family.output in called and not generated & set(called)
+    calls = []
+    fam2 = sv.SwitchedSystem({k: sv.Mode(_counting(m.rhs, calls), _counting(m.control, calls))
+                              for k, m in family.modes.items()}, family.output, 2)
+    prepare(fam2, _sup(), X0, (0.0, 1.0), {})
+    assert len(calls) == 6  # a user's wrapper is probed: 3 right-hand sides and 3 controls
+    # a user's function carrying the attribute is still probed (and its wrong length still caught)
+    def bad_rhs(t, x, d):
+        return (1.0, 2.0, 3.0)
+    setattr(bad_rhs, STATIC_LENGTH, 2)
+    assert static_length(bad_rhs) is None
+    fam3 = sv.SwitchedSystem({"fast": sv.Mode(bad_rhs)}, family.output, 2)
+    with pytest.raises(sv.ConfigError, match=r"shape \(2,\)"):
+        prepare(fam3, sv.FixedMode("fast"), X0, (0.0, 1.0), {})
+
+
+def _counting(fn, calls):
+    def wrapped(*args):
+        calls.append(fn)
+        return fn(*args)
+    return wrapped
+
+
 # -- dynamic controllers, both conventions, against a hand-written family -------------------------------------
 
 PI = ct.tf([2.0, 1.0], [1.0, 0.0])  # u = (2 + 1/s) e

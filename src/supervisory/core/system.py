@@ -15,6 +15,27 @@ __all__ = ["Mode", "SwitchedSystem", "closed_loop"]
 Rhs = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 Control = Callable[[float, np.ndarray], np.ndarray]
 
+STATIC_LENGTH = "__supervisory_static_length__"
+"""Attribute set by :mod:`supervisory.models` on a generated *affine* function (a linear family's
+right-hand sides, controls and held plants): the fixed length of the tuple it returns.  Such a
+function is sums of products of floats, so it cannot raise, and ``engine.problem.prepare`` need not
+call it at ``(t0, x0)`` to learn its length (docs/models.md, "Generated functions")."""
+
+GENERATED_MODULE_PREFIX = "supervisory_models_gen_"
+"""The module name of every function :mod:`supervisory.models` generates (``models/_codegen.py``)."""
+
+
+def static_length(fn) -> int | None:
+    """The declared result length of a generated affine function (:data:`STATIC_LENGTH`), else ``None``.
+
+    Only a function of a generated module counts: the attribute on anything else is ignored, so a
+    user's own function is always probed."""
+    py = getattr(fn, "py_func", fn)
+    if not getattr(py, "__module__", "").startswith(GENERATED_MODULE_PREFIX):
+        return None
+    k = getattr(py, STATIC_LENGTH, None)
+    return k if type(k) is int and k > 0 else None
+
 
 @dataclass(frozen=True)
 class Mode:

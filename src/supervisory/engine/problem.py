@@ -16,7 +16,7 @@ import numpy as np
 from .._validate import times as _validate_times
 from ..core.sampled import SampledSupervisor
 from ..core.supervisors import Supervisor, SupervisorSpec
-from ..core.system import SwitchedSystem
+from ..core.system import SwitchedSystem, static_length
 from ..errors import ConfigError
 from .options import DEFAULTS, Options, _as_float, _vector, check_engine, check_method, options
 from .sampling import plan as sampling_plan
@@ -158,17 +158,23 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
     for i in used:
         name = spec.mode_names[i]
         mode = system.modes[name]
-        try:
-            dx = _python_version(mode.rhs)(t0, x0a.copy(), d0)
-        except Exception as exc:
-            raise ConfigError(f"system.modes[{name!r}].rhs", f"raised {type(exc).__name__} at (t0, x0): {exc}") from exc
-        _probe(dx, f"system.modes[{name!r}].rhs(t0, x0, d)", n)
-        if mode.control is not None:
+        # (a linear family's generated affine functions declare their length and cannot raise: not called)
+        if static_length(mode.rhs) != n:
             try:
-                u = _python_version(mode.control)(t0, x0a.copy())
+                dx = _python_version(mode.rhs)(t0, x0a.copy(), d0)
             except Exception as exc:
-                raise ConfigError(f"system.modes[{name!r}].control", f"raised {type(exc).__name__}: {exc}") from exc
-            control_lengths[i] = _probe(u, f"system.modes[{name!r}].control(t0, x0)")
+                raise ConfigError(f"system.modes[{name!r}].rhs",
+                                  f"raised {type(exc).__name__} at (t0, x0): {exc}") from exc
+            _probe(dx, f"system.modes[{name!r}].rhs(t0, x0, d)", n)
+        if mode.control is not None:
+            k_u = static_length(mode.control)
+            if k_u is None:
+                try:
+                    u = _python_version(mode.control)(t0, x0a.copy())
+                except Exception as exc:
+                    raise ConfigError(f"system.modes[{name!r}].control", f"raised {type(exc).__name__}: {exc}") from exc
+                k_u = _probe(u, f"system.modes[{name!r}].control(t0, x0)")
+            control_lengths[i] = k_u
             n_control = max(n_control, control_lengths[i])
     sampling = None
     if isinstance(supervisor, SampledSupervisor):

@@ -22,6 +22,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..core.system import GENERATED_MODULE_PREFIX, STATIC_LENGTH
+
 _LOCK = threading.Lock()
 _MODULES: dict[str, pytypes.ModuleType] = {}
 
@@ -73,6 +75,17 @@ def function(name: str, args: str, results: Sequence[str], temps: Sequence[tuple
     return "\n".join(lines) + "\n"
 
 
+def mark_affine(fn, length: int):
+    """Declare ``fn`` (a generated affine function, sums of products of floats) to return ``length`` numbers.
+
+    ``engine.problem.prepare`` then takes the length from here instead of calling ``fn`` at ``(t0, x0)``
+    (:func:`supervisory.core.system.static_length`); a function with a math call or a user's callable is
+    never marked, since it can raise.
+    """
+    setattr(fn, STATIC_LENGTH, int(length))
+    return fn
+
+
 def _folder() -> str:
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(tempfile.gettempdir(), "supervisory-numba")
     return os.path.join(base, "supervisory_models")
@@ -92,7 +105,7 @@ def load(source: str, extra_globals: Mapping[str, object] | None = None) -> pyty
         hit = _MODULES.get(key)
         if hit is not None and not extra_globals:
             return hit
-        modname = f"supervisory_models_gen_{digest}" + (f"_{len(_MODULES)}" if extra_globals else "")
+        modname = f"{GENERATED_MODULE_PREFIX}{digest}" + (f"_{len(_MODULES)}" if extra_globals else "")
         path = os.path.join(_folder(), f"gen_{digest}.py")
         try:
             if extra_globals:  # uncacheable anyway; a file would let numba cache it under a per-process name

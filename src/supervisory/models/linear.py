@@ -39,7 +39,7 @@ import numpy as np
 
 from ..core.system import Mode, SwitchedSystem
 from ..errors import ConfigError
-from ._codegen import affine, function, load, tuple_expr
+from ._codegen import affine, function, load, mark_affine, tuple_expr
 from ._checks import continuous, is_control_system, matrix, state_space, vector
 
 __all__ = [
@@ -398,6 +398,13 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
         src.append(function("output", "x", [affine(Cs[r], -offset[r], xs) for r in range(q)]))
     src.append(dist_src)
     mod = load("\n".join(s for s in src if s), extra)
+    if isinstance(P, LinearPlant):
+        # affine in x (and in d: only without disturbance inputs is the length of d never in question)
+        for idx, name in enumerate(specs):
+            if k == 0:
+                mark_affine(getattr(mod, f"rhs_{idx}"), N)
+            if closed[name]["U"] is not None:
+                mark_affine(getattr(mod, f"ctrl_{idx}"), closed[name]["U"].shape[0])
     fmodes = {}
     for idx, name in enumerate(specs):
         ctl = getattr(mod, f"ctrl_{idx}", None)
