@@ -276,3 +276,40 @@ def test_raising_numba_function_in_batch():
                           engine="numba", workers=2)
     assert list(b.status) == ["user_error", "completed"]
     assert 0.0 < b.metrics["t_final"][0] <= 1.0 + 1e-12 and b.metrics["t_final"][1] == 3.0
+
+
+# -- parameters with defaults: the engine calls rhs(t, x, d), control(t, x), output(x) ---------------------------
+
+def _decay(t, x, d, k=2.0):
+    return np.array([-k * x[0]])  # (numpy style: compiled as a tuple)
+
+
+def _decay_tuple(t, x, d, k=0.5, c=0.0):
+    return (-k * x[0] + c,)
+
+
+def _first(x, scale=1.0):
+    return (scale * x[0],)
+
+
+@pytest.mark.parametrize("engine", ["scipy", "numba"])
+def test_parameters_with_defaults_run_with_their_defaults(engine):
+    import numba
+
+    modes = {"fast": sv.Mode(_decay), "slow": sv.Mode(numba.njit(_decay_tuple))}
+    system = sv.SwitchedSystem(modes, output=_first, n_state=1)
+    for name, k in (("fast", 2.0), ("slow", 0.5)):
+        r = sv.simulate(system, sv.FixedMode(name), [1.0], (0.0, 1.0), engine=engine, rtol=1e-11, atol=1e-13)
+        assert r.ok
+        assert r.x[-1, 0] == pytest.approx(math.exp(-k), rel=1e-9)  # closed form x(1) = e^{-k}
+
+
+def test_keyword_only_parameters_are_a_config_error_on_numba():
+    def rhs(t, x, d, *, k=2.0):
+        return (-k * x[0],)
+
+    system = sv.SwitchedSystem({"a": sv.Mode(rhs)}, output=_first, n_state=1)
+    with pytest.raises(ConfigError, match="keyword-only") as ei:
+        sv.simulate(system, sv.FixedMode("a"), [1.0], (0.0, 1.0), engine="numba")
+    assert ei.value.field == "system.modes['a'].rhs"
+    assert sv.simulate(system, sv.FixedMode("a"), [1.0], (0.0, 1.0)).ok  # Python calls it as written

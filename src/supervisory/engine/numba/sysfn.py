@@ -141,6 +141,31 @@ def _python_function(fn):
     return fn.py_func if isinstance(fn, CPUDispatcher) else fn
 
 
+def _with_defaults(fn, argtypes, field):
+    """``argtypes`` completed with numba's ``Omitted`` type for each further parameter that has a default.
+
+    The engine calls a right-hand side as ``rhs(t, x, d)``; one written ``rhs(t, x, d, k=2.0)`` then runs
+    with its default, as in Python (the call in ``sysfn`` resolves to this very compiled version).
+    Keyword-only parameters numba cannot compile: a ``ConfigError`` naming ``field`` says so.
+    """
+    import inspect
+
+    try:
+        params = list(inspect.signature(_python_function(fn)).parameters.values())
+    except (TypeError, ValueError):
+        return tuple(argtypes)
+    if any(p.kind is p.KEYWORD_ONLY for p in params):
+        raise ConfigError(field, "has keyword-only parameters, which the numba engine cannot compile; make them "
+                                 "ordinary parameters with defaults (`def f(t, x, d, k=2.0)`), bind them in a "
+                                 "closure, or use engine='scipy'")
+    extra = []
+    for p in params[len(argtypes):]:
+        if p.kind is not p.POSITIONAL_OR_KEYWORD or p.default is p.empty:
+            break
+        extra.append(types.Omitted(p.default))
+    return tuple(argtypes) + tuple(extra)
+
+
 def _as_tuples(fn, argtypes):
     """The dispatcher and return type of ``fn`` rewritten to return tuples (:mod:`.rewrite`), or ``None``."""
     alt = tuple_returns(_python_function(fn))
@@ -175,6 +200,7 @@ def _compile_user(fn, argtypes, field, want_array=True, rewrite=True):
     :class:`.rewrite.AllocationWarning` (once).  ``rewrite=False``: the function as written, no
     notice (the disturbance when a right-hand side needs its result as an array, :func:`_build`).
     """
+    argtypes = _with_defaults(fn, argtypes, field)
     if want_array and rewrite:
         fast = _as_tuples(fn, argtypes)
         if fast is not None:
