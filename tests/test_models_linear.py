@@ -367,3 +367,29 @@ def test_generated_rhs_is_the_closed_loop(n, m, k, data):
     np.testing.assert_allclose(fam.modes["off"].rhs(0.0, x, d), Ap @ x + Ed, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(fam.modes["k"].control(0.0, x), -K @ x, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(fam.output(x), Cp @ x, rtol=1e-12, atol=1e-12)
+
+
+def _upd_plain(t, x, u, params):
+    return np.array([x[1], -x[0] + u[0]])
+
+
+def _upd_python_only(t, x, u, params):
+    return np.array([x[1], -float(str(x[0])) + u[0]])  # a str round trip: numba cannot compile it
+
+
+def _outf_python_only(t, x, u, params):
+    return np.array([float(str(x[0])), x[1]])  # a str round trip: numba cannot compile it
+
+
+@pytest.mark.parametrize("upd, outf, params, field", [
+    (_upd_plain, None, {"k": 1.0}, "plant.params"),          # a dict numba cannot pass
+    (_upd_python_only, None, None, "plant.updfcn"),
+    (_upd_plain, _outf_python_only, None, "plant.outfcn"),
+])
+def test_nonlinear_plant_not_compilable_names_the_users_function(upd, outf, params, field):
+    plant = ct.nlsys(upd, outf, states=2, inputs=1, outputs=2, params=params)
+    fam = linear_family(plant, {"a": [[1.0, 1.0]]})
+    with pytest.raises(sv.ConfigError, match="engine='scipy'") as ei:
+        sv.simulate(fam, sv.FixedMode("a"), [1.0, 0.0], (0.0, 1.0), engine="numba")
+    assert ei.value.field == field
+    assert sv.simulate(fam, sv.FixedMode("a"), [1.0, 0.0], (0.0, 1.0)).ok

@@ -21,6 +21,11 @@ right-hand sides, controls and held plants): the fixed length of the tuple it re
 function is sums of products of floats, so it cannot raise, and ``engine.problem.prepare`` need not
 call it at ``(t0, x0)`` to learn its length (docs/models.md, "Generated functions")."""
 
+CALLS_USER = "__supervisory_calls_user__"
+"""Attribute of a generated function that calls the user's own functions (a linear family on a
+``control.NonlinearIOSystem``): ``{global name: (field, value)}``, e.g. ``{"UPD": ("plant.updfcn", f)}``, so
+that an engine that cannot compile it names the user's function, not the generated one."""
+
 GENERATED_MODULE_PREFIX = "supervisory_models_gen_"
 """The module name of every function :mod:`supervisory.models` generates (``models/_codegen.py``)."""
 

@@ -37,7 +37,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core.system import Mode, SwitchedSystem
+from ..core.system import CALLS_USER, Mode, SwitchedSystem
 from ..errors import ConfigError
 from ._codegen import affine, function, load, mark_affine, tuple_expr
 from ._checks import continuous, is_control_system, matrix, state_space, vector
@@ -398,6 +398,13 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
         src.append(function("output", "x", [affine(Cs[r], -offset[r], xs) for r in range(q)]))
     src.append(dist_src)
     mod = load("\n".join(s for s in src if s), extra)
+    if extra is not None:  # the generated functions call the plant's updfcn/outfcn with its params
+        calls = {"UPD": ("plant.updfcn", P.system.updfcn), "PAR": ("plant.params", extra["PAR"])}
+        if "OUTF" in extra:
+            calls["OUTF"] = ("plant.outfcn", P.system.outfcn)
+        for fname in list(vars(mod)):
+            if fname.startswith(("rhs_", "ctrl_", "plant_")) or fname == "output":
+                setattr(getattr(mod, fname), CALLS_USER, calls)
     if isinstance(P, LinearPlant):
         # affine in x (and in d: only without disturbance inputs is the length of d never in question)
         for idx, name in enumerate(specs):

@@ -20,6 +20,7 @@ import numba as nb
 import numpy as np
 from numba import types
 
+from ...core.system import CALLS_USER
 from ...errors import ConfigError
 from .. import frozen
 from ..notice import compiling
@@ -181,6 +182,43 @@ def _as_tuples(fn, argtypes):
     return (disp, rt) if vk is not None and vk[0] == "tuple" else None
 
 
+def _brief(exc) -> str:
+    """The informative first line of a numba error (not its "Failed in nopython mode pipeline" heading)."""
+    lines = [ln.strip() for ln in str(exc).strip().splitlines() if ln.strip()]
+    lines = [ln for ln in lines if not ln.startswith("Failed in ")] or lines
+    return (lines[0] if lines else type(exc).__name__)[:200]
+
+
+def _blame_user_callee(fn, exc):
+    """A ``ConfigError`` naming the user's function (or value) a generated function calls that numba cannot
+    compile (or type), or ``None``.
+
+    A linear family on a ``control.NonlinearIOSystem`` generates its modes around the plant's
+    ``updfcn``/``outfcn`` and ``params`` (:data:`supervisory.core.system.CALLS_USER`): an error in them
+    is theirs, not the generated ``rhs``'s that the user never wrote.
+    """
+    calls = getattr(_python_function(fn), CALLS_USER, None)
+    if not calls:
+        return None
+    text = str(exc)
+    hint = "- use engine='scipy', which calls it as Python"
+    for glob, (field, value) in calls.items():
+        if f"global name '{glob}'" in text:
+            return ConfigError(field, f"numba cannot type this value ({type(value).__name__}: {_brief(exc)}); the "
+                                      f"numba engine passes only numbers and arrays to the plant's functions "
+                                      f"(write the parameters into updfcn, e.g. as a closure) {hint}")
+    par = next((v for f, v in calls.values() if f.endswith(".params")), None)
+    for glob, (field, value) in calls.items():
+        if not callable(value):
+            continue
+        try:  # the user's function alone, for the arguments the generated code passes it
+            nb.njit(value).compile((_F8, _A1C, _A1C, nb.typeof(par)))
+        except Exception as own:
+            return ConfigError(field, f"numba cannot compile this function ({type(own).__name__}: {_brief(own)}) "
+                                      f"{hint}")
+    return None
+
+
 def _vector_kind(rt):
     """``("array", None)``, ``("tuple", count)`` or ``None`` for a numba return type."""
     if isinstance(rt, types.Array) and rt.ndim == 1 and isinstance(rt.dtype, (types.Float, types.Integer)):
@@ -213,11 +251,13 @@ def _compile_user(fn, argtypes, field, want_array=True, rewrite=True):
     except ConfigError:
         raise
     except Exception as exc:  # numba's typing/lowering errors
-        first = str(exc).strip().splitlines()
-        brief = next((ln for ln in first if ln.strip()), type(exc).__name__)
+        brief = _brief(exc)
+        blamed = _blame_user_callee(fn, exc)
+        if blamed is not None:
+            raise blamed from None
         raise ConfigError(
             field,
-            f"numba cannot compile this function ({type(exc).__name__}: {brief.strip()[:200]}); the numba engine "
+            f"numba cannot compile this function ({type(exc).__name__}: {brief}); the numba engine "
             f"needs numba-compilable functions (numpy code, no Python objects) - use engine='scipy' for arbitrary "
             f"Python callables",
         ) from None
