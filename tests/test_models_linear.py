@@ -393,3 +393,21 @@ def test_nonlinear_plant_not_compilable_names_the_users_function(upd, outf, para
         sv.simulate(fam, sv.FixedMode("a"), [1.0, 0.0], (0.0, 1.0), engine="numba")
     assert ei.value.field == field
     assert sv.simulate(fam, sv.FixedMode("a"), [1.0, 0.0], (0.0, 1.0)).ok
+
+
+def test_mimo_transfer_function_plant_is_its_state_space_realisation():
+    """A 2x2 transfer-function plant (realised by python-control with slycot) under static output feedback:
+    the switched run is the closed loop x' = (A - B K C) x of that realisation, e^{(A - B K C) t} x0."""
+    G = ct.tf([[[1.0], [1.0]], [[2.0], [1.0, 1.0]]], [[[1.0, 1.0], [1.0, 2.0]], [[1.0, 3.0], [1.0, 1.0, 1.0]]])
+    S = ct.ss(G)
+    K = np.array([[0.5, 0.1], [0.2, 0.4]])
+    fam = linear_family(G, {"of": OutputFeedback(K)})
+    x0 = np.linspace(1.0, -1.0, S.nstates)
+    M = S.A - S.B @ K @ S.C
+    for engine in ("scipy", "numba"):
+        r = sv.simulate(fam, sv.FixedMode("of"), x0, (0.0, 3.0), engine=engine, rtol=1e-11, atol=1e-13,
+                        t_eval=[0.0, 1.5, 3.0])
+        assert r.ok
+        for t, x in zip(r.t, r.x):
+            np.testing.assert_allclose(x, expm(M * t) @ x0, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(r.y[-1], S.C @ r.x[-1], rtol=1e-12, atol=1e-14)

@@ -95,7 +95,10 @@ def state_space(sys_, field: str):
         try:
             sys_ = ct.ss(sys_)
         except Exception as exc:  # improper transfer functions and the like
-            raise ConfigError(field, f"cannot be converted to state space ({type(exc).__name__}: {exc})") from None
+            hint = ""
+            if type(exc).__name__ == "ControlMIMONotImplemented":  # python-control realises MIMO ones with slycot
+                hint = "; a MIMO transfer function needs slycot: pip install 'supervisory[mimo]' (or slycot)"
+            raise ConfigError(field, f"cannot be converted to state space ({type(exc).__name__}: {exc}){hint}") from None
     if not isinstance(sys_, ct.StateSpace):
         raise ConfigError(field, f"must be a control.StateSpace or control.TransferFunction, got "
                                  f"{type(sys_).__name__}")
