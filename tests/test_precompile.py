@@ -179,3 +179,88 @@ def test_the_helper_refuses_bad_arguments(argv, code):
 
 def test_is_cached_cannot_tell_without_a_disk_cache():
     assert precompile.is_cached(object(), ()) is None
+
+
+# -- one compile per copy on the machine (several cold processes at once) ----------------------------------------
+
+_HOLDER = textwrap.dedent("""
+    import sys, time
+    from supervisory.engine.numba import precompile
+    fh, busy = precompile.try_lock(precompile.lock_path(sys.argv[1], sys.argv[2]))
+    assert fh is not None and not busy
+    print("held", flush=True)
+    time.sleep(float(sys.argv[3]))
+""")
+
+
+def _hold(name, role, seconds):
+    """A process holding copy ``name``'s ``role`` lock for ``seconds`` (returned once it holds it)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    p = subprocess.Popen([sys.executable, "-c", _HOLDER, name, role, str(seconds)], stdout=subprocess.PIPE,
+                         text=True, env=env)
+    assert p.stdout.readline().strip() == "held"
+    return p
+
+
+def test_a_process_waits_while_another_compiles_the_same_copy_and_not_past_its_limit():
+    import time
+
+    name = f"test-copy-{os.getpid()}"
+    holder = _hold(name, "kernel", 1.5)
+    t = time.monotonic()
+    with precompile.machine_lock(name, wait_s=30.0) as waited:
+        elapsed = time.monotonic() - t
+        assert waited
+    assert 1.0 < elapsed < 20.0  # it went on only once the other process (holding it 1.5 s) let go
+    holder.wait(timeout=10)
+    holder = _hold(name, "kernel", 10.0)
+    t = time.monotonic()
+    with precompile.machine_lock(name, wait_s=0.3) as waited:
+        assert waited and holder.poll() is None  # the limit: on its own, although the other one still holds it
+    assert time.monotonic() - t < 5.0
+    holder.kill()
+    holder.wait()
+    with precompile.machine_lock(name) as waited:  # free: no wait
+        assert not waited
+        assert precompile.lock_busy(precompile.lock_path(name, "kernel")) is True  # (this process holds it)
+    assert precompile.lock_busy(precompile.lock_path(name, "kernel")) is False
+
+
+def test_the_locks_are_per_copy_role_and_cache(monkeypatch):
+    from numba.core import config
+
+    a = precompile.lock_path("dop853", "kernel")
+    assert len({a, precompile.lock_path("generic", "kernel"), precompile.lock_path("dop853", "helper")}) == 3
+    monkeypatch.setattr(config, "CACHE_DIR", "/some/other/cache")
+    assert precompile.lock_path("dop853", "kernel") != a  # processes on another disk cache do not wait
+
+
+def test_no_second_helper_for_a_copy_whose_helper_runs(monkeypatch):
+    started = []
+    monkeypatch.setattr(precompile, "is_cached", lambda fn, sig: False)
+    monkeypatch.setattr(precompile, "_callees", lambda name: [(_FakeDispatcher(), (0,))])
+    monkeypatch.setattr(precompile, "start_helper", lambda name: started.append(name))
+    name = f"test-helper-{os.getpid()}"
+    holder = _hold(name, "helper", 10.0)
+    try:
+        precompile.prestart(_FakeDispatcher(), ("sig",), name)
+        assert started == []  # another process's helper is on it
+        assert precompile.main([name]) == 3 or precompile._callees(name) is None
+    finally:
+        holder.kill()
+        holder.wait()
+    precompile.prestart(_FakeDispatcher(), ("sig",), name + "-free")
+    assert started == [name + "-free"]
+    precompile._STARTED.clear()
+
+
+def test_a_helper_steps_aside_when_another_helper_holds_its_copy():
+    holder = _hold("dop853", "helper", 20.0)
+    try:
+        env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+        r = subprocess.run([sys.executable, "-m", "supervisory.engine.numba.precompile", "dop853"], env=env,
+                           timeout=120)
+        assert r.returncode == 3
+    finally:
+        holder.kill()
+        holder.wait()

@@ -21,10 +21,13 @@ start) leaves the compile as it was without it (docs/engines.md, "Compile time")
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import subprocess
 import sys
+import tempfile
 import threading
+import time
 
 from numba import types
 
@@ -108,6 +111,80 @@ def is_cached(disp, sig) -> bool | None:
         return None
 
 
+# -- one compile per copy on a machine: several processes starting cold at once (the workers of a Dask
+# sweep, parallel CI jobs) would otherwise each compile the kernel and each start a helper -----------------
+
+LOCK_WAIT_S = 600.0
+"""How long a process waits for another one's compile of the same copy before it compiles on its own."""
+
+
+def lock_path(name: str, role: str) -> str:
+    """The lock file of copy ``name`` for ``role`` (``"kernel"``: a process compiling the copy; ``"helper"``:
+    its helper), one per engine stamp, package and numba cache directory: processes that share a disk
+    cache share the lock, any other ones do not."""
+    from numba.core import config
+
+    from .primitives import ENGINE_STAMP
+
+    key = f"{ENGINE_STAMP}|{_package_root()}|{os.path.abspath(config.CACHE_DIR or '')}|{name}|{role}"
+    digest = hashlib.sha256(key.encode()).hexdigest()[:20]
+    return os.path.join(tempfile.gettempdir(), f"supervisory-compile-{digest}.lock")
+
+
+def try_lock(path: str):
+    """``(file, busy)``: an open file holding an exclusive ``flock`` on ``path``, or ``None`` with ``busy``
+    telling whether another process holds it (``False``: no locks here, e.g. Windows or a read-only
+    temporary directory). The lock ends when the file is closed or the process ends, however it ends."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return None, False
+    try:
+        fh = open(path, "a+b")
+    except OSError:
+        return None, False
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.close()
+        return None, True
+    except OSError:  # a file system without locks
+        fh.close()
+        return None, False
+    return fh, False
+
+
+def lock_busy(path: str) -> bool:
+    """Whether another process holds the lock at ``path`` now."""
+    fh, busy = try_lock(path)
+    if fh is not None:
+        fh.close()
+    return busy
+
+
+@contextlib.contextmanager
+def machine_lock(name: str, wait_s: float = LOCK_WAIT_S):
+    """Hold copy ``name``'s kernel lock: wait while another process compiles that copy (it then lands in
+    the disk cache, and the compile here loads it), at most ``wait_s`` seconds; without locks, or after
+    the wait, go on unlocked (the compile is then the same, only not shared).  Yields whether it waited."""
+    path = lock_path(name, "kernel")
+    fh, busy = try_lock(path)
+    waited = busy
+    t_end = time.monotonic() + wait_s
+    while fh is None and busy and time.monotonic() < t_end:
+        time.sleep(0.05)
+        fh, busy = try_lock(path)
+    try:
+        yield waited
+    finally:
+        if fh is not None:
+            fh.close()
+
+
+def _package_root() -> str:
+    return os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+
+
 def start_helper(name: str):
     """Start the helper process for the copy ``name`` (a :class:`subprocess.Popen`), or ``None``."""
     if os.environ.get(HELPER_ENV, "1") == "0" or (os.cpu_count() or 1) < 2:
@@ -119,7 +196,7 @@ def start_helper(name: str):
     env[HELPER_ENV] = "0"
     # the very package this process runs (not another copy on the helper's path: its engine stamp, and
     # so its cache entries, would differ)
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+    root = _package_root()
     env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     try:
         return subprocess.Popen([sys.executable, "-m", __name__, name], env=env, stdin=subprocess.DEVNULL,
@@ -180,7 +257,8 @@ def prestart(fn, sig, name: str) -> None:
             return
         try:
             callees = _callees(name) if is_cached(fn, sig) is False else None
-            proc = start_helper(name) if callees else None
+            # (one helper per copy on the machine: another process's is already on it)
+            proc = start_helper(name) if callees and not lock_busy(lock_path(name, "helper")) else None
         except Exception:  # the helper is an optimisation only: without it the compile is the same
             proc = None
         if proc is not None:
@@ -188,20 +266,25 @@ def prestart(fn, sig, name: str) -> None:
 
 
 def compile_kernel(fn, sig, name: str) -> None:
-    """``fn.compile(sig)`` of a kernel copy, with the helper process when the copy is not cached yet."""
-    prestart(fn, sig, name)
-    with _STARTED_LOCK:
-        proc, callees = _STARTED.pop(name, (None, None))
-    try:
-        if proc is not None:
-            done, loaded = compile_callees(callees)
-            STATS.clear()
-            STATS.update(copy=name, done=done, loaded=loaded)
-        fn.compile(sig)
-    finally:
-        stop_helper(proc)
-        if proc is not None:
-            STATS["returncode"] = proc.returncode
+    """``fn.compile(sig)`` of a kernel copy, with the helper process when the copy is not cached yet.
+
+    Under the copy's machine-wide lock (:func:`machine_lock`): a process that finds another one compiling
+    the same copy waits for it and then loads the copy from the disk cache.
+    """
+    with machine_lock(name):
+        prestart(fn, sig, name)
+        with _STARTED_LOCK:
+            proc, callees = _STARTED.pop(name, (None, None))
+        try:
+            if proc is not None:
+                done, loaded = compile_callees(callees)
+                STATS.clear()
+                STATS.update(copy=name, done=done, loaded=loaded)
+            fn.compile(sig)
+        finally:
+            stop_helper(proc)
+            if proc is not None:
+                STATS["returncode"] = proc.returncode
 
 
 def main(argv=None) -> int:
@@ -214,6 +297,9 @@ def main(argv=None) -> int:
     callees = _callees(args[0])
     if not callees:
         return 1
+    _held, busy = try_lock(lock_path(args[0], "helper"))  # (held until this process ends)
+    if busy:
+        return 3  # another process's helper compiles this copy already
     with kernel_opt_level():
         if compile_callees(callees, reverse=True)[0] == len(callees):
             try:  # the first batch's kernel too, while this process is here (~1 s)
