@@ -411,3 +411,20 @@ def test_mimo_transfer_function_plant_is_its_state_space_realisation():
         for t, x in zip(r.t, r.x):
             np.testing.assert_allclose(x, expm(M * t) @ x0, rtol=1e-8, atol=1e-10)
         np.testing.assert_allclose(r.y[-1], S.C @ r.x[-1], rtol=1e-12, atol=1e-14)
+
+
+def test_to_control_with_the_system_has_the_active_modes_control_as_inputs(family, oracle):
+    r = sv.simulate(family, _sup(), X0, (0.0, 12.0), rtol=1e-10, atol=1e-12, n_samples=121)
+    assert r.n_switches >= 1
+    resp = r.to_control(family)
+    assert resp.inputs.shape == (1, 121)
+    for k in (0, 60, 120):  # u = -K_q x with the gain of the mode active at that sample
+        np.testing.assert_allclose(resp.inputs[0, k], -GAINS[r.mode[k]] @ r.x[k], rtol=1e-13, atol=1e-15)
+    assert len(set(r.mode)) >= 2
+    assert r.to_control().inputs is None or r.to_control().ninputs == 0
+    with pytest.raises(sv.ConfigError) as ei:
+        r.to_control("not a system")
+    assert ei.value.field == "system"
+    other = linear_family((A, B, C), {"x": GAINS["fast"]})
+    with pytest.raises(sv.ConfigError, match="no mode"):
+        r.to_control(other)

@@ -176,12 +176,23 @@ class SimulationResult(Summarized):
 
         return plot_result(self, ax=ax, what=what, levels=levels)
 
-    def to_control(self, *, state_labels=None, output_labels=None):
+    def to_control(self, system=None, *, state_labels=None, output_labels=None, input_labels=None):
         """The run as a python-control ``TimeResponseData`` (outputs ``y``, states ``x``; python-control imported here only).
 
         ``control``'s plotting and analysis then apply (``resp.plot()``, ``control.step_info`` on
         ``resp.outputs``...).  The switching signal is kept in ``resp.params``: ``"interval"`` and
         ``"mode"`` (one entry per sample), ``"switch_times"``, and ``"status"``.
+
+        Parameters
+        ----------
+        system : SwitchedSystem, optional
+            The system of the run: the response then has ``inputs``, the control of the active mode at
+            each sample, ``u_k = modes[mode_k].control(t_k, x_k)`` (zeros for a mode without control), and
+            plots them.  Under a sampled supervisor that holds the control (docs/sampled.md) the plant
+            receives the value held since the last sample instead: these inputs are the law, not the
+            held value.  Every controlled mode must have a control of one length.
+        state_labels, output_labels, input_labels : list of str, optional
+            Signal names (default ``x[i]``, ``y[j]``, ``u[k]``).
         """
         import control
 
@@ -189,14 +200,52 @@ class SimulationResult(Summarized):
         if y.ndim == 1:
             y = y.reshape(-1, 1)
         x = np.asarray(self.x, dtype=float)
+        t = np.asarray(self.t, dtype=float)
+        u = None if system is None else self._inputs(system, t, x)
         return control.TimeResponseData(
-            np.asarray(self.t, dtype=float), y.T, states=x.T, issiso=False,
+            t, y.T, states=x.T, inputs=None if u is None else u.T, issiso=False,
             output_labels=output_labels or [f"y[{j}]" for j in range(y.shape[1])],
             state_labels=state_labels or [f"x[{j}]" for j in range(x.shape[1])],
-            title=f"supervisory run ({self.status.value})", sysname="supervisory", plot_inputs=False,
+            input_labels=None if u is None else (input_labels or [f"u[{k}]" for k in range(u.shape[1])]),
+            title=f"supervisory run ({self.status.value})", sysname="supervisory", plot_inputs=u is not None,
             params={"interval": np.asarray(self.interval), "mode": tuple(self.mode),
                     "switch_times": np.asarray(self.switches.t), "status": self.status.value},
             success=self.ok, message=self.message)
+
+    def _inputs(self, system, t, x) -> np.ndarray:
+        """The control of the active mode at each sample (:meth:`to_control`), shape ``(samples, inputs)``."""
+        from ..errors import ConfigError
+        from .system import SwitchedSystem
+
+        if not isinstance(system, SwitchedSystem):
+            raise ConfigError("system", f"must be the SwitchedSystem of the run, got {type(system).__name__}")
+        if x.ndim != 2 or x.shape[1] != system.n_state:
+            raise ConfigError("system", f"has {system.n_state} states, the run's samples have "
+                                        f"{x.shape[1] if x.ndim == 2 else 0}")
+        unknown = sorted(set(self.mode) - set(system.modes))
+        if unknown:
+            raise ConfigError("system", f"has no mode {unknown[0]!r} of the run (modes {sorted(system.modes)})")
+        rows: list = []
+        width = None
+        for tk, xk, name in zip(t, x, self.mode):
+            ctl = system.modes[name].control
+            if ctl is None:
+                rows.append(None)
+                continue
+            try:
+                uk = np.asarray(ctl(float(tk), xk.copy()), dtype=float).reshape(-1)
+            except Exception as exc:
+                raise ConfigError(f"system.modes[{name!r}].control",
+                                  f"raised {type(exc).__name__} at t = {tk}: {exc}") from exc
+            if width is None:
+                width = uk.shape[0]
+            elif uk.shape[0] != width:
+                raise ConfigError(f"system.modes[{name!r}].control",
+                                  f"returns {uk.shape[0]} inputs, another mode {width}: the response has one "
+                                  f"input signal")
+            rows.append(uk)
+        width = width or 0
+        return np.array([np.zeros(width) if r is None else r for r in rows], dtype=float).reshape(len(rows), width)
 
     def _summary(self) -> Summary:
         # repr / _repr_html_ (core/reprs.py): status, switches, samples, settings and the metrics
