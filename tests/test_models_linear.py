@@ -428,3 +428,33 @@ def test_to_control_with_the_system_has_the_active_modes_control_as_inputs(famil
     other = linear_family((A, B, C), {"x": GAINS["fast"]})
     with pytest.raises(sv.ConfigError, match="no mode"):
         r.to_control(other)
+
+
+def test_wrong_types_in_the_python_api_are_config_errors_naming_the_argument(family):
+    from supervisory.models import symbolic_family
+
+    cases = [
+        (lambda: linear_family((A, B, C), {"a": None}, params=[1, 2]), "params"),
+        (lambda: linear_family((A, B, C, [[0.0], [1.0]]), {"a": None}, disturbance=["a*t"],
+                               disturbance_params=[("a", 1.0)]), "disturbance_params"),
+        (lambda: LinearPlant.from_control(ct.ss(A, B, C, 0), disturbance_inputs=0), "disturbance_inputs"),
+        (lambda: linear_family((A.astype(complex) + 1j, B, C), {"a": None}), "plant.A"),
+        (lambda: linear_family((A, B, C), {"a": DynamicController(([[1.0, 2.0], [3.0]], [[1.0], [1.0]],
+                                                                  [[1.0, 1.0]], [[0.0]]))}), "modes['a'].system.A"),
+        (lambda: symbolic_family(["x1"], {"a": {}}, rhs=["-x1"], output=["x1"], params=[1, 2]), "params"),
+        (lambda: symbolic_family(["x1"], {"a": {}}, rhs=["-k*x1"], output=["x1"], params={"k": 10 ** 400}),
+         "params.k"),
+        (lambda: symbolic_family(["x1"], {"a": {"control": ["-x1"]}}, rhs=["u + v"], output=["x1"], inputs="uv"),
+         "inputs"),
+    ]
+    for build, field in cases:
+        with pytest.raises(sv.ConfigError) as ei:
+            build()
+        assert ei.value.field == field
+    r = sv.simulate(family, _sup(), X0, (0.0, 1.0), n_samples=3)
+    for kw, field in (({"state_labels": ["a"]}, "state_labels"), ({"output_labels": [1]}, "output_labels"),
+                      ({"input_labels": ["u"]}, "input_labels")):
+        with pytest.raises(sv.ConfigError) as ei:
+            r.to_control(**kw)
+        assert ei.value.field == field
+    assert r.to_control(state_labels=["p", "v"]).state_labels == ["p", "v"]

@@ -134,3 +134,73 @@ def test_cli_runs_a_declared_system_without_trust(tmp_path, capsys):
     assert cli_main(["run", str(path), "--format", "json"]) == 0
     out = capsys.readouterr().out
     assert '"n_switches"' in out and math.isfinite(float(out.split('"J_e":')[1].split(",")[0]))
+
+
+# -- user mistakes in a declared system: one line naming the key, exit code 2 (found by an adversarial run) -----
+
+def _linear_with(mode_block: str, extra_system: str = "") -> str:
+    head, rest = LINEAR.split("[system.modes.fast]", 1)
+    tail = rest.split("[supervisor]", 1)[1]
+    return head.replace("[system]\n", "[system]\n" + extra_system) + mode_block + "[supervisor]" + tail
+
+
+BIG = "1" + "0" * 400  # a TOML integer no double holds
+
+
+@pytest.mark.parametrize("text, key", [
+    # a mode name with a quote or brackets (the key is the scenario's, however the name prints in Python)
+    (_linear_with('[system.modes."it\'s"]\nK = [[6.0]]\n[system.modes.slow]\nK = [[0.0, 0.5]]\n')
+     .replace('modes = ["fast", "slow"]', 'modes = ["it\'s", "slow"]'), "scenario.system.modes.it's.K"),
+    (_linear_with('[system.modes."a\']b"]\nK = [[6.0]]\n[system.modes.slow]\nK = [[0.0, 0.5]]\n')
+     .replace('modes = ["fast", "slow"]', 'modes = ["a\']b", "slow"]'), "scenario.system.modes.a']b.K"),
+    # a ragged controller matrix, and a controller without states that still gives B and C
+    (_linear_with('[system.modes.fast]\ncontroller = {A = [[1.0, 2.0], [3.0]], B = [[1.0], [1.0]], '
+                  'C = [[1.0, 1.0]], D = [[0.0]]}\n[system.modes.slow]\nK = [[0.0, 0.5]]\n'),
+     "scenario.system.modes.fast.controller.A"),
+    (_linear_with('[system.modes.fast]\ncontroller = {B = [[1.0]], C = [[1.0]], D = [[0.0]]}\n'
+                  '[system.modes.slow]\nK = [[0.0, 0.5]]\n'), "scenario.system.modes.fast.controller.B"),
+    # integers beyond a double
+    (LINEAR.replace("A = [[0.0, 1.0]", f"A = [[0.0, {BIG}]"), "scenario.system.A[0][1]"),
+    (LINEAR.replace("C = [[1.0, 0.0]]", f"C = [[1.0, 0.0]]\noutput_offset = [{BIG}]"),
+     "scenario.system.output_offset[0]"),
+    # the key as written: K_y, controller.reference[0], params.a
+    (_linear_with('[system.modes.fast]\nK_y = [[6.0, 4.0]]\n[system.modes.slow]\nK = [[0.0, 0.5]]\n'),
+     "scenario.system.modes.fast.K_y"),
+    (_linear_with('[system.modes.fast]\ncontroller = {A = [[0.0]], B = [[1.0]], C = [[1.0]], D = [[0.0]], '
+                  'reference = [nan]}\n[system.modes.slow]\nK = [[0.0, 0.5]]\n'),
+     "scenario.system.modes.fast.controller.reference[0]"),
+    (LINEAR.replace("C = [[1.0, 0.0]]", 'C = [[1.0, 0.0]]\nE = [[0.0], [1.0]]\nparams = {a = nan}\n'
+                    'disturbance = ["a*sin(t)"]'), "scenario.system.params.a"),
+    # SymPy's exact arithmetic past a double, a power tower, a division by zero, an empty min, log base 0
+    (SYMBOLIC.replace('control = ["3*x2"]', 'control = ["1e308*10*x2"]'), "scenario.system.modes.strong.control[0]"),
+    (SYMBOLIC.replace('control = ["3*x2"]', f'control = ["{"x2**" * 200}x2"]'),
+     "scenario.system.modes.strong.control[0]"),
+    (SYMBOLIC.replace('control = ["3*x2"]', 'control = ["x2/(x1 - x1)"]'), "scenario.system.modes.strong.control[0]"),
+    (SYMBOLIC.replace('control = ["3*x2"]', 'control = ["x2 + min()"]'), "scenario.system.modes.strong.control[0]"),
+    (SYMBOLIC.replace('control = ["3*x2"]', 'control = ["log(x2, 0)"]'), "scenario.system.modes.strong.control[0]"),
+    (SYMBOLIC.replace("params = {omega = 1.0}", f"params = {{omega = {BIG}}}"), "scenario.system.params.omega"),
+])
+def test_a_mistake_in_a_declared_system_is_one_line_naming_its_key(text, key, tmp_path, capsys):
+    text = text.replace("ENGINE", "scipy")
+    with pytest.raises(sv.ConfigError) as exc:
+        sv.run_scenario(text)
+    assert exc.value.field == key
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert cli_main(["run", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {key}:") and "Traceback" not in err[0]
+
+
+def test_integer_constants_beyond_int64_run_on_both_engines():
+    """4294967296**3 * x2 folds to an integer no int64 holds: it becomes the double literal, so numba compiles
+    it (it refused the integer) and both engines run the same function to the same end (here the cubic
+    term blows the run up: status non_finite on both, at the same time)."""
+    text = SYMBOLIC.replace('control = ["3*x2"]', 'control = ["3*x2 + 4294967296*4294967296*4294967296*x2**3"]')
+    table = tomllib.loads(text.replace("ENGINE", "numba"))
+    system = system_from_table(table["system"], "scenario.system")
+    src = open(system.params["model"]["source"]).read()
+    assert "79228162514264337593543950336" not in src and "7.922816251426434e+28" in src
+    a, b = (sv.run_scenario(text.replace("ENGINE", e)) for e in ("scipy", "numba"))
+    assert a.status == b.status
+    assert b.metrics["t_final"] == pytest.approx(a.metrics["t_final"], rel=1e-6)

@@ -202,10 +202,14 @@ class SimulationResult(Summarized):
         x = np.asarray(self.x, dtype=float)
         t = np.asarray(self.t, dtype=float)
         u = None if system is None else self._inputs(system, t, x)
+        for key, labels, count in (("state_labels", state_labels, x.shape[1] if x.ndim == 2 else 0),
+                                   ("output_labels", output_labels, y.shape[1]),
+                                   ("input_labels", input_labels, None if u is None else u.shape[1])):
+            _check_labels(key, labels, count)
         return control.TimeResponseData(
             t, y.T, states=x.T, inputs=None if u is None else u.T, issiso=False,
-            output_labels=output_labels or [f"y[{j}]" for j in range(y.shape[1])],
-            state_labels=state_labels or [f"x[{j}]" for j in range(x.shape[1])],
+            output_labels=output_labels if output_labels is not None else [f"y[{j}]" for j in range(y.shape[1])],
+            state_labels=state_labels if state_labels is not None else [f"x[{j}]" for j in range(x.shape[1])],
             input_labels=None if u is None else (input_labels or [f"u[{k}]" for k in range(u.shape[1])]),
             title=f"supervisory run ({self.status.value})", sysname="supervisory", plot_inputs=u is not None,
             params={"interval": np.asarray(self.interval), "mode": tuple(self.mode),
@@ -277,3 +281,18 @@ class SimulationResult(Summarized):
             "n_steps": self.n_steps,
             "n_rhs": self.n_rhs,
         }
+
+
+def _check_labels(key: str, labels, count) -> None:
+    """``ConfigError`` naming ``key`` unless ``labels`` is ``None`` or ``count`` strings (:meth:`SimulationResult.to_control`)."""
+    if labels is None:
+        return
+    from ..errors import ConfigError
+
+    if count is None:
+        raise ConfigError(key, "labels inputs, but the response has none (pass the run's system)")
+    if isinstance(labels, (str, bytes)) or not isinstance(labels, (list, tuple)) \
+            or not all(isinstance(v, str) for v in labels):
+        raise ConfigError(key, f"must be a list of {count} strings, got {labels!r}")
+    if len(labels) != count:
+        raise ConfigError(key, f"must have {count} entries (one per signal), got {len(labels)}")

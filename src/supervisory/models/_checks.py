@@ -7,6 +7,13 @@ import numpy as np
 from ..errors import ConfigError
 
 
+def _refuse_complex(value, field: str) -> None:
+    """A complex array or number is an error (numpy would drop its imaginary part with only a warning)."""
+    if isinstance(value, complex) or (isinstance(value, np.ndarray) and np.iscomplexobj(value)):
+        raise ConfigError(field, "must be real: a complex matrix has no meaning here (its imaginary part would be "
+                                 "dropped)")
+
+
 def matrix(value, field: str, shape: tuple[int | None, int | None] | None = None, *,
            what: str = "") -> np.ndarray:
     """``value`` as a finite 2-D float array (a 1-D one is a row when ``shape[0] == 1``... see below).
@@ -16,9 +23,10 @@ def matrix(value, field: str, shape: tuple[int | None, int | None] | None = None
     """
     if isinstance(value, (str, bytes, bool)) or value is None:
         raise ConfigError(field, f"must be a matrix of numbers, got {value!r}")
+    _refuse_complex(value, field)
     try:
         a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # (an int beyond a double: OverflowError)
         raise ConfigError(field, "must be a matrix of numbers (nested lists of equal length)") from None
     if a.ndim == 0:
         a = a.reshape(1, 1)
@@ -48,9 +56,10 @@ def vector(value, field: str, n: int) -> np.ndarray:
     """``value`` as a finite float vector of length ``n`` (a number is broadcast)."""
     if isinstance(value, (str, bytes, bool)) or value is None:
         raise ConfigError(field, f"must be a vector of {n} numbers, got {value!r}")
+    _refuse_complex(value, field)
     try:
         a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # (an int beyond a double: OverflowError)
         raise ConfigError(field, f"must be a vector of {n} numbers") from None
     if a.ndim == 0:
         a = np.full(n, float(a))

@@ -108,6 +108,8 @@ class LinearPlant:
         if D.size and np.any(D != 0):
             raise ConfigError(f"{field}.D", "must be zero (a strictly proper plant: y = C x); the feedthrough "
                                             "would make an algebraic loop with output feedback")
+        if isinstance(disturbance_inputs, (str, bytes)) or not hasattr(disturbance_inputs, "__iter__"):
+            raise ConfigError("disturbance_inputs", f"must be a sequence of input indices, got {disturbance_inputs!r}")
         idx = []
         for j, v in enumerate(disturbance_inputs):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v < B.shape[1]:
@@ -231,7 +233,13 @@ def _controller_ss(ctrl: DynamicController, where: str, p: int, m: int):
     if is_control_system(sysv):
         Ac, Bc, Cc, Dc = state_space(sysv, field)
     elif isinstance(sysv, (tuple, list)) and len(sysv) == 4:
-        Ac = matrix(sysv[0], f"{field}.A") if np.size(sysv[0]) else np.zeros((0, 0))
+        Ac = matrix(sysv[0], f"{field}.A")  # (a ragged or huge entry: a ConfigError here)
+        if Ac.size == 0:  # no controller states: a static controller u = D e, so no B and no C either
+            Ac = np.zeros((0, 0))
+            for k, nm in ((1, "B"), (2, "C")):
+                if matrix(sysv[k], f"{field}.{nm}").size:
+                    raise ConfigError(f"{field}.{nm}", "is given, but the controller has no states (A is empty): "
+                                                       "a static controller is D alone; give A for a dynamic one")
         nc = Ac.shape[0]
         if Ac.shape != (nc, nc):
             raise ConfigError(f"{field}.A", f"must be square, got {Ac.shape}")
@@ -299,6 +307,9 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
     P = as_plant(plant, E)
     if not isinstance(modes, Mapping) or not modes:
         raise ConfigError("modes", "must be a non-empty mapping name -> controller")
+    if params is not None and not isinstance(params, Mapping):
+        raise ConfigError("params", f"must be a mapping (metadata kept in the system's params), got "
+                                    f"{type(params).__name__}")
     if convention not in CONVENTIONS:
         raise ConfigError("convention", f"must be one of {CONVENTIONS}, got {convention!r}")
     specs = {}

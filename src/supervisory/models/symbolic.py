@@ -60,8 +60,77 @@ def _sympy():
 def _function_table():
     sp = _sympy()
     table = {n: getattr(sp, n) for n in FUNCTIONS if n not in ("abs", "min", "max")}
-    table.update(abs=sp.Abs, min=sp.Min, max=sp.Max)
+    table.update(abs=sp.Abs, min=_at_least_one(sp.Min), max=_at_least_one(sp.Max), log=_log)
     return table
+
+
+def _at_least_one(fn):
+    """``min``/``max`` of one argument or more (SymPy's ``Min()`` of none is ``oo``, no real number)."""
+    def call(*args, **kw):
+        if not args:
+            raise ValueError(f"{fn.__name__.lower()}() needs at least one argument")
+        return fn(*args, **kw)
+    return call
+
+
+def _log(*args, **kw):
+    """SymPy's ``log(x)`` and ``log(x, b)``; a constant base must be positive and not 1 (``log(x, 0)`` would
+    silently be ``0``: SymPy divides by ``log(0) = zoo``)."""
+    sp = _sympy()
+    if len(args) == 2 and args[1].is_number:
+        b = complex(args[1])
+        if b.imag != 0.0 or not b.real > 0.0 or b.real == 1.0:
+            raise ValueError(f"log(x, b) needs a base b > 0 and b != 1, got {args[1]}")
+    return sp.log(*args, **kw)
+
+
+def tree_depth(e) -> int:
+    """The depth of a SymPy expression tree (iterative: no recursion on a deep one)."""
+    best, stack = 0, [(e, 1)]
+    while stack:
+        node, d = stack.pop()
+        if d > best:
+            best = d
+        stack.extend((a, d + 1) for a in node.args)
+    return best
+
+
+MAX_TREE_DEPTH = 64
+"""The deepest expression tree accepted (a power of a power of ... 64 deep); sums and products are flat.
+Deeper trees would exhaust the printer's or Python's compiler's nesting limits."""
+
+
+def _finite_constants(e, field: str, max_depth: int = MAX_TREE_DEPTH):
+    """``e`` with its constants in double precision, or a ``ConfigError`` naming ``field``.
+
+    SymPy's exact arithmetic can build constants no double holds (``4294967296**3*x``: an integer beyond
+    int64, which numba cannot compile; ``1e308*10*x``: a Float beyond the largest double, printed ``inf``),
+    and a division by zero or an empty ``min`` gives ``nan``/``oo``/``zoo``.  Integers beyond 2**53 become
+    floats (both engines then run the same double literal); a constant that is not finite is an error.
+    """
+    sp = _sympy()
+    if tree_depth(e) > max_depth:
+        raise ConfigError(field, f"is nested deeper than {max_depth} (e.g. a power of a power of ...)")
+    for _ in range(8):  # (a replacement can let SymPy combine constants anew: until nothing changes)
+        rep = {}
+        for a in e.atoms(sp.Number, sp.NumberSymbol) | {v for v in (sp.nan, sp.oo, -sp.oo, sp.zoo) if e.has(v)}:
+            if a in (sp.nan, sp.oo, -sp.oo, sp.zoo) or a.is_infinite or a is sp.nan:
+                raise ConfigError(field, f"is not finite ({a}): a division by zero, or a constant beyond the "
+                                         f"largest double")
+            if a.is_Integer:
+                if abs(int(a)) > 2 ** 53:
+                    try:
+                        rep[a] = sp.Float(float(int(a)))
+                    except OverflowError:
+                        raise ConfigError(field, "has an integer constant beyond the largest double") from None
+            elif a.is_Float and not math.isfinite(float(a)):
+                raise ConfigError(field, "has a constant beyond the largest double (it would be inf)")
+            elif a.is_Float and sp.Float(float(a)) != a:
+                rep[a] = sp.Float(float(a))  # (an exact Float with more precision than a double)
+        if not rep:
+            return e
+        e = e.xreplace(rep)
+    return e
 
 
 def check_names(groups: Mapping[str, Sequence[str]], field: str = "") -> dict[str, str]:
@@ -300,10 +369,14 @@ def _function_source(name: str, args: str, exprs: Sequence, names: Mapping[str, 
 
 def _param_values(params: Mapping[str, Any], field: str) -> dict:
     sp = _sympy()
+    if not isinstance(params, Mapping):
+        raise ConfigError(field or "params", f"must be a mapping of names to numbers, got {type(params).__name__}")
     out = {}
     for k, v in params.items():
         if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
             raise ConfigError(f"{field}.{k}" if field else k, f"must be a number, got {v!r}")
+        if isinstance(v, int) and not -1e308 < v < 1e308:
+            raise ConfigError(f"{field}.{k}" if field else k, "is too large for a double-precision number")
         if not math.isfinite(float(v)):
             raise ConfigError(f"{field}.{k}" if field else k, f"must be finite, got {v!r}")
         out[k] = sp.Float(float(v))
@@ -314,7 +387,7 @@ def disturbance_source(exprs: Sequence[str], params: Mapping[str, float], field:
     """The generated source of ``disturbance(t)`` from expressions in ``t`` and ``params``."""
     pv = _param_values(params, f"{field}_params")
     parsed = parse_expressions({field: list(exprs)}, params=list(pv), time=True)[field]
-    folded = [_substituted(e, pv, f"{field}[{i}]") for i, e in enumerate(parsed)]
+    folded = [_finite_constants(_substituted(e, pv, f"{field}[{i}]"), f"{field}[{i}]") for i, e in enumerate(parsed)]
     return _function_source("disturbance", "t", folded, {"t": "t"})
 
 
@@ -363,9 +436,9 @@ def symbolic_family(states: Sequence[str], modes: Mapping[str, Any], *, output: 
         raise ConfigError(f"{pre}states", f"must be a non-empty list of state names, got {states!r}")
     if not isinstance(modes, Mapping) or not modes:
         raise ConfigError(f"{pre}modes", "must be a non-empty mapping name -> {rhs, control}")
+    if params is not None and not isinstance(params, Mapping):
+        raise ConfigError(f"{pre}params", f"must be a mapping name -> number, got {type(params).__name__}")
     params = dict(params or {})
-    if not isinstance(params, Mapping):
-        raise ConfigError(f"{pre}params", "must be a mapping name -> number")
     pv = _param_values(params, f"{pre}params")
     mtables = {}
     m = None
@@ -389,6 +462,8 @@ def symbolic_family(states: Sequence[str], modes: Mapping[str, Any], *, output: 
                 raise ConfigError(f"{f}.control", f"has {len(c)} expressions, other modes have {m}")
             m = len(c)
         mtables[name] = (r, c)
+    if inputs is not None and (isinstance(inputs, (str, bytes)) or not isinstance(inputs, (list, tuple))):
+        raise ConfigError(f"{pre}inputs", f"must be a list of input names, got {inputs!r}")
     if inputs is None:
         inputs = [f"u{j + 1}" for j in range(m or 0)]
     elif m is not None and len(inputs) != m:
@@ -422,8 +497,8 @@ def symbolic_family(states: Sequence[str], modes: Mapping[str, Any], *, output: 
     def parse_list(texts, sc, f, where, length=None):
         if length is not None and len(texts) != length:
             raise ConfigError(f, f"must have {length} expressions, got {len(texts)}")
-        return [_substituted(parse_expression(e, sc, f"{f}[{i}]", where), pv, f"{f}[{i}]")
-                for i, e in enumerate(texts)]
+        return [_finite_constants(_substituted(parse_expression(e, sc, f"{f}[{i}]", where), pv, f"{f}[{i}]"),
+                                  f"{f}[{i}]") for i, e in enumerate(texts)]
 
     shared = parse_list(_as_list(rhs, f"{pre}rhs"), rhs_scope, f"{pre}rhs", where_rhs, n) if rhs is not None \
         else None
@@ -459,7 +534,9 @@ def symbolic_family(states: Sequence[str], modes: Mapping[str, Any], *, output: 
                 src.append(body.replace("def plant(", f"def plant_{idx}(", 1))
             plant_of[name] = bodies[body]
         sub = {S[u]: (cc[j] if cc is not None else sp.Integer(0)) for j, u in enumerate(inputs)}
-        rr = [e.xreplace(sub) if sub else e for e in rr]
+        # (the control substituted for the inputs: constants may combine anew, and the tree grows)
+        rr = [_finite_constants(e.xreplace(sub), f"{f}.rhs[{i}]" if r is not None else f"{pre}rhs[{i}]",
+                                2 * MAX_TREE_DEPTH) if sub else e for i, e in enumerate(rr)]
         src.append(_function_source(f"rhs_{idx}", "t, x, d", rr, names))
         if cc is not None:
             src.append(_function_source(f"ctrl_{idx}", "t, x", cc, names))

@@ -107,6 +107,8 @@ def _numbers(v, field):
             _numbers(e, f"{field}[{i}]")
     elif not isinstance(v, (int, float)):
         raise ConfigError(field, f"must be a number, got {type(v).__name__}")
+    elif isinstance(v, int) and not -1e308 < v < 1e308:  # (TOML integers have no bound; a double has)
+        raise ConfigError(field, "is too large for a double-precision number")
     return v
 
 
@@ -221,14 +223,25 @@ def system_from_table(table: Mapping[str, Any], field: str = "scenario.system") 
         return linear_family(plant, mspecs, output=out, output_offset=off, disturbance=dist, convention=conv,
                              disturbance_params=params, params={})
     except ConfigError as exc:  # name the scenario's key: modes['fast'].K -> <field>.modes.fast.K
-        f = exc.field
-        if f.startswith("modes["):
-            name, rest = f[len("modes['"):].split("']", 1)
+        raise ConfigError(f"{field}.{_scenario_key(exc.field, modes)}", exc.reason) from None
+
+
+def _scenario_key(f: str, modes: Mapping[str, Any]) -> str:
+    """The scenario key of a field :func:`linear_family` names (``modes['fast'].system.A`` ->
+    ``modes.fast.controller.A``, ``plant.A`` -> ``A``, ``disturbance_params.a`` -> ``params.a``)."""
+    for name, spec in modes.items():  # (matched by the mode's own repr: a name may hold quotes or brackets)
+        prefix = f"modes[{name!r}]"
+        if f == prefix or f.startswith(prefix + ".") or f.startswith(prefix + "["):
+            rest = f[len(prefix):]
             if rest.startswith(".system"):
                 rest = ".controller" + rest[len(".system"):]
-            elif rest in (".input", ".reference"):
+            elif rest.startswith((".input", ".reference")):
                 rest = ".controller" + rest
-            f = f"modes.{name}{rest}"
-        elif f.startswith("plant."):
-            f = f.split(".", 1)[1]
-        raise ConfigError(f"{field}.{f}", exc.reason) from None
+            elif isinstance(spec, Mapping) and "K_y" in spec and (rest == ".K" or rest.startswith((".K[", ".K."))):
+                rest = ".K_y" + rest[len(".K"):]
+            return f"modes.{name}{rest}"
+    if f.startswith("plant."):
+        return f.split(".", 1)[1]
+    if f == "disturbance_params" or f.startswith("disturbance_params."):
+        return "params" + f[len("disturbance_params"):]
+    return f
