@@ -458,3 +458,17 @@ def test_wrong_types_in_the_python_api_are_config_errors_naming_the_argument(fam
             r.to_control(**kw)
         assert ei.value.field == field
     assert r.to_control(state_labels=["p", "v"]).state_labels == ["p", "v"]
+
+
+@pytest.mark.parametrize("engine", ["scipy", "numba"])
+def test_vectors_of_the_wrong_length_from_the_users_functions_are_config_errors(engine):
+    """A callable disturbance of another length than E's columns, an updfcn of another length than the
+    state: refused before the run (they used to be cut or padded silently)."""
+    fam = linear_family((A, B, C, [[0.0], [1.0]]), {"a": [[1.0, 1.0]]}, disturbance=lambda t: (0.1, 0.2))
+    with pytest.raises(sv.ConfigError, match="read 1") as ei:
+        sv.simulate(fam, sv.FixedMode("a"), [1.0, 0.0], (0.0, 1.0), engine=engine)
+    assert ei.value.field == "system.disturbance"
+    for upd in (lambda t, x, u, p: np.array([x[1], x[0], 1.0]), lambda t, x, u, p: np.array([x[1]])):
+        fam = linear_family(ct.nlsys(upd, None, states=2, inputs=1, outputs=2), {"a": [[1.0, 1.0]]})
+        with pytest.raises(sv.ConfigError, match="plant.updfcn returned a vector whose length"):
+            sv.simulate(fam, sv.FixedMode("a"), [1.0, 0.0], (0.0, 1.0), engine=engine)

@@ -26,8 +26,25 @@ CALLS_USER = "__supervisory_calls_user__"
 ``control.NonlinearIOSystem``): ``{global name: (field, value)}``, e.g. ``{"UPD": ("plant.updfcn", f)}``, so
 that an engine that cannot compile it names the user's function, not the generated one."""
 
+DISTURBANCE_LENGTH = "__supervisory_disturbance_length__"
+"""Attribute set by :mod:`supervisory.models` on a generated right-hand side: how many disturbance values it
+reads (``d[0..k-1]``, the columns of ``E``); ``engine.problem.prepare`` checks the disturbance against it."""
+
 GENERATED_MODULE_PREFIX = "supervisory_models_gen_"
 """The module name of every function :mod:`supervisory.models` generates (``models/_codegen.py``)."""
+
+
+def _generated(fn):
+    """The Python function of ``fn`` if it comes from a module :mod:`supervisory.models` generated, else ``None``."""
+    py = getattr(fn, "py_func", fn)
+    return py if getattr(py, "__module__", "").startswith(GENERATED_MODULE_PREFIX) else None
+
+
+def disturbance_length(fn) -> int | None:
+    """How many disturbance values a generated right-hand side reads (:data:`DISTURBANCE_LENGTH`), else ``None``."""
+    py = _generated(fn)
+    k = getattr(py, DISTURBANCE_LENGTH, None) if py is not None else None
+    return k if type(k) is int and k >= 0 else None
 
 
 def static_length(fn) -> int | None:
@@ -35,8 +52,8 @@ def static_length(fn) -> int | None:
 
     Only a function of a generated module counts: the attribute on anything else is ignored, so a
     user's own function is always probed."""
-    py = getattr(fn, "py_func", fn)
-    if not getattr(py, "__module__", "").startswith(GENERATED_MODULE_PREFIX):
+    py = _generated(fn)
+    if py is None:
         return None
     k = getattr(py, STATIC_LENGTH, None)
     return k if type(k) is int and k > 0 else None

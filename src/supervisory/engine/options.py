@@ -162,6 +162,9 @@ def _flag(v, field):
     return bool(v)
 
 
+MAX_SAMPLES = 100_000_000
+"""The most samples ``n_samples`` may ask for (10^8 samples of a 10-state run are ~11 GB)."""
+
 _TEVAL_CACHE: dict = {}
 
 
@@ -209,6 +212,10 @@ def _options(o: dict[str, Any], n: int, t0: float, t1: float, engine: str, metho
     if not 0.0 < tail <= 1.0:
         raise ConfigError("tail_fraction", f"must lie in (0, 1], got {tail}")
     tail_start = t1 - tail * (t1 - t0)
+    if not tail_start < t1:  # (t1 - t0 below the resolution of time near t1: the J_a window rounds to nothing)
+        raise ConfigError("t_span", f"({t0}, {t1}) is too short for its magnitude: the J_a window, its last "
+                                    f"tail_fraction = {tail}, is below the spacing of doubles near t1 (J_a would "
+                                    f"divide by zero); shift t_span nearer 0 or widen it")
 
     if o["t_eval"] is not None:
         te = _vector(o["t_eval"], "t_eval")
@@ -220,6 +227,9 @@ def _options(o: dict[str, Any], n: int, t0: float, t1: float, engine: str, metho
             raise ConfigError("t_eval", f"must lie within t_span = ({t0}, {t1})")
     else:
         ns = _int_at_least(o["n_samples"], "n_samples", 0)
+        if ns > MAX_SAMPLES:  # (every sample is kept: x, y, s and the mode, ~(n + 4) doubles each)
+            raise ConfigError("n_samples", f"must be at most {MAX_SAMPLES:,} (every sample of the state is kept "
+                                           f"in memory), got {ns:,}; use fewer, or give t_eval")
         te = _linspace(t0, t1, ns) if ns >= 2 else (np.array([t1]) if ns == 1 else np.zeros(0))
 
     return Options(

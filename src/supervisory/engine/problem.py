@@ -16,7 +16,7 @@ import numpy as np
 from .._validate import times as _validate_times
 from ..core.sampled import SampledSupervisor
 from ..core.supervisors import Supervisor, SupervisorSpec
-from ..core.system import SwitchedSystem, static_length
+from ..core.system import SwitchedSystem, disturbance_length, static_length
 from ..errors import ConfigError
 from .options import DEFAULTS, Options, _as_float, _vector, check_engine, check_method, options
 from .sampling import plan as sampling_plan
@@ -147,6 +147,11 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
         raise ConfigError("system.disturbance", f"raised {type(exc).__name__} at t0: {exc}") from exc
     _probe(d0, "system.disturbance(t0)", allow_empty=system.disturbance is None, finite=True)
     d0 = np.asarray(d0, dtype=float).reshape(-1)
+    for i in sorted(set(int(i) for i in spec.mode_index)):  # a generated rhs reads a known number of values
+        k_d = disturbance_length(system.modes[spec.mode_names[i]].rhs)
+        if k_d is not None and d0.shape[0] != k_d:
+            raise ConfigError("system.disturbance", f"returns {d0.shape[0]} values at t0, the family's right-hand "
+                                                    f"sides read {k_d} (its disturbance inputs: the columns of E)")
     try:
         y0 = _python_version(system.output)(x0a)
     except Exception as exc:

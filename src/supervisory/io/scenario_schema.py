@@ -311,6 +311,10 @@ def load_scenario(source: Union[str, Path, dict]) -> Scenario:
     if isinstance(data, dict) and isinstance(data.get("system"), dict):
         from ..models.tables import is_declarative
 
+        if "declared" in data["system"]:  # (the name this loader gives a declared table: not a key of a file)
+            raise ConfigError("scenario.system.declared", "unknown key; a system is a case, a factory, or declared "
+                                                          "in [system] itself (states or A: docs/models.md)")
+
         if is_declarative(data["system"]):  # checked key by key when the system is built (models.tables)
             data = {**data, "system": {"declared": data["system"]}}
     try:

@@ -37,7 +37,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core.system import CALLS_USER, Mode, SwitchedSystem
+from ..core.system import CALLS_USER, DISTURBANCE_LENGTH, Mode, SwitchedSystem
 from ..errors import ConfigError
 from ._codegen import affine, function, load, mark_affine, tuple_expr
 from ._checks import continuous, is_control_system, matrix, state_space, vector
@@ -409,6 +409,10 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
         src.append(function("output", "x", [affine(Cs[r], -offset[r], xs) for r in range(q)]))
     src.append(dist_src)
     mod = load("\n".join(s for s in src if s), extra)
+    for idx in range(len(specs)):  # the number of disturbance values each right-hand side reads (E's columns)
+        for fname in (f"rhs_{idx}", f"plant_{idx}"):
+            if hasattr(mod, fname):
+                setattr(getattr(mod, fname), DISTURBANCE_LENGTH, k)
     if extra is not None:  # the generated functions call the plant's updfcn/outfcn with its params
         calls = {"UPD": ("plant.updfcn", P.system.updfcn), "PAR": ("plant.params", extra["PAR"])}
         if "OUTF" in extra:
@@ -541,6 +545,20 @@ def _closed_loop(P: LinearPlant, ctrl, name, blocks, N, convention):
     return M, c, Ed, U, u0, held
 
 
+def _updfcn_length(f, n):
+    """``f`` if it has the plant's ``n`` entries (compiled by numba too: a constant message)."""
+    if len(f) != n:
+        raise ValueError("plant.updfcn returned a vector whose length is not the plant's number of states")
+    return f
+
+
+def _outfcn_length(y, p):
+    """``y`` if it has the plant's ``p`` outputs."""
+    if len(y) != p:
+        raise ValueError("plant.outfcn returned a vector whose length is not the plant's number of outputs")
+    return y
+
+
 def _nonlinear_sources(P: NonlinearPlant, ctrl, specs, blocks, N, convention, src, plant_of):
     """Generated functions of a NonlinearIOSystem plant (they call its ``updfcn``/``outfcn``); returns their globals.
 
@@ -552,13 +570,14 @@ def _nonlinear_sources(P: NonlinearPlant, ctrl, specs, blocks, N, convention, sr
     s = P.system
     n, m, p, k = P.n, P.m, P.p, P.k
     par = dict(s.params) if getattr(s, "params", None) else None
-    g: dict[str, object] = {"UPD": register_jitable(s.updfcn), "PAR": par, "U0": np.zeros(m), "np": np}
+    g: dict[str, object] = {"UPD": register_jitable(s.updfcn), "PAR": par, "U0": np.zeros(m), "np": np,
+                            "UPD_LEN": register_jitable(_updfcn_length), "OUTF_LEN": register_jitable(_outfcn_length)}
     if s.outfcn is not None:
         g["OUTF"] = register_jitable(s.outfcn)
     xs = [f"x[{i}]" for i in range(N)]
     ys = [f"y[{j}]" for j in range(p)]
     ds = [f"d[{j}]" for j in range(k)]
-    y_line = ("y = OUTF(0.0, x[0:%d], U0, PAR)" % n) if s.outfcn is not None else "y = x"
+    y_line = ("y = OUTF_LEN(OUTF(0.0, x[0:%d], U0, PAR), %d)" % (n, p)) if s.outfcn is not None else "y = x"
 
     def u_exprs(name):
         kind, data = ctrl[name]
@@ -582,7 +601,7 @@ def _nonlinear_sources(P: NonlinearPlant, ctrl, specs, blocks, N, convention, sr
         uarr = ", ".join(ue) if ue else ", ".join(["0.0"] * m)
         lines.append(f"    u = np.array([{uarr}{',' if m == 1 else ''}], dtype=np.float64)" if m else
                      "    u = U0")
-        lines.append(f"    f = UPD(t, x[0:{n}], u, PAR)")
+        lines.append(f"    f = UPD_LEN(UPD(t, x[0:{n}], u, PAR), {n})")
         rows = [affine(np.concatenate([[1.0], P.E[i]]), 0.0, [f"f[{i}]"] + ds) for i in range(n)]
         for other, (kd, dd) in ctrl.items():
             if kd != "dyn":

@@ -28,7 +28,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core.system import Mode, SwitchedSystem
+from ..core.system import DISTURBANCE_LENGTH, Mode, SwitchedSystem
 from ..errors import ConfigError
 from ._codegen import function, load, literal
 
@@ -542,6 +542,9 @@ def symbolic_family(states: Sequence[str], modes: Mapping[str, Any], *, output: 
             src.append(_function_source(f"ctrl_{idx}", "t, x", cc, names))
         has_ctrl[name] = cc is not None
     mod = load("\n".join(src))
+    for fname in list(vars(mod)):  # (the right-hand sides read the declared disturbances d[0..k-1])
+        if fname.startswith(("rhs_", "plant_")):
+            setattr(getattr(mod, fname), DISTURBANCE_LENGTH, len(disturbances))
     fmodes = {name: Mode(getattr(mod, f"rhs_{idx}"), getattr(mod, f"ctrl_{idx}", None), name,
                          plant=getattr(mod, plant_of[name]) if name in plant_of else None)
               for idx, name in enumerate(mtables)}
