@@ -186,7 +186,7 @@ def test_no_import_cycle_even_through_lazy_imports_except_result_and_plotting():
 
 #: The layers, bottom up (docs/architecture.md): a module imports at module level only from its layer or below.
 LAYERS = (
-    ("supervisory.errors", "supervisory._validate", "supervisory.core", "supervisory.models"),
+    ("supervisory.errors", "supervisory._validate", "supervisory._paths", "supervisory.core", "supervisory.models"),
     ("supervisory.cases", "supervisory.engine", "supervisory.simulation"),
     ("supervisory.scale",),
     ("supervisory.io", "supervisory.paper"),

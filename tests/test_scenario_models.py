@@ -204,3 +204,20 @@ def test_integer_constants_beyond_int64_run_on_both_engines():
     a, b = (sv.run_scenario(text.replace("ENGINE", e)) for e in ("scipy", "numba"))
     assert a.status == b.status
     assert b.metrics["t_final"] == pytest.approx(a.metrics["t_final"], rel=1e-6)
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda t: t.replace("t_span = [0.0, 6.0]", "t_span = [1e16, 1.0000000000000002e16]"), "scenario.run.t_span"),
+    (lambda t: t.replace("[run.options]", "[run.options]\nn_samples = 9223372036854775807"),
+     "scenario.run.options.n_samples"),
+    (lambda t: t.replace("[system]\n", '[system]\ndeclared = {A = [[-1.0]]}\n'), "scenario.system.declared"),
+])
+def test_run_settings_a_run_cannot_meet_are_one_line(edit, key, tmp_path, capsys):
+    text = edit(LINEAR.replace("ENGINE", "scipy"))
+    with pytest.raises(sv.ConfigError) as exc:
+        sv.run_scenario(text)
+    assert exc.value.field == key
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert cli_main(["run", str(path)]) == 2
+    assert "Traceback" not in capsys.readouterr().err

@@ -15,13 +15,13 @@ import hashlib
 import linecache
 import os
 import sys
-import tempfile
 import threading
 import types as pytypes
 from typing import Mapping, Sequence
 
 import numpy as np
 
+from .._paths import generated_dir
 from ..core.system import GENERATED_MODULE_PREFIX, STATIC_LENGTH
 
 _LOCK = threading.Lock()
@@ -86,9 +86,9 @@ def mark_affine(fn, length: int):
     return fn
 
 
-def _folder() -> str:
-    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(tempfile.gettempdir(), "supervisory-numba")
-    return os.path.join(base, "supervisory_models")
+def _folder() -> str | None:
+    """Where generated modules are written (:func:`supervisory._paths.generated_dir`; ``None``: nowhere safe)."""
+    return generated_dir("supervisory_models")
 
 
 def load(source: str, extra_globals: Mapping[str, object] | None = None) -> pytypes.ModuleType:
@@ -106,10 +106,11 @@ def load(source: str, extra_globals: Mapping[str, object] | None = None) -> pyty
         if hit is not None and not extra_globals:
             return hit
         modname = f"{GENERATED_MODULE_PREFIX}{digest}" + (f"_{len(_MODULES)}" if extra_globals else "")
-        path = os.path.join(_folder(), f"gen_{digest}.py")
+        folder = _folder()
+        path = os.path.join(folder or "", f"gen_{digest}.py")
         try:
-            if extra_globals:  # uncacheable anyway; a file would let numba cache it under a per-process name
-                raise OSError
+            if extra_globals or folder is None:  # (uncacheable anyway: a file would let numba cache it under a
+                raise OSError                     # per-process name; or no directory of this user's to write)
             os.makedirs(os.path.dirname(path), exist_ok=True)
             ok = os.path.isfile(path)
             if ok:

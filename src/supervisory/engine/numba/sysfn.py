@@ -20,6 +20,7 @@ import numba as nb
 import numpy as np
 from numba import types
 
+from ..._paths import generated_dir
 from ...core.system import CALLS_USER
 from ...errors import ConfigError
 from .. import frozen
@@ -516,7 +517,6 @@ def _sysfn_file(src, fns, kinds, stamp):
     """
     import hashlib
     import os
-    import tempfile
 
     from numba.core.registry import CPUDispatcher
 
@@ -532,8 +532,9 @@ def _sysfn_file(src, fns, kinds, stamp):
         if ident is None or (isinstance(fn, CPUDispatcher) and fn.targetoptions.get("cache") is not True):
             return None
         h.update(ident.encode())
-    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(tempfile.gettempdir(), "supervisory-numba")
-    folder = os.path.join(base, "supervisory_sysfn")
+    folder = generated_dir("supervisory_sysfn")
+    if folder is None:  # no directory of this user's: compiled in memory (supervisory._paths)
+        return None
     path = os.path.join(folder, f"sysfn_{h.hexdigest()[:32]}.py")
     try:
         os.makedirs(folder, exist_ok=True)
