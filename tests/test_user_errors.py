@@ -280,7 +280,7 @@ def test_raising_numba_function_in_batch():
 
 # -- parameters with defaults: the engine calls rhs(t, x, d), control(t, x), output(x) ---------------------------
 
-def _decay(t, x, d, k=2.0):
+def _decay_k(t, x, d, k=2.0):
     return np.array([-k * x[0]])  # (numpy style: compiled as a tuple)
 
 
@@ -288,7 +288,7 @@ def _decay_tuple(t, x, d, k=0.5, c=0.0):
     return (-k * x[0] + c,)
 
 
-def _first(x, scale=1.0):
+def _first_scaled(x, scale=1.0):
     return (scale * x[0],)
 
 
@@ -296,8 +296,8 @@ def _first(x, scale=1.0):
 def test_parameters_with_defaults_run_with_their_defaults(engine):
     import numba
 
-    modes = {"fast": sv.Mode(_decay), "slow": sv.Mode(numba.njit(_decay_tuple))}
-    system = sv.SwitchedSystem(modes, output=_first, n_state=1)
+    modes = {"fast": sv.Mode(_decay_k), "slow": sv.Mode(numba.njit(_decay_tuple))}
+    system = sv.SwitchedSystem(modes, output=_first_scaled, n_state=1)
     for name, k in (("fast", 2.0), ("slow", 0.5)):
         r = sv.simulate(system, sv.FixedMode(name), [1.0], (0.0, 1.0), engine=engine, rtol=1e-11, atol=1e-13)
         assert r.ok
@@ -308,7 +308,7 @@ def test_keyword_only_parameters_are_a_config_error_on_numba():
     def rhs(t, x, d, *, k=2.0):
         return (-k * x[0],)
 
-    system = sv.SwitchedSystem({"a": sv.Mode(rhs)}, output=_first, n_state=1)
+    system = sv.SwitchedSystem({"a": sv.Mode(rhs)}, output=_first_scaled, n_state=1)
     with pytest.raises(ConfigError, match="keyword-only") as ei:
         sv.simulate(system, sv.FixedMode("a"), [1.0], (0.0, 1.0), engine="numba")
     assert ei.value.field == "system.modes['a'].rhs"

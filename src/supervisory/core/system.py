@@ -37,7 +37,7 @@ GENERATED_MODULE_PREFIX = "supervisory_models_gen_"
 def _generated(fn):
     """The Python function of ``fn`` if it comes from a module :mod:`supervisory.models` generated, else ``None``."""
     py = getattr(fn, "py_func", fn)
-    return py if getattr(py, "__module__", "").startswith(GENERATED_MODULE_PREFIX) else None
+    return py if (getattr(py, "__module__", None) or "").startswith(GENERATED_MODULE_PREFIX) else None
 
 
 def disturbance_length(fn) -> int | None:
