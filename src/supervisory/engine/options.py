@@ -162,6 +162,9 @@ def _flag(v, field):
     return bool(v)
 
 
+MAX_EVENT_POINTS = 10_000
+"""The most ``event_points`` accepted (4 by default; docs/numerics.md)."""
+
 MAX_SAMPLES = 100_000_000
 """The most samples ``n_samples`` may ask for (10^8 samples of a 10-state run are ~11 GB)."""
 
@@ -206,6 +209,9 @@ def _options(o: dict[str, Any], n: int, t0: float, t1: float, engine: str, metho
     max_switches = min(_int_at_least(o["max_switches"], "max_switches", 0), INT_LIMIT)
     max_steps = min(_int_at_least(o["max_steps"], "max_steps", 1), INT_LIMIT)
     event_points = _int_at_least(o["event_points"], "event_points", 1)
+    if event_points > MAX_EVENT_POINTS:  # (the engines keep a work row per point)
+        raise ConfigError("event_points", f"must be at most {MAX_EVENT_POINTS} (interior points of every step at "
+                                          f"which the guards are checked), got {event_points:,}")
     blow_up = _positive(o["blow_up"], "blow_up", allow_inf=True)
     settle = None if o["settle_level"] is None else _positive(o["settle_level"], "settle_level")
     tail = _as_float(o["tail_fraction"], "tail_fraction")
