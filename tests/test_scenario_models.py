@@ -213,6 +213,8 @@ def test_integer_constants_beyond_int64_run_on_both_engines():
     (lambda t: t.replace("[system]\n", '[system]\ndeclared = {A = [[-1.0]]}\n'), "scenario.system.declared"),
     (lambda t: t.replace("[run.options]", "[run.options]\nevent_points = 1000000000"),
      "scenario.run.options.event_points"),
+    (lambda t: t.replace("rtol = 1e-10", "rtol = true"), "scenario.run.options.rtol"),  # (float(True) is 1.0)
+    (lambda t: t.replace("[run.options]", "[run.options]\nmax_step = true"), "scenario.run.options.max_step"),
 ])
 def test_run_settings_a_run_cannot_meet_are_one_line(edit, key, tmp_path, capsys):
     text = edit(LINEAR.replace("ENGINE", "scipy"))

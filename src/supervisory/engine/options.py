@@ -124,6 +124,8 @@ def solver_class(method):
 
 
 def _as_float(v, field):
+    if isinstance(v, (bool, np.bool_, str, bytes)):  # (float(True) is 1.0, float("1e-3") parses: neither is meant)
+        raise ConfigError(field, f"must be a number, got {v!r}")
     try:
         f = float(v)
     except (TypeError, ValueError):
@@ -190,7 +192,15 @@ def validate_tolerance(value, field, n):
         if not (math.isfinite(value) and value > 0.0):
             raise ConfigError(field, f"must be finite and > 0, got {value!r}")
         return value
-    a = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    if isinstance(value, (bool, np.bool_)) or (isinstance(value, (list, tuple))
+                                               and any(isinstance(v, (bool, np.bool_)) for v in value)):
+        raise ConfigError(field, f"must be a positive number (or {n} of them), got {value!r}")
+    try:
+        a = np.asarray(value, dtype=float) if not isinstance(value, (str, bytes)) else None
+    except (TypeError, ValueError):
+        a = None
+    if a is not None and a.dtype == bool:
+        a = None
     if a is None or a.ndim > 1 or (a.ndim == 1 and a.shape[0] != n):
         raise ConfigError(field, f"must be a positive number (or {n} of them), got {value!r}")
     if np.any(np.isnan(a)) or np.any(a <= 0) or not np.all(np.isfinite(a)):
