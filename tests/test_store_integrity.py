@@ -323,3 +323,71 @@ def test_a_store_path_in_a_new_directory_is_created(tmp_path, reference):
     store = str(tmp_path / "a" / "b" / "n.zarr")
     _same(sweep(*ARGS, store=store, **KW), reference)
     assert sweep(*ARGS, store=store + "/", **KW).chunks_skipped == 8  # the same store, with a trailing slash
+
+
+# -- found by an adversarial run: values copied in from another store or chunk, changed metadata ------------------
+
+def test_values_copied_from_another_sweeps_store_are_recomputed_not_returned(tmp_path, reference):
+    """Another sweep's arrays (values, checksums and flags together) copied into this store: the checksums are
+    bound to the sweep and the chunk, so none passes and every chunk is recomputed to this sweep's numbers."""
+    import shutil
+
+    X2 = ARGS[2] * 0.5
+    other, mine = str(tmp_path / "other.zarr"), str(tmp_path / "mine.zarr")
+    sweep(ARGS[0], ARGS[1], X2, ARGS[3], store=other, **KW)
+    sweep(*ARGS, store=mine, **KW)
+    for name in (*FIELDS, "checksum", "done"):
+        shutil.rmtree(os.path.join(mine, name))
+        shutil.copytree(os.path.join(other, name), os.path.join(mine, name))
+    res = sweep(*ARGS, store=mine, **KW)
+    assert res.n_recomputed == 8 and res.chunks_skipped == 0
+    _same(res, reference)
+
+
+def test_a_chunk_copied_onto_another_place_of_the_same_store_is_recomputed(tmp_path, reference):
+    import shutil
+
+    store = str(tmp_path / "p.zarr")
+    sweep(*ARGS, store=store, **KW)
+    # chunk 0 of supervisor 0 over chunk 1 (values and checksum row: the checksum file holds every row)
+    for name in FIELDS:  # (a chunk of fill values has no file: then none at the other place either)
+        src, dst = _chunk_file(store, name, 0, 0), _chunk_file(store, name, 0, 1)
+        if os.path.exists(src):
+            shutil.copyfile(src, dst)
+        elif os.path.exists(dst):
+            os.unlink(dst)
+    import zarr
+
+    sums = zarr.open_array(os.path.join(store, "checksum"), mode="r+")
+    sums[0, 1] = sums[0, 0]
+    res = sweep(*ARGS, store=store, **KW)
+    assert res.recomputed == (("h", 1),)
+    _same(res, reference)
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda s: _edit_array_meta(s, "J_e", data_type="float32"), "dtype"),
+    (lambda s: _edit_array_meta(s, "J_e", chunk_grid={"name": "regular", "configuration": {"chunk_shape": [1, 8]}}),
+     "chunked"),
+    (lambda s: _set_attrs(s, chunk="x"), "chunk size"),
+    (lambda s: _overwrite_x0(s), "'x0' is not the one of this sweep"),
+])
+def test_changed_metadata_or_inputs_are_named_damage(tmp_path, edit, words):
+    store = _store_with(tmp_path, "m.zarr", edit)
+    with pytest.raises(sv.ConfigError, match=words) as ei:
+        sweep(*ARGS, store=store, **KW)
+    assert ei.value.field == "store"
+
+
+def _edit_array_meta(store, name, **changes):
+    path = os.path.join(store, name, "zarr.json")
+    meta = json.load(open(path))
+    meta.update(changes)
+    json.dump(meta, open(path, "w"))
+
+
+def _overwrite_x0(store):
+    import zarr
+
+    a = zarr.open_array(os.path.join(store, "x0"), mode="r+")
+    a[0, 0] = a[0, 0] + 1.0

@@ -36,8 +36,9 @@ __all__ = ["StoreLocked", "StoreWriter", "open_store", "data_key", "code_identit
 INT_FIELDS = ("n_switches", "status_code", "n_steps", "n_rhs", "initial_interval", "final_interval")
 """Integer per-run fields kept by a sweep (besides the float metrics of :data:`supervisory.scale.batch.METRIC_NAMES`)."""
 
-STORE_FORMAT = 2
-"""Layout version of a sweep store (2: creation by rename, a lock, a checksum per chunk)."""
+STORE_FORMAT = 3
+"""Layout version of a sweep store (2: creation by rename, a lock, a checksum per chunk; 3: each checksum bound
+to its sweep and its place, so values copied from another store or chunk do not pass)."""
 
 RESULT_FIELDS = METRIC_NAMES + INT_FIELDS
 """Every per-run field a store holds, in the order of the checksums."""
@@ -108,9 +109,14 @@ def code_identity(system, sups, params, key) -> tuple[str, dict, str]:
     return "fp:" + h.hexdigest(), parts, ""
 
 
-def checksum(values: Mapping[str, np.ndarray]) -> np.ndarray:
-    """SHA-256 of one chunk's values (every result field, as stored), as 4 little-endian uint64 words."""
+def checksum(values: Mapping[str, np.ndarray], sweep_key: str = "", k: int = 0, c: int = 0) -> np.ndarray:
+    """SHA-256 of one chunk's values (every result field, as stored), as 4 little-endian uint64 words.
+
+    The hash covers the sweep's key and the chunk's place ``(supervisor k, chunk c)`` before the values:
+    the values of another sweep's store, or of another chunk, copied in with their checksums, do not
+    match (they are recomputed)."""
     h = hashlib.sha256()
+    h.update(f"supervisory sweep chunk\0{sweep_key}\0{int(k)},{int(c)}\0".encode())
     for name in RESULT_FIELDS:
         h.update(name.encode() + b"\0")
         h.update(np.ascontiguousarray(values[name], dtype=DTYPES[name]).tobytes())
@@ -292,8 +298,8 @@ class _Lock:
 class StoreWriter:
     """A sweep store opened for writing (the lock held): its zarr arrays, written chunk by chunk."""
 
-    def __init__(self, store: str, path: str, group):
-        self.store, self.path, self.group = store, path, group
+    def __init__(self, store: str, path: str, group, sweep_key: str = ""):
+        self.store, self.path, self.group, self.sweep_key = store, path, group, sweep_key
         self.arrays = {}
 
     def array(self, name):
@@ -306,7 +312,7 @@ class StoreWriter:
         """The chunk's values, then its checksum, then its done flag (each array write is a file rename)."""
         for name in RESULT_FIELDS:
             self.array(name)[k, sl] = values[name]
-        self.array("checksum")[k, c] = checksum(values)
+        self.array("checksum")[k, c] = checksum(values, self.sweep_key, k, c)
         self.array("done")[k, c] = True
 
 
@@ -377,7 +383,11 @@ def check_identity(store, attrs, data_key, code_key, parts, missing, chunk, resu
     if attrs.get("sweep_key") != data_key:
         raise ConfigError("store", f"{store!r} holds the results of a different sweep (other initial states, "
                                    f"supervisors, horizon, options or parameters); use a new store")
-    if int(attrs.get("chunk", -1)) != chunk:
+    try:
+        stored_chunk = int(attrs.get("chunk", -1))
+    except (TypeError, ValueError):
+        raise _damaged(store, f"its chunk size (attribute chunk) is {attrs.get('chunk')!r}") from None
+    if stored_chunk != chunk:
         raise ConfigError("chunk", f"the store {store!r} was written with chunk={attrs.get('chunk')}; pass "
                                    f"that chunk size to resume it")
     old = attrs.get("code_key")
@@ -417,11 +427,16 @@ def check_identity(store, attrs, data_key, code_key, parts, missing, chunk, resu
                                f"resume='force' if the change cannot alter the numbers (your responsibility)")
 
 
-def read_verified(store, g, ds, names, R, chunk, n_chunks) -> list[tuple[int, int]]:
+_LAYOUT_DTYPES = {"done": np.dtype(bool), "checksum": np.dtype("<u8"), **DTYPES}
+
+
+def read_verified(store, g, ds, names, R, chunk, n_chunks, sweep_key: str = "") -> list[tuple[int, int]]:
     """Fill ``ds`` with the store's done chunks whose values match their checksums; return the others flagged done.
 
     The flags and checksums are read first, then the values: a chunk counts as done only if
-    the values read now are the ones its checksum was computed from.
+    the values read now are the ones its checksum (bound to ``sweep_key`` and the chunk's place) was
+    computed from.  The arrays' shapes, dtypes and chunking, and the stored initial states and
+    coordinates, must be the ones of this sweep: otherwise the store is damaged (``ConfigError``).
     """
     S = len(names)
     shapes = {"done": (S, n_chunks), "checksum": (S, n_chunks, 4), **{k: (S, R) for k in RESULT_FIELDS}}
@@ -431,9 +446,20 @@ def read_verified(store, g, ds, names, R, chunk, n_chunks) -> list[tuple[int, in
             a = g[name]
         except Exception:
             raise _damaged(store, f"the array {name!r} is missing") from None
-        if tuple(a.shape) != shape:
-            raise _damaged(store, f"the array {name!r} has shape {tuple(a.shape)}, not {shape}")
+        try:
+            got_shape, got_dtype, got_chunks = tuple(a.shape), np.dtype(a.dtype), tuple(a.chunks)
+        except Exception as exc:
+            raise _damaged(store, f"the metadata of the array {name!r} cannot be read ({type(exc).__name__})") \
+                from None
+        if got_shape != shape:
+            raise _damaged(store, f"the array {name!r} has shape {got_shape}, not {shape}")
+        if got_dtype != _LAYOUT_DTYPES[name]:
+            raise _damaged(store, f"the array {name!r} has the dtype {got_dtype}, not {_LAYOUT_DTYPES[name]}")
+        want_chunks = shape if name in ("done", "checksum") else (1, chunk)
+        if got_chunks != tuple(min(w, s) if s else w for w, s in zip(want_chunks, shape)) and got_chunks != want_chunks:
+            raise _damaged(store, f"the array {name!r} is chunked {got_chunks}, not {want_chunks}")
         arrays[name] = a
+    _check_inputs(store, g, ds)
     try:
         done = np.asarray(arrays["done"][...], dtype=bool)
         sums = np.asarray(arrays["checksum"][...], dtype="<u8")
@@ -461,13 +487,29 @@ def read_verified(store, g, ds, names, R, chunk, n_chunks) -> list[tuple[int, in
                 continue
             sl = slice(c * chunk, min(R, (c + 1) * chunk))
             chunk_values = {name: values[name][k, sl] for name in RESULT_FIELDS}
-            if not np.array_equal(checksum(chunk_values), sums[k, c]):
+            if not np.array_equal(checksum(chunk_values, sweep_key, k, c), sums[k, c]):
                 bad.add((k, c))  # missing, truncated or altered values: recomputed
                 continue
             for name in RESULT_FIELDS:
                 ds[name].values[k, sl] = chunk_values[name]
             ds["done"].values[k, c] = True
     return sorted(bad)
+
+
+def _check_inputs(store, g, ds) -> None:
+    """The stored initial states and coordinates are this sweep's (its key covers them: a difference is damage)."""
+    for name in ("x0", "run", "supervisor"):
+        want = np.asarray(ds[name].values)
+        try:
+            got = np.asarray(g[name][...])
+        except Exception as exc:
+            raise _damaged(store, f"the array {name!r} is missing or cannot be read ({type(exc).__name__})") from None
+        if want.dtype.kind in "OUST":  # (names: zarr gives them back in a string dtype of its own)
+            same = got.shape == want.shape and [str(v) for v in got.tolist()] == [str(v) for v in want.tolist()]
+        else:
+            same = got.shape == want.shape and got.dtype.kind == want.dtype.kind and np.array_equal(got, want)
+        if not same:
+            raise _damaged(store, f"the array {name!r} is not the one of this sweep")
 
 
 # ----------------------------------------------------------------------------- opening a store for a sweep
@@ -514,7 +556,7 @@ def open_store(store: str, ds, sweep_key: str, system, sups, params, key: str | 
                 raise ConfigError("resume", f"the store {store!r} exists and resume=False; use a new store")
             g, attrs = _open_group(store, path)
             check_identity(store, attrs, sweep_key, code_key, parts, missing, chunk, resume, stacklevel=5)
-            bad = read_verified(store, g, ds, names, R, chunk, n_chunks)
+            bad = read_verified(store, g, ds, names, R, chunk, n_chunks, sweep_key)
         else:
             if not code_key:
                 import warnings
@@ -528,6 +570,6 @@ def open_store(store: str, ds, sweep_key: str, system, sups, params, key: str | 
             g = zarr.open_group(path, mode="r+")
             bad = []
         identity = "key" if key is not None else ("fingerprint" if code_key else "none")
-        yield StoreWriter(store, path, g), bad, dict(identity=identity, resume=resume)
+        yield StoreWriter(store, path, g, sweep_key), bad, dict(identity=identity, resume=resume)
     finally:
         lock.release()
