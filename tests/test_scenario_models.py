@@ -225,3 +225,22 @@ def test_run_settings_a_run_cannot_meet_are_one_line(edit, key, tmp_path, capsys
     path.write_text(text)
     assert cli_main(["run", str(path)]) == 2
     assert "Traceback" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("case, params, key", [
+    ("lorenz", "sigma = -10.0", "scenario.system.params.sigma"),   # sqrt((1 - lam) sigma) of (4)
+    ("lorenz", "lam = 2.0", "scenario.system.params.lam"),
+    ("lorenz", f"rho = {BIG}", "scenario.system.params.rho"),
+    ("pendulum", "omega = 1e308", "scenario.system.params.omega"),
+    ("pendulum", "omega = 1e200", "scenario.system.params"),       # omega**2 overflows in the case's formulas
+])
+def test_case_parameters_its_formulas_cannot_take_are_one_line(case, params, key, tmp_path, capsys):
+    text = f'[system]\ncase = "{case}"\n[system.params]\n{params}\n[supervisor]\nkind = "hysteresis"\n' \
+           f'[run]\nt_span = [0.0, 0.5]\n'
+    with pytest.raises(sv.ConfigError) as exc:
+        sv.run_scenario(text)
+    assert exc.value.field == key
+    path = tmp_path / "case.toml"
+    path.write_text(text)
+    assert cli_main(["run", str(path)]) == 2
+    assert "Traceback" not in capsys.readouterr().err

@@ -150,10 +150,19 @@ def lorenz_system(disturbed: bool = False, **params) -> SwitchedSystem:
     **params
         Override ``sigma, beta, rho, lam, alpha`` (defaults: the paper's).
     """
-    for k in params:
+    for k, v in params.items():
         if k not in PARAMS:
             raise ConfigError(k, f"unknown Lorenz parameter; the parameters are {sorted(PARAMS)}")
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not -1e308 < v < 1e308:
+            raise ConfigError(k, f"must be a finite number below 1e308 in magnitude, got {repr(v)[:40]}")
     p = {**PARAMS, **params}
+    if not p["sigma"] > 0.0:
+        raise ConfigError("sigma", f"must be > 0 (the cancellation gain (4) uses sqrt((1 - lam) sigma)), got "
+                                   f"{p['sigma']!r}")
+    if not p["lam"] <= 1.0:
+        raise ConfigError("lam", f"must be <= 1 (the cancellation gain (4) uses sqrt((1 - lam) sigma)), got "
+                                 f"{p['lam']!r}")
     f = _make_functions(p["sigma"], p["beta"], p["rho"], p["lam"], p["alpha"], disturbed)
     modes = {
         "cancellation": Mode(f["rhs_cancel"], f["ctrl_cancel"], "cancellation (4)", plant=f["plant"]),

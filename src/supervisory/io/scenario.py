@@ -181,8 +181,9 @@ def _case_system(sec: SystemSection):
         if k not in known:
             raise ConfigError(f"scenario.system.params.{k}",
                               f"not a parameter of the {sec.case} case; known: {sorted(known)}")
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ConfigError(f"scenario.system.params.{k}", f"must be a finite number, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not -1e308 < v < 1e308 or v != v:
+            raise ConfigError(f"scenario.system.params.{k}", f"must be a finite number below 1e308 in magnitude, "
+                                                             f"got {repr(v)[:40]}")
     params = dict(sec.params)
     if sec.disturbed is not None:
         params["disturbed"] = sec.disturbed
@@ -191,6 +192,12 @@ def _case_system(sec: SystemSection):
     except ConfigError as exc:
         raise ConfigError(f"scenario.system.params.{exc.field}" if exc.field in params else "scenario.system",
                           exc.reason) from None
+    except ArithmeticError as exc:  # (a parameter beyond what the case's formulas take: omega**2 overflows...)
+        raise ConfigError("scenario.system.params", f"the {sec.case} case cannot be built with these parameters "
+                                                    f"({type(exc).__name__}: {exc})") from None
+    except ValueError as exc:  # (math domain errors)
+        raise ConfigError("scenario.system.params", f"the {sec.case} case cannot be built with these parameters "
+                                                    f"({type(exc).__name__}: {exc})") from None
 
 
 def _system(sec: SystemSection, trust: bool):
