@@ -244,3 +244,15 @@ def test_case_parameters_its_formulas_cannot_take_are_one_line(case, params, key
     path.write_text(text)
     assert cli_main(["run", str(path)]) == 2
     assert "Traceback" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("system_lines, key, words", [
+    ('disturbed = 1', "scenario.system.disturbed", "boolean"),          # (not read as true)
+    ('disturbed = "off"', "scenario.system.disturbed", "boolean"),      # (was read as false)
+    ('[system.params]\nrho = [1.0, 2.0]', "scenario.system.params.rho", "got a list"),  # (no ".bool" sub-key)
+])
+def test_types_in_a_case_system_are_strict_and_named(system_lines, key, words):
+    text = f'[system]\ncase = "lorenz"\n{system_lines}\n[supervisor]\nkind = "hysteresis"\n[run]\nt_span = [0.0, 0.5]\n'
+    with pytest.raises(sv.ConfigError, match=words) as exc:
+        sv.run_scenario(text)
+    assert exc.value.field == key

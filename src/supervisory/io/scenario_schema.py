@@ -46,7 +46,7 @@ import re
 from pathlib import Path
 from typing import Any, Annotated, Literal, Optional, Union
 
-from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, ValidationError, field_validator, \
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictFloat, StrictInt, ValidationError, field_validator, \
     model_validator
 
 from ..cases import CASES
@@ -97,7 +97,7 @@ def _factory_syntax(text: str) -> str:
 class SystemSection(_Model):
     case: Optional[CaseName] = None
     factory: Optional[str] = Field(None, description="'module:function' returning a SwitchedSystem (needs trust)")
-    disturbed: Optional[bool] = None
+    disturbed: Optional[StrictBool] = None  # (true/false only: not 1, "yes" or "off")
     params: dict[str, Scalar] = Field(default_factory=dict)
     declared: Optional[dict[str, Any]] = Field(
         None, description="a symbolic or linear system declared in the file (docs/models.md): data, never code")
@@ -134,7 +134,7 @@ class SupervisorSection(_Model):
     noise: Optional[Union[Float, list[Float]]] = None
     quantization: Optional[Union[Float, list[Float]]] = None
     seed: Optional[Annotated[StrictInt, Field(ge=0, le=INT64_RANGE[1])]] = None
-    hold_control: Optional[bool] = None
+    hold_control: Optional[StrictBool] = None
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -320,6 +320,28 @@ def load_scenario(source: Union[str, Path, dict]) -> Scenario:
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
+        errs = exc.errors()
+        err = errs[0]
         msg = err["msg"].removeprefix("Value error, ")
-        raise ConfigError(_field(err["loc"]), msg) from None
+        loc = tuple(err["loc"])
+        if loc and _is_type_tag(loc[-1]):
+            # a value of the wrong type for a union (a number, a string or true/false): pydantic reports it
+            # once per member under a tag of its own (".bool", ".float"); name the key and every member tried
+            key = loc[:-1]
+            tags = [e["loc"][-1] for e in errs if tuple(e["loc"][:-1]) == key and e["loc"] and _is_type_tag(e["loc"][-1])]
+            names = {"bool": "true/false", "int": "an integer", "float": "a number", "str": "a string"}
+            kinds = [names.get(str(t).split("[")[0], str(t)) for t in dict.fromkeys(tags)]
+            raise ConfigError(_field(key), f"must be {' or '.join(kinds)}, got {_kind_of(err.get('input'))}") from None
+        raise ConfigError(_field(loc), msg) from None
+
+
+_TYPE_TAGS = {"bool", "int", "float", "str"}
+
+
+def _is_type_tag(part) -> bool:
+    """Whether a part of a pydantic error location is a union member's tag (not a key of the file)."""
+    return isinstance(part, str) and (part in _TYPE_TAGS or ("[" in part and part.endswith("]")))
+
+
+def _kind_of(v) -> str:
+    return {list: "a list", dict: "a table", bool: "true/false", str: "a string"}.get(type(v), type(v).__name__)
