@@ -41,6 +41,11 @@ def _positive(v, field: str, *, strict: bool) -> float:
     return f
 
 
+MIN_QUANTIZATION = 1e-200
+"""The finest quantization step accepted: ``v / step`` stays finite for ``|v| < 1e108``, far beyond any run
+(``blow_up`` ends runs at 1e12 by default)."""
+
+
 def _per_component(v, field: str, *, strict: bool) -> np.ndarray:
     """A scalar or a sequence of per-output-component values (shape checked when the run is prepared)."""
     if isinstance(v, (str, bytes)) or isinstance(v, bool):
@@ -125,6 +130,10 @@ class SampledSupervisor(Supervisor):
                 noise = ("std", _per_component(noise, "supervisor.noise", strict=False))
         quant = None if self.quantization is None else _per_component(self.quantization, "supervisor.quantization",
                                                                       strict=True)
+        if quant is not None and np.any(quant < MIN_QUANTIZATION):
+            # (Q(v) = step * rint(v / step): v / step overflows to inf for a subnormal step and any sizeable v)
+            raise ConfigError("supervisor.quantization", f"must be at least {MIN_QUANTIZATION:g} (a finer step "
+                                                         f"overflows v / step), got {float(np.min(quant)):g}")
         for name, v in (("period", period), ("offset", offset), ("delay", delay)):
             object.__setattr__(self, name, v)
         object.__setattr__(self, "seed", int(self.seed))
