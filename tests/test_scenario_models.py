@@ -256,3 +256,31 @@ def test_types_in_a_case_system_are_strict_and_named(system_lines, key, words):
     with pytest.raises(sv.ConfigError, match=words) as exc:
         sv.run_scenario(text)
     assert exc.value.field == key
+
+
+_SWEEP = '''[system]
+case = "lorenz"
+[supervisor]
+kind = "hysteresis"
+[run]
+t_span = [0.0, 0.2]
+engine = "scipy"
+[run.options]
+OPTIONS
+[sweep]
+runs = 2
+low = [0.1, 0.0, 0.0, -15.0, -15.0, -15.0]
+high = [0.1, 0.0, 0.0, 15.0, 15.0, 15.0]
+chunk = 2
+SWEEP
+'''
+
+
+@pytest.mark.parametrize("options, sweep_lines, key", [
+    ("n_samples = 10", "", "scenario.run.options.n_samples"),   # (named "n_samples" by the sweep's own check)
+    ("", "entry_ratios = []", "scenario.sweep.entry_ratios"),    # (was "supervisor: the mapping ... is empty")
+])
+def test_a_sweep_scenarios_mistakes_name_the_files_keys(options, sweep_lines, key):
+    with pytest.raises(sv.ConfigError) as exc:
+        sv.run_scenario(_SWEEP.replace("OPTIONS", options).replace("SWEEP", sweep_lines))
+    assert exc.value.field == key

@@ -315,6 +315,9 @@ def _static(scn: Scenario):
     if sw is not None and sw.entry_ratios is not None:
         if scn.supervisor.kind == "fixed":
             raise ConfigError("scenario.sweep.entry_ratios", "a fixed mode has no entry levels")
+        if not sw.entry_ratios:
+            raise ConfigError("scenario.sweep.entry_ratios", "is empty: give one entry ratio or more (each is a "
+                                                             "supervisor of the sweep), or leave the key out")
         sups = {}
         for i, r in enumerate(sw.entry_ratios):
             name = f"r={r:g}"
@@ -451,5 +454,15 @@ def run_scenario(scn: Union[Scenario, BuiltScenario, str, Path, dict], client=No
         return simulate(b.system, sup, b.x0, b.t_span, engine=s.run.engine, method=s.run.method, **b.options)
     from ..scale.sweeps import sweep
 
-    return sweep(b.system, b.supervisors, b.x0s, b.t_span, chunk=s.sweep.chunk, store=s.sweep.store,
-                 client=client, engine=s.run.engine, method=s.run.method, progress=progress, **b.options)
+    try:
+        return sweep(b.system, b.supervisors, b.x0s, b.t_span, chunk=s.sweep.chunk, store=s.sweep.store,
+                     client=client, engine=s.run.engine, method=s.run.method, progress=progress, **b.options)
+    except ConfigError as exc:  # (the sweep's own checks name its arguments: the file's keys instead)
+        if type(exc) is not ConfigError or exc.field.startswith("scenario"):
+            raise
+        field = exc.field
+        if field in ("store", "chunk"):
+            field = f"scenario.sweep.{field}"
+        else:
+            field = _scenario_key(field, b.options)
+        raise ConfigError(field, exc.reason) from None
