@@ -225,6 +225,7 @@ def test_period_to_zero_converges_to_the_continuous_switch_time_at_rate_one(engi
     (dict(period=0.1, quantization=0.0), "supervisor.quantization"),
     (dict(period=0.1, quantization=-1), "supervisor.quantization"),
     (dict(period=0.1, quantization=5e-324), "supervisor.quantization"),  # (v / step would overflow to inf)
+    (dict(period="0.01"), "supervisor.period"),  # (a string is no number, even one float() would parse)
     (dict(period=0.1, seed=-1), "supervisor.seed"), (dict(period=0.1, seed=1.5), "supervisor.seed"),
     (dict(period=0.1, hold_control="yes"), "supervisor.hold_control"),
 ])

@@ -284,3 +284,4 @@ def test_a_sweep_scenarios_mistakes_name_the_files_keys(options, sweep_lines, ke
     with pytest.raises(sv.ConfigError) as exc:
         sv.run_scenario(_SWEEP.replace("OPTIONS", options).replace("SWEEP", sweep_lines))
     assert exc.value.field == key
+

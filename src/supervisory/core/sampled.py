@@ -30,6 +30,8 @@ __all__ = ["SampledSupervisor"]
 
 
 def _positive(v, field: str, *, strict: bool) -> float:
+    if isinstance(v, (str, bytes)):  # (float("0.01") would parse it: a number is meant)
+        raise ConfigError(field, f"must be a number, got {v!r}")
     try:
         f = float(v)
     except (TypeError, ValueError):
