@@ -147,6 +147,17 @@ def _linear_with(mode_block: str, extra_system: str = "") -> str:
 BIG = "1" + "0" * 400  # a TOML integer no double holds
 
 
+def _refused(text, key, tmp_path, capsys) -> list[str]:
+    """``text`` is a ConfigError on ``key`` in Python, and ``supervisory run`` of it exits with 2; its stderr lines."""
+    with pytest.raises(sv.ConfigError) as exc:
+        sv.run_scenario(text)
+    assert exc.value.field == key
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert cli_main(["run", str(path)]) == 2
+    return capsys.readouterr().err.strip().splitlines()
+
+
 @pytest.mark.parametrize("text, key", [
     # a mode name with a quote or brackets (the key is the scenario's, however the name prints in Python)
     (_linear_with('[system.modes."it\'s"]\nK = [[6.0]]\n[system.modes.slow]\nK = [[0.0, 0.5]]\n')
@@ -181,14 +192,7 @@ BIG = "1" + "0" * 400  # a TOML integer no double holds
     (SYMBOLIC.replace("params = {omega = 1.0}", f"params = {{omega = {BIG}}}"), "scenario.system.params.omega"),
 ])
 def test_a_mistake_in_a_declared_system_is_one_line_naming_its_key(text, key, tmp_path, capsys):
-    text = text.replace("ENGINE", "scipy")
-    with pytest.raises(sv.ConfigError) as exc:
-        sv.run_scenario(text)
-    assert exc.value.field == key
-    path = tmp_path / "bad.toml"
-    path.write_text(text)
-    assert cli_main(["run", str(path)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    err = _refused(text.replace("ENGINE", "scipy"), key, tmp_path, capsys)
     assert len(err) == 1 and err[0].startswith(f"error: {key}:") and "Traceback" not in err[0]
 
 
@@ -217,14 +221,8 @@ def test_integer_constants_beyond_int64_run_on_both_engines():
     (lambda t: t.replace("[run.options]", "[run.options]\nmax_step = true"), "scenario.run.options.max_step"),
 ])
 def test_run_settings_a_run_cannot_meet_are_one_line(edit, key, tmp_path, capsys):
-    text = edit(LINEAR.replace("ENGINE", "scipy"))
-    with pytest.raises(sv.ConfigError) as exc:
-        sv.run_scenario(text)
-    assert exc.value.field == key
-    path = tmp_path / "bad.toml"
-    path.write_text(text)
-    assert cli_main(["run", str(path)]) == 2
-    assert "Traceback" not in capsys.readouterr().err
+    err = _refused(edit(LINEAR.replace("ENGINE", "scipy")), key, tmp_path, capsys)
+    assert "Traceback" not in "\n".join(err)
 
 
 @pytest.mark.parametrize("case, params, key", [
@@ -237,13 +235,8 @@ def test_run_settings_a_run_cannot_meet_are_one_line(edit, key, tmp_path, capsys
 def test_case_parameters_its_formulas_cannot_take_are_one_line(case, params, key, tmp_path, capsys):
     text = f'[system]\ncase = "{case}"\n[system.params]\n{params}\n[supervisor]\nkind = "hysteresis"\n' \
            f'[run]\nt_span = [0.0, 0.5]\n'
-    with pytest.raises(sv.ConfigError) as exc:
-        sv.run_scenario(text)
-    assert exc.value.field == key
-    path = tmp_path / "case.toml"
-    path.write_text(text)
-    assert cli_main(["run", str(path)]) == 2
-    assert "Traceback" not in capsys.readouterr().err
+    err = _refused(text, key, tmp_path, capsys)
+    assert "Traceback" not in "\n".join(err)
 
 
 @pytest.mark.parametrize("system_lines, key, words", [

@@ -17,7 +17,7 @@ Control = Callable[[float, np.ndarray], np.ndarray]
 
 STATIC_LENGTH = "__supervisory_static_length__"
 """Attribute set by :mod:`supervisory.models` on a generated *affine* function (a linear family's
-right-hand sides, controls and held plants): the fixed length of the tuple it returns.  Such a
+controls, and its right-hand sides when it has no disturbance inputs): the fixed length of the tuple it returns.  Such a
 function is sums of products of floats, so it cannot raise, and ``engine.problem.prepare`` need not
 call it at ``(t0, x0)`` to learn its length (docs/models.md, "Generated functions")."""
 
@@ -40,23 +40,22 @@ def _generated(fn):
     return py if (getattr(py, "__module__", None) or "").startswith(GENERATED_MODULE_PREFIX) else None
 
 
+def _declared(fn, attr: str, low: int) -> int | None:
+    """The integer ``>= low`` that ``attr`` declares on a generated function, else ``None`` (on anything else
+    the attribute is ignored: a user's own function is always probed)."""
+    py = _generated(fn)
+    k = getattr(py, attr, None) if py is not None else None
+    return k if type(k) is int and k >= low else None
+
+
 def disturbance_length(fn) -> int | None:
     """How many disturbance values a generated right-hand side reads (:data:`DISTURBANCE_LENGTH`), else ``None``."""
-    py = _generated(fn)
-    k = getattr(py, DISTURBANCE_LENGTH, None) if py is not None else None
-    return k if type(k) is int and k >= 0 else None
+    return _declared(fn, DISTURBANCE_LENGTH, 0)
 
 
 def static_length(fn) -> int | None:
-    """The declared result length of a generated affine function (:data:`STATIC_LENGTH`), else ``None``.
-
-    Only a function of a generated module counts: the attribute on anything else is ignored, so a
-    user's own function is always probed."""
-    py = _generated(fn)
-    if py is None:
-        return None
-    k = getattr(py, STATIC_LENGTH, None)
-    return k if type(k) is int and k > 0 else None
+    """The declared result length of a generated affine function (:data:`STATIC_LENGTH`), else ``None``."""
+    return _declared(fn, STATIC_LENGTH, 1)
 
 
 @dataclass(frozen=True)

@@ -147,7 +147,8 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
         raise ConfigError("system.disturbance", f"raised {type(exc).__name__} at t0: {exc}") from exc
     _probe(d0, "system.disturbance(t0)", allow_empty=system.disturbance is None, finite=True)
     d0 = np.asarray(d0, dtype=float).reshape(-1)
-    for i in sorted(set(int(i) for i in spec.mode_index)):  # a generated rhs reads a known number of values
+    used = sorted(set(int(i) for i in spec.mode_index))
+    for i in used:  # a generated rhs reads a known number of disturbance values
         k_d = disturbance_length(system.modes[spec.mode_names[i]].rhs)
         if k_d is not None and d0.shape[0] != k_d:
             raise ConfigError("system.disturbance", f"returns {d0.shape[0]} values at t0, the family's right-hand "
@@ -159,7 +160,6 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
     n_output = _probe(y0, "system.output(x0)", finite=True)
     n_control = 0
     control_lengths = [0] * len(spec.mode_names)
-    used = sorted(set(int(i) for i in spec.mode_index))
     for i in used:
         name = spec.mode_names[i]
         mode = system.modes[name]

@@ -22,7 +22,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .._paths import generated_dir
-from ..core.system import GENERATED_MODULE_PREFIX, STATIC_LENGTH
+from ..core.system import DISTURBANCE_LENGTH, GENERATED_MODULE_PREFIX, STATIC_LENGTH
 
 _LOCK = threading.Lock()
 _MODULES: dict[str, pytypes.ModuleType] = {}
@@ -84,6 +84,14 @@ def mark_affine(fn, length: int):
     """
     setattr(fn, STATIC_LENGTH, int(length))
     return fn
+
+
+def mark_disturbance_reads(mod: pytypes.ModuleType, k: int) -> None:
+    """Declare that every right-hand side of a generated module (``rhs_*``, ``plant_*``) reads ``k`` disturbance
+    values (:data:`supervisory.core.system.DISTURBANCE_LENGTH`: ``prepare`` checks the disturbance against it)."""
+    for name, fn in vars(mod).items():
+        if name.startswith(("rhs_", "plant_")) and callable(fn):
+            setattr(fn, DISTURBANCE_LENGTH, int(k))
 
 
 def _folder() -> str | None:

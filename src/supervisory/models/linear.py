@@ -37,9 +37,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core.system import CALLS_USER, DISTURBANCE_LENGTH, Mode, SwitchedSystem
+from ..core.system import CALLS_USER, Mode, SwitchedSystem
 from ..errors import ConfigError
-from ._codegen import affine, function, load, mark_affine, tuple_expr
+from ._codegen import affine, function, load, mark_affine, mark_disturbance_reads, tuple_expr
 from ._checks import continuous, is_control_system, matrix, state_space, vector
 
 __all__ = [
@@ -409,10 +409,7 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
         src.append(function("output", "x", [affine(Cs[r], -offset[r], xs) for r in range(q)]))
     src.append(dist_src)
     mod = load("\n".join(s for s in src if s), extra)
-    for idx in range(len(specs)):  # the number of disturbance values each right-hand side reads (E's columns)
-        for fname in (f"rhs_{idx}", f"plant_{idx}"):
-            if hasattr(mod, fname):
-                setattr(getattr(mod, fname), DISTURBANCE_LENGTH, k)
+    mark_disturbance_reads(mod, k)  # (E's columns)
     if extra is not None:  # the generated functions call the plant's updfcn/outfcn with its params
         calls = {"UPD": ("plant.updfcn", P.system.updfcn), "PAR": ("plant.params", extra["PAR"])}
         if "OUTF" in extra:
@@ -423,7 +420,7 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
     if isinstance(P, LinearPlant):
         # affine in x (and in d: only without disturbance inputs is the length of d never in question)
         for idx, name in enumerate(specs):
-            if k == 0:
+            if not k:
                 mark_affine(getattr(mod, f"rhs_{idx}"), N)
             if closed[name]["U"] is not None:
                 mark_affine(getattr(mod, f"ctrl_{idx}"), closed[name]["U"].shape[0])

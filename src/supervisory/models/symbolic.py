@@ -28,9 +28,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core.system import DISTURBANCE_LENGTH, Mode, SwitchedSystem
+from ..core.system import Mode, SwitchedSystem
 from ..errors import ConfigError
-from ._codegen import function, load, literal
+from ._codegen import function, literal, load, mark_disturbance_reads
 
 __all__ = ["FUNCTIONS", "MAX_EXPRESSION_LENGTH", "check_names", "parse_expression", "parse_expressions",
            "symbolic_family", "disturbance_source"]
@@ -542,9 +542,7 @@ def symbolic_family(states: Sequence[str], modes: Mapping[str, Any], *, output: 
             src.append(_function_source(f"ctrl_{idx}", "t, x", cc, names))
         has_ctrl[name] = cc is not None
     mod = load("\n".join(src))
-    for fname in list(vars(mod)):  # (the right-hand sides read the declared disturbances d[0..k-1])
-        if fname.startswith(("rhs_", "plant_")):
-            setattr(getattr(mod, fname), DISTURBANCE_LENGTH, len(disturbances))
+    mark_disturbance_reads(mod, len(disturbances))  # (the declared disturbances d[0..k-1])
     fmodes = {name: Mode(getattr(mod, f"rhs_{idx}"), getattr(mod, f"ctrl_{idx}", None), name,
                          plant=getattr(mod, plant_of[name]) if name in plant_of else None)
               for idx, name in enumerate(mtables)}
