@@ -8,7 +8,7 @@ supervisory control", with exact event-driven simulation.
 from __future__ import annotations
 
 from .core.check import LogCheck, check_switch_log
-from .errors import ConfigError, SimulationError, SupervisoryError
+from .errors import ConfigError, Interrupted, SimulationError, SupervisoryError
 from .core.partition import Partition
 from .core.result import SimulationResult, Status, SwitchLog
 from .core.sampled import SampledSupervisor
@@ -23,6 +23,7 @@ __all__ = [
     "DwellTimeSupervisor",
     "FixedMode",
     "HysteresisSupervisor",
+    "Interrupted",
     "LogCheck",
     "Mode",
     "Partition",

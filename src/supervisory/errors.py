@@ -8,7 +8,7 @@ Anything wrong in what the user gave is a :class:`ConfigError` (also a
 
 from __future__ import annotations
 
-__all__ = ["SupervisoryError", "ConfigError", "SimulationError"]
+__all__ = ["SupervisoryError", "ConfigError", "SimulationError", "Interrupted"]
 
 
 class SupervisoryError(Exception):
@@ -34,3 +34,21 @@ class ConfigError(SupervisoryError, ValueError):
 
 class SimulationError(SupervisoryError, RuntimeError):
     """A runtime failure that cannot be reported as a run status."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C (SIGINT) inside the compiled engine; a ``KeyboardInterrupt``.
+
+    The numba engine looks for pending signals every few thousand right-hand-side evaluations
+    (docs/engines.md, "Interrupting a run") and ends the run there.
+
+    Attributes
+    ----------
+    partial
+        The :class:`~supervisory.core.result.SimulationResult` up to the last accepted step, with
+        status ``interrupted`` (a single run); ``None`` for a batch, whose runs are not kept.
+    """
+
+    def __init__(self, message: str, partial=None):
+        super().__init__(message)
+        self.partial = partial

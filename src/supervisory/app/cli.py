@@ -632,6 +632,8 @@ def main(argv: List[str] | None = None) -> int:
     try:
         with quiet_notices(_QUIET[0]):
             rv = command.main(args=argv, prog_name="supervisory", standalone_mode=False)
+        if rv == 130:  # typer turns Ctrl-C inside a command into this exit code, silently (no command returns it)
+            err.write("error: interrupted\n")
         return int(rv) if isinstance(rv, int) else 0
     except typer.Exit as exc:  # pragma: no cover - returned, not raised, in non-standalone mode
         return int(exc.exit_code)

@@ -31,6 +31,10 @@ class Status(str, Enum):
     returned a result of another length than at ``(t0, x0)``, or a dwell function returned a dwell
     time out of range.  ``info`` names the function, the time and the mode; the partial result up to
     the last accepted step is kept."""
+    INTERRUPTED = "interrupted"
+    """The run was interrupted (Ctrl-C, SIGINT) on the numba engine: :func:`supervisory.simulate` raises
+    :class:`supervisory.Interrupted` (a ``KeyboardInterrupt``) whose ``partial`` result, up to the last
+    accepted step, has this status (docs/numerics.md, "Run statuses").  Never a status of a batch run."""
 
 
 STATUS_NAMES: tuple[str, ...] = tuple(s.value for s in Status)

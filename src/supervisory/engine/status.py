@@ -20,6 +20,10 @@ STIFF_HINT = "; the mode may be stiff: try an implicit method such as method='BD
 COMPLETED = "reached the horizon"
 
 
+def interrupted(t: float) -> str:
+    return f"interrupted (Ctrl-C) at t={t:.17g}"
+
+
 def max_switches(limit: int, t: float) -> str:
     return f"switch limit max_switches={limit} reached at t={t:.17g}"
 

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ...core.result import SimulationResult, Status, SwitchLog
-from ...errors import ConfigError
+from ...errors import ConfigError, Interrupted
 from .. import status as messages
 from ..assemble import BatchColumns, batch_metrics, metrics_from
 from ..notice import compiling
@@ -21,8 +21,8 @@ from .layout import (
     F_BADS, F_BADVAL, F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL,
     F_TLAST, I_BADQ, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS, I_SMP_FLIPS, I_SMP_N,
     I_STATUS, I_STEPS, NFO, NIO, NOF, NOI, OF_BLOW, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_RTOL, OF_SETTLE,
-    OF_DELAY, OF_PERIOD, OF_T0, OF_T1, OF_TAIL, OI_GEN, OI_HOLD, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES,
-    OI_NEV, OI_NS, OI_NU, OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
+    OF_DELAY, OF_PERIOD, OF_T0, OF_T1, OF_TAIL, OI_ABORT, OI_GEN, OI_HOLD, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES,
+    OI_NEV, OI_NS, OI_NU, OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_INTERRUPTED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
     ST_USER_ERROR, UE_DWELL, new_outputs, work_size,
 )
 from .precompile import BATCH_SIG, CORE_SIG, compile_kernel, copy_name, kernel_opt_level, prestart
@@ -128,6 +128,7 @@ def _prepare_arrays(P: Problem) -> dict:
     hold = SP is not None and SP.hold_control  # (the held control lives in work: layout.hold_size)
     opt_i[OI_HOLD] = 1 if hold else 0
     opt_i[OI_NU] = int(P.n_control) if hold else 0
+    opt_i[OI_ABORT] = 0
     smp = _NO_SAMPLING if SP is None else (
         np.array(SP.times, float),
         np.zeros(0) if SP.noise is None else np.array(SP.noise, float).reshape(-1),
@@ -231,6 +232,8 @@ def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, d
                 {"t_fail": tf, "mode": mname, "function": field, "length": got, "expected_length": want})
     if st == ST_COMPLETED:
         return Status.COMPLETED, messages.COMPLETED, {}
+    if st == ST_INTERRUPTED:
+        return Status.INTERRUPTED, messages.interrupted(float(fo[F_TFINAL])), {}
     if st == ST_MAX_SWITCHES:
         return Status.MAX_SWITCHES, messages.max_switches(P.options.max_switches, float(fo[F_TFINAL])), {}
     if st == ST_NON_FINITE:
@@ -297,8 +300,13 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     n_rec = a["smp"][0].shape[0] if keep_log else 0  # a sampled supervisor's record of every sample
     rec = (np.empty(n_rec), np.empty(n_rec), np.empty(n_rec, np.int64))
     while True:
-        core(c_addr, jit_addr, *head, x0, *prob, te, work, fo, io, log[0], log[1], log[2], log[3], samp_t, samp_x,
-             samp_q, x_last, ys, ss, *a["smp"], *rec)
+        try:
+            core(c_addr, jit_addr, *head, x0, *prob, te, work, fo, io, log[0], log[1], log[2], log[3], samp_t, samp_x,
+                 samp_q, x_last, ys, ss, *a["smp"], *rec)
+        except BaseException as exc:
+            if io[I_STATUS] == ST_INTERRUPTED:  # a signal handler raised: the outputs of the run so far are written
+                raise _SignalRaised(exc, (fo, io, log, samp_t, samp_x, samp_q, x_last, rec)) from exc
+            raise
         if io[I_STATUS] != ST_LOG_FULL:
             return fo, io, log, samp_t, samp_x, samp_q, x_last, rec
         # the log is full: twice the room, the entries so far copied, and the run resumes where it stopped
@@ -309,6 +317,20 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
             g[:nl] = old[:nl]
         log = grown
         io[I_RESUME] = 1
+
+
+class _SignalRaised(BaseException):
+    """A signal handler's exception ``exc`` raised inside the kernel (Ctrl-C), with the run's outputs so far.
+
+    A ``BaseException``: never taken for a user function's exception (which reruns with the guarded system
+    function).  :func:`_run_with` turns a ``KeyboardInterrupt`` into :class:`~supervisory.errors.Interrupted` with
+    the partial result; :func:`run` re-raises any other exception as it is.
+    """
+
+    def __init__(self, exc: BaseException, outputs: tuple):
+        super().__init__(exc)
+        self.exc = exc
+        self.outputs = outputs
 
 
 def check(P: Problem) -> None:
@@ -345,6 +367,8 @@ def run(P: Problem) -> SimulationResult:
         return _run_with(P, a, sysfn)
     except (ConfigError, KeyboardInterrupt, MemoryError):
         raise
+    except _SignalRaised as sig:  # another signal handler's exception (an alarm's timeout): as it is
+        raise sig.exc.with_traceback(sig.exc.__traceback__) from None
     except Exception:
         # a user function raised inside the compiled loop (numba unwinds it): the same run again with the
         # guarded system function, which turns the exception into the status user_error at the same point
@@ -371,18 +395,20 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     out_f = np.zeros((R, NFO))
     out_i = np.zeros((R, NIO), np.int64)
     counter = np.zeros(1, np.int64)
+    opt_i = a["opt_i"].copy()  # this batch's own: Ctrl-C sets its OI_ABORT for the worker threads
     nwork = work_size(a, n)
     nthreads = max(1, min(workers, R))
     errors: list[BaseException] = []
 
     def worker():
+        fo, io, x_last = new_outputs(n)
         try:
-            fo, io, x_last = new_outputs(n)
-            kern(core_addr, c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], a["opt_i"], X, a["atol"], a["levels"],
+            kern(core_addr, c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], opt_i, X, a["atol"], a["levels"],
                  a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], counter, out_f, out_i,
                  np.empty(nwork), fo, io, x_last, *a["smp"])
         except BaseException as exc:  # pragma: no cover - re-raised below
-            errors.append(exc)
+            # (a signal handler's exception, raised in the kernel: Ctrl-C when the batch runs on this thread)
+            errors.append(_SignalRaised(exc, ()) if io[I_STATUS] == ST_INTERRUPTED else exc)
 
     def launch():
         if nthreads == 1:
@@ -391,11 +417,25 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
         threads = [threading.Thread(target=worker, daemon=True) for _ in range(nthreads)]
         for th in threads:
             th.start()
-        for th in threads:
-            th.join()
+        try:
+            for th in threads:
+                th.join()
+        except KeyboardInterrupt:  # Ctrl-C while waiting: the runs under way stop (OI_ABORT), no further one starts
+            opt_i[OI_ABORT] = 1
+            counter[0] = R
+            for th in threads:
+                th.join()
+            raise Interrupted(f"interrupted: the batch of {R} runs stopped") from None
+
+    def reraise(exc):
+        if not isinstance(exc, _SignalRaised):
+            raise exc
+        if isinstance(exc.exc, KeyboardInterrupt):
+            raise Interrupted(f"interrupted: the batch of {R} runs stopped") from exc.exc
+        raise exc.exc.with_traceback(exc.exc.__traceback__)  # another signal handler's exception, as it is
 
     launch()
-    if errors and not isinstance(errors[0], (KeyboardInterrupt, MemoryError)):
+    if errors and not isinstance(errors[0], (KeyboardInterrupt, MemoryError, _SignalRaised)):
         # a user function raised inside the compiled loop: the batch again with the guarded system
         # function, which ends such runs with the status user_error (sysfn.compile_system)
         c_addr, jit_addr = _addresses(compile_system(P, guarded=True))
@@ -403,7 +443,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
         errors.clear()
         launch()
     if errors:
-        raise errors[0]
+        reraise(errors[0])
     mets = batch_metrics(P, out_f[:, F_INT_Y2], out_f[:, F_INT_U2], out_f[:, F_INT_TAIL_Y2], out_f[:, F_PEAK_Y],
                          out_f[:, F_PEAK_U], out_f[:, F_MINGAP], out_f[:, F_TFINAL], out_f[:, F_SETTLE])
     if P.sampling is not None:  # (assemble.SAMPLED_METRIC_NAMES)
@@ -425,8 +465,14 @@ def _run_with(P: Problem, a: dict, sysfn) -> SimulationResult:
     ys_all = np.empty((nte, P.n_output))
     ss_all = np.empty(nte)
     x0 = np.array(P.x0, float)
-    fo, io, (log_t, log_f, log_to, log_s), samp_t, samp_x, samp_q, x_last, rec = run_core(
-        P, a, sysfn, x0, te, ys_all, ss_all)
+    interrupt = None
+    try:
+        outputs = run_core(P, a, sysfn, x0, te, ys_all, ss_all)
+    except _SignalRaised as sig:
+        if not isinstance(sig.exc, KeyboardInterrupt):
+            raise
+        interrupt, outputs = sig.exc, sig.outputs
+    fo, io, (log_t, log_f, log_to, log_s), samp_t, samp_x, samp_q, x_last, rec = outputs
     status, message, info = status_message(P, fo, io, a["method_name"])
     if status == Status.NON_FINITE and int(io[I_MSG]) == 1:
         info["x_last"] = np.array(x_last)
@@ -457,12 +503,15 @@ def _run_with(P: Problem, a: dict, sysfn) -> SimulationResult:
     if P.sampling is not None:
         metrics["n_samples"] = float(io[I_SMP_N])
         metrics["noise_flips"] = float(io[I_SMP_FLIPS])
-    return SimulationResult(
+    result = SimulationResult(
         t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(by_q[qs].tolist()), switches=log,
         metrics=metrics, status=status, message=message, t_span=(P.t0, P.t1), n_steps=int(io[I_STEPS]),
         n_rhs=int(io[I_RHS]), initial_interval=int(io[I_Q0]), info=info, final_interval=int(io[I_QFINAL]),
         sampled=record,
     )
+    if interrupt is not None:
+        raise Interrupted(f"{message} (the partial result: .partial)", result) from interrupt
+    return result
 
 
 def _sampled_log(P: Problem, log: SwitchLog, rec, n_taken: int, keep_log: bool):

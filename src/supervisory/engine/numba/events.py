@@ -12,12 +12,13 @@ import math
 
 from .kernel import hermite_eval
 from .layout import (
-    F_BADS, F_BADVAL, F_TFAIL, I_BADQ, I_FAILMODE, I_MSG, ST_COMPLETED, ST_MAX_SWITCHES, ST_USER_ERROR, UE_DWELL,
-    UE_LENGTH,
+    F_BADS, F_BADVAL, F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL,
+    I_BADQ, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_QFINAL, I_RHS, I_SMP_FLIPS, I_SMP_N, I_STATUS, I_STEPS,
+    IS_SMP_FLIPS, IS_SMP_K, OI_ABORT, ST_COMPLETED, ST_MAX_SWITCHES, ST_USER_ERROR, UE_DWELL, UE_LENGTH,
 )
 from .primitives import (
     EPS, KIND_DWELL, KIND_HYSTERESIS, SEG_CODE, _jit, _jit_inline, band_of, dwell_guards, hysteresis_guards,
-    next_sample_level, peak_window, ptr, ptr_at, rt_int, sys_call,
+    next_sample_level, peak_window, ptr, ptr_at, rt_int, signal_raised, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
 
@@ -168,6 +169,37 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
                                 4.0 * 2.220446049250313e-16 * max(1.0, abs(b)), 4.0 * 2.220446049250313e-16, rt_int(100))
                 settle_t = r
     return peak_y, peak_u, settle_t
+
+
+@_jit_inline
+def _interrupted(opt_i):
+    """Whether to stop the run: 0 no, 1 the caller asked (``opt_i[OI_ABORT]``, a batch's worker thread), 2 a
+    signal handler raised (Ctrl-C in the main thread: its exception is set, :func:`~.primitives.raise_pending`)."""
+    if opt_i[OI_ABORT] != 0:
+        return 1
+    return 2 if signal_raised() else 0
+
+
+@_jit_inline
+def _outputs(fo, io, z, n, t, peak_y, peak_u, settle_t, min_gap, status, n_steps, n_rhs, nsw, ie, q, keep_log):
+    """The run's results into ``fo`` / ``io`` (``F_*``, ``I_*``) at its end, ``z`` its final augmented state."""
+    fo[F_INT_Y2] = z[n]
+    fo[F_INT_U2] = z[n + 1]
+    fo[F_INT_TAIL_Y2] = z[n + 2]
+    fo[F_PEAK_Y] = peak_y
+    fo[F_PEAK_U] = peak_u
+    fo[F_SETTLE] = settle_t
+    fo[F_TFINAL] = t
+    fo[F_MINGAP] = min_gap
+    io[I_STATUS] = status
+    io[I_STEPS] = n_steps
+    io[I_RHS] = n_rhs
+    io[I_NSW] = nsw
+    io[I_NSAMP] = ie
+    io[I_QFINAL] = q
+    io[I_NLOG] = nsw if keep_log else 0
+    io[I_SMP_N] = io[IS_SMP_K]
+    io[I_SMP_FLIPS] = io[IS_SMP_FLIPS]
 
 
 @_jit_inline

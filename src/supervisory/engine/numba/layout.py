@@ -19,6 +19,7 @@ from .primitives import KIND_DOP853, SEG_SIZE
 ST_COMPLETED, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE, ST_BLOW_UP, ST_USER_ERROR = (
     CODES.index(Status.COMPLETED), CODES.index(Status.MAX_SWITCHES), CODES.index(Status.NON_FINITE),
     CODES.index(Status.STEP_SIZE), CODES.index(Status.BLOW_UP), CODES.index(Status.USER_ERROR))
+ST_INTERRUPTED = CODES.index(Status.INTERRUPTED)  # a signal handler raised (primitives.signal_raised)
 ST_LOG_FULL = len(CODES)
 # what a user_error status is about (io[I_MSG]): a dwell time out of range, a result of the wrong length
 UE_DWELL, UE_LENGTH = 0, 1
@@ -47,8 +48,10 @@ NIO_ALL = NIO + 16
 OF_T0, OF_T1, OF_RTOL, OF_MAX_STEP, OF_FIRST_STEP, OF_SETTLE, OF_TAIL, OF_BLOW, OF_ERR_EXP, OF_PERIOD, OF_DELAY = range(11)
 NOF = 11
 (OI_KIND, OI_NS, OI_ORDER_E, OI_MAX_SWITCHES, OI_MAX_STEPS, OI_NEV, OI_SUP_KIND, OI_KEEP_LOG,
- OI_RESTART, OI_LAZY, OI_GEN, OI_SAMPLED, OI_HOLD, OI_NU) = range(14)
-NOI = 14
+ OI_RESTART, OI_LAZY, OI_GEN, OI_SAMPLED, OI_HOLD, OI_NU, OI_ABORT) = range(15)
+NOI = 15
+# OI_ABORT: set by the caller while the kernel runs (a batch's own copy of the options: Ctrl-C in the main thread
+# stops the runs in the worker threads, which see no signal); read where the kernel looks for signals
 # OI_SAMPLED: 1 for a sampled supervisor (docs/sampled.md; OF_PERIOD, OF_DELAY)
 # OI_HOLD: 1 when it holds the control (its held and pending control in ``work``: :func:`hold_size`);
 # OI_NU: the longest control of the system's modes (0 without a held control)

@@ -14,25 +14,26 @@ import math
 import numpy as np
 
 from .. import dense_check
-from .events import _copy, _lazy_calibrate, _lazy_quiet, _length_error, _retry, _supervise, _track
+from .events import (
+    _copy, _interrupted, _lazy_calibrate, _lazy_quiet, _length_error, _outputs, _retry, _supervise, _track,
+)
 from .kernel import (
     DENSE_PREPARE, DENSE_ROWS, STEP_IMPL, STEP_NON_FINITE, STEP_TOO_SMALL, dense_eval, dense_prepare, dense_rows,
     hermite_eval, select_initial_step, step_impl,
 )
 from .layout import (
-    F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL, F_TLAST,
-    FS_DWELL_END, FS_H_PREV, FS_HI, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
-    FS_T_RUN, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS, I_SMP_FLIPS, I_SMP_N, I_STATUS,
-    I_STEPS, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS, IS_SMP_FLIPS, IS_SMP_K, IS_STEPS, IS_TAIL, LZ_AGE, LZ_SF, NFO,
-    HP_NORM, HP_PEND, NIO, OF_BLOW, OF_DELAY, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_PERIOD, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL,
-    OI_HOLD, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS, OI_NU, OI_ORDER_E, OI_RESTART,
-    OI_SUP_KIND,
-    RESTART_PREVIOUS, ST_BLOW_UP, ST_COMPLETED, ST_LOG_FULL, ST_NON_FINITE, ST_STEP_SIZE,
+    FS_DWELL_END, FS_HI, FS_H_PREV, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
+    FS_T_RUN, F_TFAIL, F_TLAST, HP_NORM, HP_PEND, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS,
+    IS_STEPS, IS_TAIL, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NSW, I_Q0, I_RESUME, I_STATUS, LZ_AGE, LZ_SF, NFO, NIO,
+    OF_BLOW, OF_DELAY, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_PERIOD, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL,
+    OI_HOLD, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS, OI_NU, OI_ORDER_E,
+    OI_RESTART, OI_SUP_KIND, RESTART_PREVIOUS, ST_BLOW_UP, ST_COMPLETED, ST_INTERRUPTED, ST_LOG_FULL, ST_NON_FINITE,
+    ST_STEP_SIZE,
 )
 from .primitives import (
-    EPS, FLAG_CLAMP, FLAG_TAIL, KIND_DOP853, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, SEG_CODE, SEG_SIZE, SEG_THI,
-    SEG_TLO, _jit, addr_of, atomic_next, dense_consistent, eval_aug, first_crossing, hermite_rows, hysteresis_guards,
-    call_at, interval_of, peak_candidates, ptr, rt_int, specialised, sys_call,
+    EPS, FLAG_CLAMP, FLAG_TAIL, KIND_DOP853, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, POLL_RHS, SEG_CODE, SEG_SIZE,
+    SEG_THI, SEG_TLO, _jit, addr_of, atomic_next, dense_consistent, eval_aug, first_crossing, hermite_rows, hysteresis_guards,
+    call_at, interval_of, peak_candidates, ptr, raise_pending, rt_int, specialised, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
 from .sampled import _smp_at, hold_u, smp_instant, smp_next
@@ -233,6 +234,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 rt_int(0), rt_int(-1), t0, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, rt_int(nsw), last_sw, min_gap,
                 keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
 
+    next_poll = n_rhs + POLL_RHS
+    raised = False
     while t < t1 and status == ST_COMPLETED:
         if keep_log and nsw + 4 > cap:
             # the log is full: save the state between two segments, the caller grows the log and resumes
@@ -382,6 +385,14 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 io[I_FAILMODE] = m
                 io[I_MSG] = 1
                 break
+            if n_rhs >= next_poll:  # Ctrl-C? (events._interrupted) the run ends at its last step, this one unused
+                next_poll = n_rhs + POLL_RHS
+                stop = _interrupted(opt_i)
+                if stop != 0:
+                    raised = stop == 2
+                    status = ST_INTERRUPTED
+                    n_steps -= 1
+                    break
             ta = ts
             tb = t_new
             # the interior points of the step (the same for the Hermite screen and the full dense output)
@@ -637,26 +648,11 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         _copy(samp_x[ie], z, n)
         samp_q[ie] = q
         ie += 1
-    fo[F_INT_Y2] = z[n]
-    fo[F_INT_U2] = z[n + 1]
-    fo[F_INT_TAIL_Y2] = z[n + 2]
-    fo[F_PEAK_Y] = peak_y
-    fo[F_PEAK_U] = peak_u
-    fo[F_SETTLE] = settle_t
-    fo[F_TFINAL] = t
-    fo[F_MINGAP] = min_gap
-    io[I_STATUS] = status
-    io[I_STEPS] = n_steps
-    io[I_RHS] = n_rhs
-    io[I_NSW] = nsw
-    io[I_NSAMP] = ie
-    io[I_QFINAL] = q
-    io[I_NLOG] = nsw if keep_log else 0
-    io[I_SMP_N] = io[IS_SMP_K]
-    io[I_SMP_FLIPS] = io[IS_SMP_FLIPS]
+    _outputs(fo, io, z, n, t, peak_y, peak_u, settle_t, min_gap, status, n_steps, n_rhs, nsw, ie, q, keep_log)
     # the sampled outputs and their norms (sysfn op 4), in the same call
     for j in range(min(ie, ys.shape[0])):
         ss[j] = sys_call(sysfn, 4, 0, 0.0, ptr(samp_x[j]), ptr(ys[j]))
+    raise_pending(raised)  # the outputs are written: the signal handler's exception, to the caller
 
 
 @_jit
@@ -685,6 +681,8 @@ def batch_core(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, le
         call_at(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0[r], atol, levels, entry, mode_index,
                 has_ctrl, dwell, bps, te, work, fo, io, logf, logi, logi, logf, te, sx, sq, x_last, sx, te,
                 smp_t, smp_noise, smp_quant, te, te, logi)
+        if io[I_STATUS] == ST_INTERRUPTED:  # stopped by the caller (OI_ABORT): this run is not kept, none follows
+            break
         for k in range(NFO):
             out_f[r, k] = fo[k]
         for k in range(NIO):

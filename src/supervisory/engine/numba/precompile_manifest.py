@@ -32,6 +32,7 @@ CALLEES = {
         ('supervisory.engine.numba.dop853:dop853_error', (A(F8, 2), F8, A(F8, 1), A(F8, 1), F8, A(F8, 1))),
         ('supervisory.engine.numba.kernel:_err_pow', (F8, F8)),
         ('supervisory.engine.numba.kernel:step_impl__dop853', (I8, I8, I8, A(F8, 1), I8, F8, A(F8, 1), A(F8, 1), F8, F8, F8, F8, A(F8, 1), F8, A(F8, 2), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), I8, A(F8, 2), A(F8, 1), A(F8, 1))),
+        ('supervisory.engine.numba.events:_interrupted', (A(I8, 1),)),
         ('supervisory.engine.numba.primitives:hermite_rows', (F8, A(F8, 1), A(F8, 1), A(F8, 2), I8, A(F8, 2), I8, I8)),
         ('supervisory.engine.numba.kernel:hermite_eval', (F8, F8, A(F8, 1), A(F8, 2), F8, A(F8, 1), I8)),
         ('supervisory.engine.numba.events:_lazy_quiet', (A(F8, 1), A(F8, 2), I8, I8, F8, F8, F8, F8, F8)),
@@ -53,6 +54,7 @@ CALLEES = {
         ('supervisory.engine.logic:next_sample_level', (A(F8, 1), F8)),
         ('supervisory.engine.numba.events:_track', (I8, I8, B1, I8, F8, F8, A(F8, 1), A(F8, 2), I8, A(F8, 1), I8, A(F8, 1), A(F8, 1), A(F8, 1), I8, F8, F8, B1, F8, F8, A(F8, 1))),
         ('supervisory.engine.numba.events:_lazy_calibrate', (I8, I8, B1, F8, F8, A(F8, 1), A(F8, 2), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), I8, I8, I8, I8, F8, F8)),
+        ('supervisory.engine.numba.events:_outputs', (A(F8, 1), A(I8, 1), A(F8, 1), I8, F8, F8, F8, F8, F8, I8, I8, I8, I8, I8, I8, B1)),
     ),
     'dop853_sampled': (
         ('supervisory.engine.numba.events:_copy', (A(F8, 1), A(F8, 1), I8)),
@@ -77,6 +79,7 @@ CALLEES = {
         ('supervisory.engine.numba.dop853:dop853_error', (A(F8, 2), F8, A(F8, 1), A(F8, 1), F8, A(F8, 1))),
         ('supervisory.engine.numba.kernel:_err_pow', (F8, F8)),
         ('supervisory.engine.numba.kernel:step_impl__dop853', (I8, I8, I8, A(F8, 1), I8, F8, A(F8, 1), A(F8, 1), F8, F8, F8, F8, A(F8, 1), F8, A(F8, 2), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), I8, A(F8, 2), A(F8, 1), A(F8, 1))),
+        ('supervisory.engine.numba.events:_interrupted', (A(I8, 1),)),
         ('supervisory.engine.numba.primitives:hermite_rows', (F8, A(F8, 1), A(F8, 1), A(F8, 2), I8, A(F8, 2), I8, I8)),
         ('supervisory.engine.numba.kernel:hermite_eval', (F8, F8, A(F8, 1), A(F8, 2), F8, A(F8, 1), I8)),
         ('supervisory.engine.numba.events:_lazy_quiet', (A(F8, 1), A(F8, 2), I8, I8, F8, F8, F8, F8, F8)),
@@ -98,6 +101,7 @@ CALLEES = {
         ('supervisory.engine.logic:next_sample_level', (A(F8, 1), F8)),
         ('supervisory.engine.numba.events:_track', (I8, I8, B1, I8, F8, F8, A(F8, 1), A(F8, 2), I8, A(F8, 1), I8, A(F8, 1), A(F8, 1), A(F8, 1), I8, F8, F8, B1, F8, F8, A(F8, 1))),
         ('supervisory.engine.numba.events:_lazy_calibrate', (I8, I8, B1, F8, F8, A(F8, 1), A(F8, 2), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), I8, I8, I8, I8, F8, F8)),
+        ('supervisory.engine.numba.events:_outputs', (A(F8, 1), A(I8, 1), A(F8, 1), I8, F8, F8, F8, F8, F8, I8, I8, I8, I8, I8, I8, B1)),
     ),
     'generic': (
         ('supervisory.engine.numba.events:_copy', (A(F8, 1), A(F8, 1), I8)),
@@ -116,6 +120,7 @@ CALLEES = {
         ('supervisory.engine.numba.kernel:error_norm', (I8, A(F8, 2), F8, A(F8, 1), A(F8, 1), F8, A(F8, 1), A(F8, 1), A(F8, 1), I8)),
         ('supervisory.engine.numba.kernel:_err_pow', (F8, F8)),
         ('supervisory.engine.numba.kernel:step_impl__generic', (I8, I8, I8, A(F8, 1), I8, F8, A(F8, 1), A(F8, 1), F8, F8, F8, F8, A(F8, 1), F8, A(F8, 2), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), I8, A(F8, 2), A(F8, 1), A(F8, 1))),
+        ('supervisory.engine.numba.events:_interrupted', (A(I8, 1),)),
         ('supervisory.engine.numba.primitives:hermite_rows', (F8, A(F8, 1), A(F8, 1), A(F8, 2), I8, A(F8, 2), I8, I8)),
         ('supervisory.engine.numba.kernel:hermite_eval', (F8, F8, A(F8, 1), A(F8, 2), F8, A(F8, 1), I8)),
         ('supervisory.engine.numba.events:_lazy_quiet', (A(F8, 1), A(F8, 2), I8, I8, F8, F8, F8, F8, F8)),
@@ -135,6 +140,7 @@ CALLEES = {
         ('supervisory.engine.logic:next_sample_level', (A(F8, 1), F8)),
         ('supervisory.engine.numba.events:_track', (I8, I8, B1, I8, F8, F8, A(F8, 1), A(F8, 2), I8, A(F8, 1), I8, A(F8, 1), A(F8, 1), A(F8, 1), I8, F8, F8, B1, F8, F8, A(F8, 1))),
         ('supervisory.engine.numba.events:_lazy_calibrate', (I8, I8, B1, F8, F8, A(F8, 1), A(F8, 2), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), I8, I8, I8, I8, F8, F8)),
+        ('supervisory.engine.numba.events:_outputs', (A(F8, 1), A(I8, 1), A(F8, 1), I8, F8, F8, F8, F8, F8, I8, I8, I8, I8, I8, I8, B1)),
     ),
     'generic_sampled': (
         ('supervisory.engine.numba.events:_copy', (A(F8, 1), A(F8, 1), I8)),
@@ -159,6 +165,7 @@ CALLEES = {
         ('supervisory.engine.numba.kernel:error_norm', (I8, A(F8, 2), F8, A(F8, 1), A(F8, 1), F8, A(F8, 1), A(F8, 1), A(F8, 1), I8)),
         ('supervisory.engine.numba.kernel:_err_pow', (F8, F8)),
         ('supervisory.engine.numba.kernel:step_impl__generic', (I8, I8, I8, A(F8, 1), I8, F8, A(F8, 1), A(F8, 1), F8, F8, F8, F8, A(F8, 1), F8, A(F8, 2), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), I8, A(F8, 2), A(F8, 1), A(F8, 1))),
+        ('supervisory.engine.numba.events:_interrupted', (A(I8, 1),)),
         ('supervisory.engine.numba.primitives:hermite_rows', (F8, A(F8, 1), A(F8, 1), A(F8, 2), I8, A(F8, 2), I8, I8)),
         ('supervisory.engine.numba.kernel:hermite_eval', (F8, F8, A(F8, 1), A(F8, 2), F8, A(F8, 1), I8)),
         ('supervisory.engine.numba.events:_lazy_quiet', (A(F8, 1), A(F8, 2), I8, I8, F8, F8, F8, F8, F8)),
@@ -178,5 +185,6 @@ CALLEES = {
         ('supervisory.engine.logic:next_sample_level', (A(F8, 1), F8)),
         ('supervisory.engine.numba.events:_track', (I8, I8, B1, I8, F8, F8, A(F8, 1), A(F8, 2), I8, A(F8, 1), I8, A(F8, 1), A(F8, 1), A(F8, 1), I8, F8, F8, B1, F8, F8, A(F8, 1))),
         ('supervisory.engine.numba.events:_lazy_calibrate', (I8, I8, B1, F8, F8, A(F8, 1), A(F8, 2), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), I8, I8, I8, I8, F8, F8)),
+        ('supervisory.engine.numba.events:_outputs', (A(F8, 1), A(I8, 1), A(F8, 1), I8, F8, F8, F8, F8, F8, I8, I8, I8, I8, I8, I8, B1)),
     ),
 }

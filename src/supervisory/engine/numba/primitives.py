@@ -35,6 +35,7 @@ import types as pytypes
 import numba as nb
 import numpy as np
 from numba import types
+from llvmlite import ir as llvm_ir
 from numba.core import cgutils
 from numba.extending import intrinsic
 
@@ -260,6 +261,53 @@ def atomic_next(typingctx, counter):
         arr = context.make_array(sig.args[0])(context, builder, args[0])
         one = context.get_constant(types.int64, 1)
         return builder.atomic_rmw("add", arr.data, one, "seq_cst")
+
+    return sig, codegen
+
+
+POLL_RHS = 2048
+"""Right-hand-side evaluations between two looks for pending signals (:func:`signal_raised`): about 30 µs of a
+small system, a few seconds of one whose evaluation takes a millisecond (docs/engines.md, "Interrupting a run")."""
+
+
+@intrinsic
+def signal_raised(typingctx):
+    """Run the interpreter's pending signal handlers (``PyErr_CheckSignals``, the GIL taken for the call); 1 if one raised.
+
+    A compiled run holds no Python frame, so Ctrl-C waited for its end.  The handlers run only in the
+    main thread (in any other thread the call returns 0 at once).  A handler's exception (``KeyboardInterrupt``
+    for Ctrl-C) stays set: the kernel ends the run, writes its outputs and returns with it
+    (:func:`raise_pending`), so that numba's wrapper raises it in the caller.
+    """
+    sig = types.int64()
+
+    def codegen(context, builder, sig, args):
+        pyapi = context.get_python_api(builder)
+        gil = pyapi.gil_ensure()
+        fn = cgutils.get_or_insert_function(builder.module, llvm_ir.FunctionType(llvm_ir.IntType(32), []),
+                                            "PyErr_CheckSignals")
+        r = builder.call(fn, [])
+        pyapi.gil_release(gil)
+        return builder.zext(builder.icmp_signed("!=", r, llvm_ir.Constant(r.type, 0)), llvm_ir.IntType(64))
+
+    return sig, codegen
+
+
+@intrinsic
+def raise_pending(typingctx, flag):
+    """Return from the calling engine function with the Python exception set by :func:`signal_raised` if ``flag``.
+
+    numba's status "a Python exception is set" (its ``RETCODE_EXC``): every engine function calling this one
+    passes it on (:func:`sys_call`, :func:`call_at`), and numba's wrapper raises the exception.
+    """
+    if not isinstance(flag, (types.Integer, types.Boolean)):
+        return None
+    sig = types.none(flag)
+
+    def codegen(context, builder, sig, args):
+        with cgutils.if_unlikely(builder, builder.icmp_signed("!=", args[0], llvm_ir.Constant(args[0].type, 0))):
+            context.call_conv.return_exc(builder)
+        return context.get_dummy_value()
 
     return sig, codegen
 

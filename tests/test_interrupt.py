@@ -1,0 +1,157 @@
+"""Ctrl-C (SIGINT) inside a compiled run: the run stops within moments, with its partial result.
+
+Each case runs in a child process (a stray KeyboardInterrupt must not reach this test session): the child
+warms the kernel on a short run, prints ``ready``, then starts a run that would take hours; the parent sends
+SIGINT a moment later and reads what the child saw.  Reference: wall-clock bounds far below the length of the
+interrupted run (minutes to hours), not timings of the code under test.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+PRELUDE = textwrap.dedent("""
+    import json, sys, time
+    import numpy as np
+    import supervisory as sv
+    from supervisory.cases import lorenz as L
+    system = L.lorenz_system(False)
+    sup = L.lorenz_supervisors(0.99)["supervisory"]
+    x0 = L.initial_state("ic7")
+    long = dict(engine="numba", rtol=1e-9, atol=1e-12, max_steps=10**12, max_switches=10**12)
+    sv.simulate(system, sup, x0, (0.0, 1.0), engine="numba", rtol=1e-9, atol=1e-12)
+    sv.simulate_batch(system, sup, np.tile(x0, (2, 1)), (0.0, 1.0), engine="numba", rtol=1e-9, atol=1e-12, workers=1)
+""")
+
+
+def _run_child(body: str, delay: float = 1.0, timeout: float = 240.0) -> tuple[dict, float, str]:
+    """Run ``PRELUDE + body`` in a child; SIGINT ``delay`` s after it prints ``ready``.
+
+    Returns the child's last JSON line, the seconds from the signal to the child's exit, and its stderr.
+    """
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    code = PRELUDE + "print('ready', flush=True)\n" + textwrap.dedent(body)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)
+    try:
+        t_start = time.monotonic()
+        line = proc.stdout.readline()
+        while line and line.strip() != "ready":
+            assert time.monotonic() - t_start < timeout, "the child did not get ready"
+            line = proc.stdout.readline()
+        assert line.strip() == "ready", proc.stderr.read()
+        time.sleep(delay)
+        t_sig = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+        took = time.monotonic() - t_sig
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    lines = [ln for ln in out.splitlines() if ln.startswith("{")]
+    assert lines, f"no report from the child; stderr:\n{err}"
+    return json.loads(lines[-1]), took, err
+
+
+def test_single_run_interrupted_keeps_partial_result():
+    rep, took, err = _run_child("""
+        t0 = time.monotonic()
+        try:
+            sv.simulate(system, sup, x0, (0.0, 1e7), n_samples=3, **long)
+            print(json.dumps({"raised": None}))
+        except sv.Interrupted as exc:
+            p = exc.partial
+            chk = sv.check_switch_log(p, sup)
+            print(json.dumps({"raised": type(exc).__name__, "keyboard": isinstance(exc, KeyboardInterrupt),
+                              "status": p.status.value, "t_final": p.metrics["t_final"], "n_steps": p.n_steps,
+                              "n_switches": p.n_switches, "J_e": p.metrics["J_e"], "message": p.message,
+                              "log_ok": bool(chk.ok), "last_switch": float(p.switches.t[-1])}))
+    """)
+    assert rep["raised"] == "Interrupted" and rep["keyboard"], err
+    assert took < 10.0, f"the run went on {took:.1f} s after Ctrl-C"
+    assert rep["status"] == "interrupted"
+    # the run had advanced (about 4000 time units a second) and stopped far before its horizon
+    assert 1.0 < rep["t_final"] < 1e7
+    assert rep["n_steps"] > 1000 and rep["n_switches"] > 100
+    assert rep["last_switch"] <= rep["t_final"]
+    assert rep["log_ok"], "the partial switch log breaks the supervisor's rules"
+    assert 0.0 < rep["J_e"] < 1e6
+    assert f"t={rep['t_final']:.17g}" in rep["message"]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_batch_interrupted(workers):
+    rep, took, err = _run_child(f"""
+        X = np.tile(x0, (4, 1))
+        try:
+            sv.simulate_batch(system, sup, X, (0.0, 1e6), workers={workers}, **long)
+            print(json.dumps({{"raised": None}}))
+        except sv.Interrupted as exc:
+            print(json.dumps({{"raised": type(exc).__name__, "partial": exc.partial is None}}))
+    """)
+    assert rep == {"raised": "Interrupted", "partial": True}, err
+    # a run of the batch takes minutes: the worker threads (which see no signal) were stopped too
+    assert took < 10.0, f"the batch went on {took:.1f} s after Ctrl-C"
+
+
+def test_other_signal_handler_exception_passes_through_unchanged():
+    # an alarm whose handler raises TimeoutError inside the compiled run: that exception, as it is, and the run
+    # is not started again (the rerun for a user function's exception would run to the horizon)
+    rep, took, err = _run_child("""
+        import signal
+        def on_alarm(signum, frame):
+            raise TimeoutError("too slow")
+        signal.signal(signal.SIGALRM, on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, 0.5)
+        t0 = time.monotonic()
+        try:
+            sv.simulate(system, sup, x0, (0.0, 1e7), **long)
+            print(json.dumps({"raised": None}))
+        except TimeoutError as exc:
+            print(json.dumps({"raised": type(exc).__name__, "text": str(exc), "after": time.monotonic() - t0}))
+        except BaseException as exc:
+            print(json.dumps({"raised": type(exc).__name__, "text": str(exc)}))
+    """, delay=3.0)
+    assert rep["raised"] == "TimeoutError" and rep["text"] == "too slow", err
+    assert rep["after"] < 3.0
+
+
+def test_cli_run_interrupted_one_line_exit_130(tmp_path):
+    scen = tmp_path / "long.toml"
+    scen.write_text(textwrap.dedent("""
+        [system]
+        case = "lorenz"
+        [supervisor]
+        kind = "hysteresis"
+        entry_ratio = 0.99
+        [run]
+        x0 = [0.1, 0.0, 0.0, -1.0, 1.0, -1.0]
+        t_span = [0.0, 1e7]
+        engine = "numba"
+        [run.options]
+        rtol = 1e-9
+        atol = 1e-12
+        max_steps = 1000000000000
+        max_switches = 1000000000000
+    """))
+    rep, took, err = _run_child(f"""
+        from supervisory.app.cli import main
+        rc = main(["run", {str(scen)!r}])
+        print(json.dumps({{"rc": rc}}))
+    """, delay=2.0)
+    assert rep["rc"] == 130, err
+    assert took < 10.0
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == "error: interrupted"
