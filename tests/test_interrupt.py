@@ -155,3 +155,112 @@ def test_cli_run_interrupted_one_line_exit_130(tmp_path):
     assert took < 10.0
     assert "Traceback" not in err
     assert err.strip().splitlines()[-1] == "error: interrupted"
+
+
+def test_batch_on_threads_stops_when_another_handler_raises():
+    # an alarm's TimeoutError in the main thread while it waits for the worker threads: raised as it is, and
+    # the workers stop too (they see no signal; the batch's stop flag), no thread left running
+    rep, took, err = _run_child("""
+        import signal, threading
+        def on_alarm(signum, frame):
+            raise TimeoutError("too slow")
+        signal.signal(signal.SIGALRM, on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, 0.5)
+        try:
+            sv.simulate_batch(system, sup, np.tile(x0, (4, 1)), (0.0, 1e6), workers=2, **long)
+            print(json.dumps({"raised": None}))
+        except TimeoutError as exc:
+            left = [t.name for t in threading.enumerate() if t is not threading.main_thread()]
+            print(json.dumps({"raised": type(exc).__name__, "threads_left": left}))
+    """, delay=5.0)
+    assert rep == {"raised": "TimeoutError", "threads_left": []}, err
+
+
+def test_only_a_run_on_the_main_thread_looks_for_signals(monkeypatch):
+    # elsewhere the look would take the GIL for nothing, and wait for it behind a busy thread: the run on
+    # another thread gets the options with OI_POLL = 0 (what the kernel reads, events._interrupted)
+    import threading
+
+    import numpy as np
+
+    import supervisory as sv
+    from supervisory.cases import lorenz as L
+    from supervisory.engine.numba import driver
+    from supervisory.engine.numba.layout import OI_POLL
+    from supervisory.engine.problem import prepare
+
+    P = prepare(L.lorenz_system(False), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic7"),
+                (0.0, 1.0), dict(rtol=1e-6, atol=1e-9), engine="numba")
+    a = driver.prepare_arrays(P)
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_core(*args):
+        seen.append(int(args[2 + len(a["args_tab"]) - 1][OI_POLL]))  # (c_addr, jit_addr, *head: opt_i last)
+        raise Stop
+
+    monkeypatch.setattr(driver, "_entry", lambda *k: fake_core)
+    monkeypatch.setattr(driver, "_addresses", lambda s: (0, 0))
+    te = np.zeros(1)
+
+    def call():
+        try:
+            driver.run_core(P, a, None, np.array(P.x0), te, np.empty((1, 3)), np.empty(1))
+        except Stop:
+            pass
+
+    call()
+    th = threading.Thread(target=call)
+    th.start()
+    th.join()
+    assert seen == [1, 0]
+    assert int(a["opt_i"][OI_POLL]) == 1  # the cached options themselves are unchanged
+    del sv
+
+
+def test_ctrl_c_dropped_by_a_ctypes_callback_during_a_compile_still_stops_it():
+    # numba runs Python code in ctypes callbacks while it compiles; a KeyboardInterrupt raised there is printed
+    # and dropped ("Exception ignored on calling ctypes callback function") and the compile went on
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    code = textwrap.dedent("""
+        import ctypes, json, os, signal, time
+        from supervisory.engine.notice import compiling
+        @ctypes.CFUNCTYPE(None)
+        def callback():
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10**6):  # the handler runs here, inside the callback
+                pass
+        out = {}
+        try:
+            with compiling("a test", "never", after=100.0):
+                callback()
+                out["after_callback"] = True
+            out["raised"] = None
+        except KeyboardInterrupt:
+            out["raised"] = "KeyboardInterrupt"
+        out["handler_back"] = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        print(json.dumps(out))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    rep = json.loads(out.stdout.strip().splitlines()[-1])
+    assert "Exception ignored" in out.stderr  # (the drop this guards against did happen)
+    assert rep == {"after_callback": True, "raised": "KeyboardInterrupt", "handler_back": True}, out.stderr
+
+
+def test_interrupted_pickles_with_its_partial_result():
+    import pickle
+
+    import supervisory as sv
+
+    e = sv.Interrupted("interrupted (Ctrl-C) at t=1", partial={"t_final": 1.0})
+    back = pickle.loads(pickle.dumps(e))
+    assert isinstance(back, KeyboardInterrupt) and str(back) == str(e) and back.partial == {"t_final": 1.0}
+
+
+def test_python_dash_m_runs_the_cli():
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run([sys.executable, "-m", "supervisory", "--help"], capture_output=True, text=True, env=env,
+                         timeout=120)
+    assert out.returncode == 0 and "run" in out.stdout, out.stderr

@@ -52,3 +52,6 @@ class Interrupted(KeyboardInterrupt):
     def __init__(self, message: str, partial=None):
         super().__init__(message)
         self.partial = partial
+
+    def __reduce__(self):  # (pickled with its partial result: a Dask task's exception travels so)
+        return (type(self), (str(self), self.partial))

@@ -39,18 +39,28 @@ def _windows(P: Problem) -> tuple[float, float]:
     return P.t1 - P.t0, P.t1 - P.options.tail_start
 
 
-def metrics_from(P: Problem, quad, peak_y, peak_u, switch_t, settle_t, t_final, n_switches=None) -> dict:
-    """The metrics dict from the quadrature states ``(∫|y|², ∫|u|², ∫_tail |y|²)``."""
+def metrics_from(P: Problem, quad, peak_y, peak_u, switch_t, settle_t, t_final, n_switches=None,
+                 min_gap=None) -> dict:
+    """The metrics dict from the quadrature states ``(∫|y|², ∫|u|², ∫_tail |y|²)``.
+
+    ``min_gap``: the shortest time between two switches if the engine tracked it (the numba kernel: the same
+    differences ``t[i+1] - t[i]`` of the logged times, so the same value), else computed from ``switch_t``.
+    """
     T, tail = _windows(P)
-    st = np.asarray(switch_t, dtype=float)
-    gap = float(np.min(np.diff(st))) if st.shape[0] >= 2 else math.inf
+    if min_gap is not None:
+        gap = float(min_gap)
+        n_logged = len(switch_t)
+    else:
+        st = np.asarray(switch_t, dtype=float)
+        gap = float(np.min(np.diff(st))) if st.shape[0] >= 2 else math.inf
+        n_logged = st.shape[0]
     m = {
         "J_e": float(quad[0]) / T,
         "J_a": float(quad[2]) / tail,
         "J_u": float(quad[1]) / T,
         "peak_y": float(peak_y),
         "peak_u": float(peak_u),
-        "n_switches": float(st.shape[0] if n_switches is None else n_switches),
+        "n_switches": float(n_logged if n_switches is None else n_switches),
         "min_gap": gap,
         "t_final": float(t_final),
     }

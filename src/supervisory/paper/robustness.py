@@ -189,17 +189,20 @@ def run_members(system, inner, setting: Setting | None, x0s: np.ndarray, t_final
                 tick: Callable[[], None] | None = None) -> dict[str, np.ndarray]:
     """Per-member metrics of ``inner`` (``setting=None``: the continuous supervisor) from each row of ``x0s``.
 
+    The members run on every core with the numba engine (threads), one after another with scipy's.
     Member ``k`` starts from ``x0s[k]`` and, when sampled, draws its noise with seed ``seed + k``.
     Returns metric name → values (``KEYS`` and ``status``: ``1.0`` where the run completed).
     """
     from ..core.result import Status
     from ..simulation import simulate
 
-    vals: dict[str, list[float]] = {k: [] for k in (*KEYS, "completed")}
-    for k, x0 in enumerate(x0s):
+    def member(k):
         sup = inner if setting is None else setting.supervisor(inner, seed + k)
-        res = simulate(system, sup, x0, (0.0, float(t_final)), engine=engine, rtol=rtol, atol=atol, n_samples=2,
-                       keep_log=False, settle_level=settle_level)
+        return simulate(system, sup, x0s[k], (0.0, float(t_final)), engine=engine, rtol=rtol, atol=atol, n_samples=2,
+                        keep_log=False, settle_level=settle_level)
+
+    vals: dict[str, list[float]] = {k: [] for k in (*KEYS, "completed")}
+    for res in _in_order(member, len(x0s), threads=engine == "numba"):
         m = res.metrics
         for key in KEYS:
             vals[key].append(float(m.get(key, 0.0 if key in ("noise_flips", "n_samples") else math.nan)))
@@ -207,6 +210,28 @@ def run_members(system, inner, setting: Setting | None, x0s: np.ndarray, t_final
         if tick is not None:
             tick()
     return {k: np.asarray(v, dtype=float) for k, v in vals.items()}
+
+
+def _in_order(fn, count: int, threads: bool):
+    """``fn(0), fn(1), ...`` in this order; on every core when ``threads`` (the compiled engine releases the GIL).
+
+    The members are independent runs (each its own supervisor and noise seed), so the numbers are those of
+    the runs one by one; their results are taken in order, in this thread (the progress ticks too).
+    """
+    import os
+
+    workers = min(os.cpu_count() or 1, count) if threads else 1
+    if workers <= 1:
+        yield from (fn(k) for k in range(count))
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    yield fn(0)  # (the first on its own: whatever compiles or loads for this system does so once, here)
+    ex = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="supervisory-member")
+    try:
+        yield from ex.map(fn, range(1, count))
+    finally:  # (Ctrl-C or an error: the members not started are dropped, those under way end first)
+        ex.shutdown(wait=True, cancel_futures=True)
 
 
 def precheck(system, inner, settings: Sequence[Setting], x0, t_final: float, *, engine: str, rtol: float,

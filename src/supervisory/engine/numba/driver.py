@@ -21,7 +21,7 @@ from .layout import (
     F_BADS, F_BADVAL, F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL,
     F_TLAST, I_BADQ, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_Q0, I_QFINAL, I_RESUME, I_RHS, I_SMP_FLIPS, I_SMP_N,
     I_STATUS, I_STEPS, NFO, NIO, NOF, NOI, OF_BLOW, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_RTOL, OF_SETTLE,
-    OF_DELAY, OF_PERIOD, OF_T0, OF_T1, OF_TAIL, OI_ABORT, OI_GEN, OI_HOLD, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES,
+    OF_DELAY, OF_PERIOD, OF_T0, OF_T1, OF_TAIL, OI_ABORT, OI_GEN, OI_HOLD, OI_KEEP_LOG, OI_POLL, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES,
     OI_NEV, OI_NS, OI_NU, OI_ORDER_E, OI_RESTART, OI_SAMPLED, OI_SUP_KIND, RESTART_CODES, ST_COMPLETED, ST_INTERRUPTED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_NON_FINITE, ST_STEP_SIZE,
     ST_USER_ERROR, UE_DWELL, new_outputs, work_size,
 )
@@ -129,6 +129,7 @@ def _prepare_arrays(P: Problem) -> dict:
     opt_i[OI_HOLD] = 1 if hold else 0
     opt_i[OI_NU] = int(P.n_control) if hold else 0
     opt_i[OI_ABORT] = 0
+    opt_i[OI_POLL] = 1  # (a run on another thread gets the copy with 0: _options_for_thread)
     smp = _NO_SAMPLING if SP is None else (
         np.array(SP.times, float),
         np.zeros(0) if SP.noise is None else np.array(SP.noise, float).reshape(-1),
@@ -139,6 +140,9 @@ def _prepare_arrays(P: Problem) -> dict:
              n_ev=int(P.options.event_points), smp=smp, n_out=int(P.n_output), hold=hold, nu=int(opt_i[OI_NU]))
     # simulate_core's arguments before and after x0, in its order (run_core passes them on as they are)
     a["args_tab"] = tab + (opt_f, opt_i)
+    opt_i_off = opt_i.copy()
+    opt_i_off[OI_POLL] = 0
+    a["args_tab_off_main"] = tab + (opt_f, opt_i_off)
     a["args_prob"] = (atol, levels, entry, mode_index, has_ctrl, dwell, a["bps"])
     a["work_size"] = work_size(a, n)
     return a
@@ -288,7 +292,9 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     n = x0.shape[0]
     core = _entry("core", *_core_of(a))
     c_addr, jit_addr = _addresses(sysfn)
-    head, prob = a["args_tab"], a["args_prob"]
+    # (only the main thread's signal handlers run: a run elsewhere does not look for them, OI_POLL)
+    head = a["args_tab"] if threading.current_thread() is threading.main_thread() else a["args_tab_off_main"]
+    prob = a["args_prob"]
     fo, io, x_last = new_outputs(n)
     work = np.empty(a["work_size"])
     nte = te.shape[0]
@@ -396,8 +402,10 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     out_i = np.zeros((R, NIO), np.int64)
     counter = np.zeros(1, np.int64)
     opt_i = a["opt_i"].copy()  # this batch's own: Ctrl-C sets its OI_ABORT for the worker threads
+    on_main = threading.current_thread() is threading.main_thread()
     nwork = work_size(a, n)
     nthreads = max(1, min(workers, R))
+    opt_i[OI_POLL] = 1 if (nthreads == 1 and on_main) else 0  # (with several threads, the main one only waits)
     errors: list[BaseException] = []
 
     def worker():
@@ -420,12 +428,18 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
         try:
             for th in threads:
                 th.join()
-        except KeyboardInterrupt:  # Ctrl-C while waiting: the runs under way stop (OI_ABORT), no further one starts
-            opt_i[OI_ABORT] = 1
+        except BaseException as exc:  # Ctrl-C (or another handler's exception) while waiting: the runs under way
+            opt_i[OI_ABORT] = 1       # stop (OI_ABORT), no further one starts
             counter[0] = R
-            for th in threads:
-                th.join()
-            raise Interrupted(f"interrupted: the batch of {R} runs stopped") from None
+            while any(th.is_alive() for th in threads):
+                try:
+                    for th in threads:
+                        th.join()
+                except KeyboardInterrupt:  # a second Ctrl-C: they are stopping already
+                    pass
+            if isinstance(exc, KeyboardInterrupt):
+                raise Interrupted(f"interrupted: the batch of {R} runs stopped") from None
+            raise
 
     def reraise(exc):
         if not isinstance(exc, _SignalRaised):
@@ -496,10 +510,10 @@ def _run_with(P: Problem, a: dict, sysfn) -> SimulationResult:
     else:
         ts, xs, qs = samp_t[:ns_].copy(), samp_x[:ns_].copy(), samp_q[:ns_].copy()
         ys, ss = ys_all[:ns_].copy(), ss_all[:ns_].copy()
+    # (min_gap: the kernel's, tracked with or without the log, the same differences of the same switch times)
     metrics = metrics_from(P, fo[F_INT_Y2:F_INT_TAIL_Y2 + 1], float(fo[F_PEAK_Y]), float(fo[F_PEAK_U]), log.t,
-                           None if math.isnan(settle) else settle, float(fo[F_TFINAL]), int(io[I_NSW]))
-    if not keep_log:
-        metrics["min_gap"] = float(fo[F_MINGAP])
+                           None if math.isnan(settle) else settle, float(fo[F_TFINAL]), int(io[I_NSW]),
+                           min_gap=float(fo[F_MINGAP]))
     if P.sampling is not None:
         metrics["n_samples"] = float(io[I_SMP_N])
         metrics["noise_flips"] = float(io[I_SMP_FLIPS])

@@ -14,7 +14,7 @@ from .kernel import hermite_eval
 from .layout import (
     F_BADS, F_BADVAL, F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL,
     I_BADQ, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_QFINAL, I_RHS, I_SMP_FLIPS, I_SMP_N, I_STATUS, I_STEPS,
-    IS_SMP_FLIPS, IS_SMP_K, OI_ABORT, ST_COMPLETED, ST_MAX_SWITCHES, ST_USER_ERROR, UE_DWELL, UE_LENGTH,
+    IS_SMP_FLIPS, IS_SMP_K, OI_ABORT, OI_POLL, ST_COMPLETED, ST_MAX_SWITCHES, ST_USER_ERROR, UE_DWELL, UE_LENGTH,
 )
 from .primitives import (
     EPS, KIND_DWELL, KIND_HYSTERESIS, SEG_CODE, _jit, _jit_inline, band_of, dwell_guards, hysteresis_guards,
@@ -174,10 +174,11 @@ def _track(sysfn, m, has_ctrl, kind, ta, h, y_old, F, nF, buf, n, tl, sv, Xbf, c
 @_jit_inline
 def _interrupted(opt_i):
     """Whether to stop the run: 0 no, 1 the caller asked (``opt_i[OI_ABORT]``, a batch's worker thread), 2 a
-    signal handler raised (Ctrl-C in the main thread: its exception is set, :func:`~.primitives.raise_pending`)."""
+    signal handler raised (Ctrl-C; only a run on the main thread looks, ``opt_i[OI_POLL]``: its exception is
+    set, :func:`~.primitives.raise_pending`)."""
     if opt_i[OI_ABORT] != 0:
         return 1
-    return 2 if signal_raised() else 0
+    return 2 if opt_i[OI_POLL] != 0 and signal_raised() else 0
 
 
 @_jit_inline

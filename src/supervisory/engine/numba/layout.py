@@ -48,10 +48,12 @@ NIO_ALL = NIO + 16
 OF_T0, OF_T1, OF_RTOL, OF_MAX_STEP, OF_FIRST_STEP, OF_SETTLE, OF_TAIL, OF_BLOW, OF_ERR_EXP, OF_PERIOD, OF_DELAY = range(11)
 NOF = 11
 (OI_KIND, OI_NS, OI_ORDER_E, OI_MAX_SWITCHES, OI_MAX_STEPS, OI_NEV, OI_SUP_KIND, OI_KEEP_LOG,
- OI_RESTART, OI_LAZY, OI_GEN, OI_SAMPLED, OI_HOLD, OI_NU, OI_ABORT) = range(15)
-NOI = 15
+ OI_RESTART, OI_LAZY, OI_GEN, OI_SAMPLED, OI_HOLD, OI_NU, OI_ABORT, OI_POLL) = range(16)
+NOI = 16
 # OI_ABORT: set by the caller while the kernel runs (a batch's own copy of the options: Ctrl-C in the main thread
-# stops the runs in the worker threads, which see no signal); read where the kernel looks for signals
+# stops the runs in the worker threads, which see no signal); read where the kernel looks for signals.
+# OI_POLL: 1 when the run is on the main thread, the only one whose signal handlers run (events._interrupted:
+# elsewhere the look would take the GIL for nothing, and wait for it behind a busy thread)
 # OI_SAMPLED: 1 for a sampled supervisor (docs/sampled.md; OF_PERIOD, OF_DELAY)
 # OI_HOLD: 1 when it holds the control (its held and pending control in ``work``: :func:`hold_size`);
 # OI_NU: the longest control of the system's modes (0 without a held control)
