@@ -99,29 +99,30 @@ def _step(tab) -> list[str]:
 
 
 def _error(tab) -> list[str]:
-    ns = tab.n_stages
     E0, E1 = tab.E[0], tab.E[1]
-    r5, r3 = ns + 1, ns + 2
     return [
         _DECO,
-        "def dop853_error(K, h, y, y_new, rtol, atol):",
+        "def dop853_error(K, h, y, y_new, rtol, atol, work):",
         '    """:func:`error_norm` for DOP853 with literal error coefficients.',
         "",
-        "    The scaled estimates of all components first (independent: the compiler vectorises the",
-        f"    divisions), into the rows {r5} and {r3} of ``K`` (DOP853's extra dense-output stages, free",
-        "    until the step is accepted), then the sums in component order (the same values).",
+        "    Each estimate scaled for all components first, into ``work`` (independent, so the compiler",
+        "    vectorises the sums and divisions; stored into rows of ``K`` itself they ran scalar: the compiler",
+        "    cannot tell the rows apart at run time), then its sum of squares in component order (the same values).",
         '    """',
         "    N = y.shape[0]",
         "    for i in range(N):",
         "        sc = atol[i] + max(abs(y[i]), abs(y_new[i])) * rtol",
-        f"        K[{r5}, i] = ({_sum_kc(E0)}) / sc",
-        f"        K[{r3}, i] = ({_sum_kc(E1)}) / sc",
+        f"        work[i] = ({_sum_kc(E0)}) / sc",
         "    e5 = 0.0",
+        "    for i in range(N):",
+        "        a5 = work[i]",
+        "        e5 += a5 * a5",
+        "    for i in range(N):",
+        "        sc = atol[i] + max(abs(y[i]), abs(y_new[i])) * rtol",
+        f"        work[i] = ({_sum_kc(E1)}) / sc",
         "    e3 = 0.0",
         "    for i in range(N):",
-        f"        a5 = K[{r5}, i]",
-        f"        a3 = K[{r3}, i]",
-        "        e5 += a5 * a5",
+        "        a3 = work[i]",
         "        e3 += a3 * a3",
         "    if e5 == 0.0 and e3 == 0.0:",
         "        return 0.0",

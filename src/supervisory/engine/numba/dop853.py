@@ -138,24 +138,27 @@ def dop853_step(sysfn, m, tail, seg, t, y, f, h, K, y_new, work):
 
 
 @_jit_inline
-def dop853_error(K, h, y, y_new, rtol, atol):
+def dop853_error(K, h, y, y_new, rtol, atol, work):
     """:func:`error_norm` for DOP853 with literal error coefficients.
 
-    The scaled estimates of all components first (independent: the compiler vectorises the
-    divisions), into the rows 13 and 14 of ``K`` (DOP853's extra dense-output stages, free
-    until the step is accepted), then the sums in component order (the same values).
+    Each estimate scaled for all components first, into ``work`` (independent, so the compiler
+    vectorises the sums and divisions; stored into rows of ``K`` itself they ran scalar: the compiler
+    cannot tell the rows apart at run time), then its sum of squares in component order (the same values).
     """
     N = y.shape[0]
     for i in range(N):
         sc = atol[i] + max(abs(y[i]), abs(y_new[i])) * rtol
-        K[13, i] = (K[0, i] * 0.01312004499419488 + K[5, i] * -1.2251564463762044 + K[6, i] * -0.4957589496572502 + K[7, i] * 1.6643771824549864 + K[8, i] * -0.35032884874997366 + K[9, i] * 0.3341791187130175 + K[10, i] * 0.08192320648511571 + K[11, i] * -0.022355307863886294) / sc
-        K[14, i] = (K[0, i] * -0.18980075407240762 + K[5, i] * 4.450312892752409 + K[6, i] * 1.8915178993145003 + K[7, i] * -5.801203960010585 + K[8, i] * -0.4226823213237919 + K[9, i] * -0.1521609496625161 + K[10, i] * 0.20136540080403034 + K[11, i] * 0.02265179219836082) / sc
+        work[i] = (K[0, i] * 0.01312004499419488 + K[5, i] * -1.2251564463762044 + K[6, i] * -0.4957589496572502 + K[7, i] * 1.6643771824549864 + K[8, i] * -0.35032884874997366 + K[9, i] * 0.3341791187130175 + K[10, i] * 0.08192320648511571 + K[11, i] * -0.022355307863886294) / sc
     e5 = 0.0
+    for i in range(N):
+        a5 = work[i]
+        e5 += a5 * a5
+    for i in range(N):
+        sc = atol[i] + max(abs(y[i]), abs(y_new[i])) * rtol
+        work[i] = (K[0, i] * -0.18980075407240762 + K[5, i] * 4.450312892752409 + K[6, i] * 1.8915178993145003 + K[7, i] * -5.801203960010585 + K[8, i] * -0.4226823213237919 + K[9, i] * -0.1521609496625161 + K[10, i] * 0.20136540080403034 + K[11, i] * 0.02265179219836082) / sc
     e3 = 0.0
     for i in range(N):
-        a5 = K[13, i]
-        a3 = K[14, i]
-        e5 += a5 * a5
+        a3 = work[i]
         e3 += a3 * a3
     if e5 == 0.0 and e3 == 0.0:
         return 0.0

@@ -181,7 +181,7 @@ def step_impl(sysfn, m, tail, seg, kind, t, y, f, h_abs, t_bound, max_step, rtol
         if not ok:
             return STEP_NON_FINITE, t_bad, h_abs, h, nev
         if GEN:
-            en = dop853_error(K, h, y, y_new, rtol, atol)
+            en = dop853_error(K, h, y, y_new, rtol, atol, work)
         else:
             en = error_norm(kind, K, h, y, y_new, rtol, atol, E0, E1, ns)
         if en < 1.0:
