@@ -78,8 +78,11 @@ def test_single_run_interrupted_keeps_partial_result():
                               "status": p.status.value, "t_final": p.metrics["t_final"], "n_steps": p.n_steps,
                               "n_switches": p.n_switches, "J_e": p.metrics["J_e"], "message": p.message,
                               "log_ok": bool(chk.ok), "last_switch": float(p.switches.t[-1])}))
-    """)
-    assert rep["raised"] == "Interrupted" and rep["keyboard"], err
+        except KeyboardInterrupt as exc:  # (reported for the assertion below: not inside the compiled run)
+            import traceback
+            print(json.dumps({"raised": "KeyboardInterrupt", "where": traceback.format_exc()[-800:]}))
+    """, delay=2.0)
+    assert rep["raised"] == "Interrupted" and rep["keyboard"], (rep, err)
     assert took < 10.0, f"the run went on {took:.1f} s after Ctrl-C"
     assert rep["status"] == "interrupted"
     # the run had advanced (about 4000 time units a second) and stopped far before its horizon
@@ -160,20 +163,30 @@ def test_cli_run_interrupted_one_line_exit_130(tmp_path):
 def test_batch_on_threads_stops_when_another_handler_raises():
     # an alarm's TimeoutError in the main thread while it waits for the worker threads: raised as it is, and
     # the workers stop too (they see no signal; the batch's stop flag), no thread left running
+    # (the alarm at several moments: while the batch is set up, while its threads start, while they run)
     rep, took, err = _run_child("""
         import signal, threading
         def on_alarm(signum, frame):
             raise TimeoutError("too slow")
         signal.signal(signal.SIGALRM, on_alarm)
-        signal.setitimer(signal.ITIMER_REAL, 0.5)
-        try:
-            sv.simulate_batch(system, sup, np.tile(x0, (4, 1)), (0.0, 1e6), workers=2, **long)
-            print(json.dumps({"raised": None}))
-        except TimeoutError as exc:
+        out = {}
+        for delay in (0.0005, 0.002, 0.01, 0.05, 0.5):
+            signal.setitimer(signal.ITIMER_REAL, delay)
+            try:
+                sv.simulate_batch(system, sup, np.tile(x0, (4, 1)), (0.0, 1e6), workers=2, **long)
+                raised = None
+            except TimeoutError as exc:
+                raised = type(exc).__name__
+            # (the workers have ended their runs when the batch raises; their threads' own teardown may take a
+            # moment more: a bound far below a run of the batch, which takes minutes)
+            give_up = time.monotonic() + 2.0
+            while threading.active_count() > 1 and time.monotonic() < give_up:
+                time.sleep(0.01)
             left = [t.name for t in threading.enumerate() if t is not threading.main_thread()]
-            print(json.dumps({"raised": type(exc).__name__, "threads_left": left}))
-    """, delay=5.0)
-    assert rep == {"raised": "TimeoutError", "threads_left": []}, err
+            out[str(delay)] = [raised, left]
+        print(json.dumps(out))
+    """, delay=20.0)
+    assert rep and all(v == ["TimeoutError", []] for v in rep.values()), (rep, err)
 
 
 def test_only_a_run_on_the_main_thread_looks_for_signals(monkeypatch):

@@ -408,7 +408,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     opt_i[OI_POLL] = 1 if (nthreads == 1 and on_main) else 0  # (with several threads, the main one only waits)
     errors: list[BaseException] = []
 
-    def worker():
+    def worker(done=None):
         fo, io, x_last = new_outputs(n)
         try:
             kern(core_addr, c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], opt_i, X, a["atol"], a["levels"],
@@ -417,26 +417,27 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
         except BaseException as exc:  # pragma: no cover - re-raised below
             # (a signal handler's exception, raised in the kernel: Ctrl-C when the batch runs on this thread)
             errors.append(_SignalRaised(exc, ()) if io[I_STATUS] == ST_INTERRUPTED else exc)
+        finally:
+            if done is not None:
+                done.set()
 
     def launch():
         if nthreads == 1:
             worker()
             return
-        threads = [threading.Thread(target=worker, daemon=True) for _ in range(nthreads)]
-        for th in threads:
-            th.start()
+        done = [threading.Event() for _ in range(nthreads)]
+        threads = [threading.Thread(target=worker, args=(ev,), daemon=True) for ev in done]
+        launched = []
         try:
+            for th, ev in zip(threads, done):
+                launched.append(ev)
+                th.start()
             for th in threads:
                 th.join()
-        except BaseException as exc:  # Ctrl-C (or another handler's exception) while waiting: the runs under way
-            opt_i[OI_ABORT] = 1       # stop (OI_ABORT), no further one starts
+        except BaseException as exc:  # Ctrl-C (or another handler's exception) while starting or waiting: the
+            opt_i[OI_ABORT] = 1       # runs under way stop (OI_ABORT), no further one starts
             counter[0] = R
-            while any(th.is_alive() for th in threads):
-                try:
-                    for th in threads:
-                        th.join()
-                except KeyboardInterrupt:  # a second Ctrl-C: they are stopping already
-                    pass
+            _wait_all(launched)
             if isinstance(exc, KeyboardInterrupt):
                 raise Interrupted(f"interrupted: the batch of {R} runs stopped") from None
             raise
@@ -469,6 +470,23 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
         final_interval=out_i[:, I_QFINAL].copy(),
         info={"engine": "numba", "method": a["method_name"], "workers": int(workers)},
     )
+
+
+def _wait_all(done) -> None:
+    """Wait until every started worker has ended (its event ``done`` set), whatever arrives meanwhile.
+
+    Not ``Thread.join()``: an exception raised inside ``join()`` (Ctrl-C, an alarm) can leave Python 3.11
+    believing a running thread stopped (``_wait_for_tstate_lock`` releases the lock it did not get), and
+    a thread whose ``start()`` was interrupted is running but refused by ``join()``.  A worker that never
+    started sets no event: waited for at most 5 s.
+    """
+    for ev in done:
+        give_up = time.monotonic() + 5.0
+        while not ev.is_set() and time.monotonic() < give_up:
+            try:
+                ev.wait(0.05)
+            except KeyboardInterrupt:  # a second Ctrl-C: they are stopping already
+                continue
 
 
 def _run_with(P: Problem, a: dict, sysfn) -> SimulationResult:
