@@ -221,8 +221,8 @@ def test_only_a_run_on_the_main_thread_looks_for_signals(monkeypatch):
     def call():
         try:
             driver.run_core(P, a, None, np.array(P.x0), te, np.empty((1, 3)), np.empty(1))
-        except Stop:
-            pass
+        except Exception as exc:  # (the kernel's exception, marked as one from inside the kernel)
+            assert isinstance(exc.__cause__, Stop)
 
     call()
     th = threading.Thread(target=call)
@@ -277,3 +277,25 @@ def test_python_dash_m_runs_the_cli():
     out = subprocess.run([sys.executable, "-m", "supervisory", "--help"], capture_output=True, text=True, env=env,
                          timeout=120)
     assert out.returncode == 0 and "run" in out.stdout, out.stderr
+
+
+def test_an_exception_of_the_python_code_around_the_kernel_is_not_taken_for_a_user_functions(monkeypatch):
+    # an alarm's handler can raise in the Python code of run() around the kernel: that exception as it is, and
+    # no rerun with the guarded system function (which is for a user function's exception inside the kernel)
+    import supervisory as sv
+    from supervisory.cases import lorenz as L
+    from supervisory.engine.numba import driver
+
+    guarded = []
+    real = driver.compile_system
+    monkeypatch.setattr(driver, "compile_system", lambda P, guarded_=False, **kw: (
+        guarded.append(kw.get("guarded", guarded_)), real(P, **kw))[1])
+
+    def alarm_in_python(*args, **kw):
+        raise TimeoutError("an alarm in Python code")
+
+    monkeypatch.setattr(driver, "run_core", alarm_in_python)
+    with pytest.raises(TimeoutError, match="an alarm in Python code"):
+        sv.simulate(L.lorenz_system(False), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic7"),
+                    (0.0, 1.0), engine="numba", rtol=1e-6, atol=1e-9)
+    assert True not in guarded

@@ -312,6 +312,8 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
         except BaseException as exc:
             if io[I_STATUS] == ST_INTERRUPTED:  # a signal handler raised: the outputs of the run so far are written
                 raise _SignalRaised(exc, (fo, io, log, samp_t, samp_x, samp_q, x_last, rec)) from exc
+            if isinstance(exc, Exception):  # a user function raised inside the compiled loop (numba unwound it)
+                raise _UserRaised(exc) from exc
             raise
         if io[I_STATUS] != ST_LOG_FULL:
             return fo, io, log, samp_t, samp_x, samp_q, x_last, rec
@@ -323,6 +325,12 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
             g[:nl] = old[:nl]
         log = grown
         io[I_RESUME] = 1
+
+
+class _UserRaised(Exception):
+    """An exception that came out of the compiled kernel without a signal: a user function's (:func:`run` reruns
+    with the guarded system function).  An exception of the Python code around the kernel (an alarm's handler
+    that raised there, a bug) is never taken for one."""
 
 
 class _SignalRaised(BaseException):
@@ -371,11 +379,11 @@ def run(P: Problem) -> SimulationResult:
     sysfn = compile_system(P)
     try:
         return _run_with(P, a, sysfn)
-    except (ConfigError, KeyboardInterrupt, MemoryError):
-        raise
     except _SignalRaised as sig:  # another signal handler's exception (an alarm's timeout): as it is
         raise sig.exc.with_traceback(sig.exc.__traceback__) from None
-    except Exception:
+    except _UserRaised as ue:
+        if isinstance(ue.__cause__, (ConfigError, MemoryError)):
+            raise ue.__cause__ from None
         # a user function raised inside the compiled loop (numba unwinds it): the same run again with the
         # guarded system function, which turns the exception into the status user_error at the same point
         return _run_with(P, a, compile_system(P, guarded=True))
