@@ -129,7 +129,7 @@ def _prepare_arrays(P: Problem) -> dict:
     opt_i[OI_HOLD] = 1 if hold else 0
     opt_i[OI_NU] = int(P.n_control) if hold else 0
     opt_i[OI_ABORT] = 0
-    opt_i[OI_POLL] = 1  # (a run on another thread gets the copy with 0: _options_for_thread)
+    opt_i[OI_POLL] = 1  # (a run on another thread gets the copy with 0: args_tab_off_main)
     smp = _NO_SAMPLING if SP is None else (
         np.array(SP.times, float),
         np.zeros(0) if SP.noise is None else np.array(SP.noise, float).reshape(-1),
@@ -346,6 +346,17 @@ class _SignalRaised(BaseException):
         self.exc = exc
         self.outputs = outputs
 
+    def reraise(self, interrupted: str):
+        """Raise what the handler raised: Ctrl-C as :class:`Interrupted` (with the message ``interrupted``),
+        anything else as it is."""
+        if isinstance(self.exc, KeyboardInterrupt):
+            raise Interrupted(interrupted) from self.exc
+        raise self.exc.with_traceback(self.exc.__traceback__) from None
+
+
+def _batch_stopped(R: int) -> str:
+    return f"interrupted: the batch of {R} runs stopped"
+
 
 def check(P: Problem) -> None:
     """Everything :func:`run` validates, and the compile of the user's functions, without running.
@@ -380,7 +391,7 @@ def run(P: Problem) -> SimulationResult:
     try:
         return _run_with(P, a, sysfn)
     except _SignalRaised as sig:  # another signal handler's exception (an alarm's timeout): as it is
-        raise sig.exc.with_traceback(sig.exc.__traceback__) from None
+        sig.reraise("interrupted")  # (Ctrl-C itself is Interrupted already, with its partial result: _run_with)
     except _UserRaised as ue:
         if isinstance(ue.__cause__, (ConfigError, MemoryError)):
             raise ue.__cause__ from None
@@ -447,15 +458,8 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
             counter[0] = R
             _wait_all(launched)
             if isinstance(exc, KeyboardInterrupt):
-                raise Interrupted(f"interrupted: the batch of {R} runs stopped") from None
+                raise Interrupted(_batch_stopped(R)) from None
             raise
-
-    def reraise(exc):
-        if not isinstance(exc, _SignalRaised):
-            raise exc
-        if isinstance(exc.exc, KeyboardInterrupt):
-            raise Interrupted(f"interrupted: the batch of {R} runs stopped") from exc.exc
-        raise exc.exc.with_traceback(exc.exc.__traceback__)  # another signal handler's exception, as it is
 
     launch()
     if errors and not isinstance(errors[0], (KeyboardInterrupt, MemoryError, _SignalRaised)):
@@ -466,7 +470,9 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
         errors.clear()
         launch()
     if errors:
-        reraise(errors[0])
+        if isinstance(errors[0], _SignalRaised):
+            errors[0].reraise(_batch_stopped(R))
+        raise errors[0]
     mets = batch_metrics(P, out_f[:, F_INT_Y2], out_f[:, F_INT_U2], out_f[:, F_INT_TAIL_Y2], out_f[:, F_PEAK_Y],
                          out_f[:, F_PEAK_U], out_f[:, F_MINGAP], out_f[:, F_TFINAL], out_f[:, F_SETTLE])
     if P.sampling is not None:  # (assemble.SAMPLED_METRIC_NAMES)
