@@ -21,6 +21,10 @@ controls, and its right-hand sides when it has no disturbance inputs): the fixed
 function is sums of products of floats, so it cannot raise, and ``engine.problem.prepare`` need not
 call it at ``(t0, x0)`` to learn its length (docs/models.md, "Generated functions")."""
 
+ZERO_DISTURBANCE = "__supervisory_zero_disturbance__"
+"""Attribute :func:`supervisory.models.linear_family` sets on the ``d = 0`` it generates (a family with
+disturbance inputs and no disturbance given): method ``"expm"`` integrates only such a family exactly."""
+
 CALLS_USER = "__supervisory_calls_user__"
 """Attribute of a generated function that calls the user's own functions (a linear family on a
 ``control.NonlinearIOSystem``): ``{global name: (field, value)}``, e.g. ``{"UPD": ("plant.updfcn", f)}``, so

@@ -20,8 +20,9 @@ from ..errors import ConfigError
 ENGINES = ("scipy", "numba")
 """The engines: ``"scipy"`` (scipy's ``OdeSolver`` classes, any Python callables) and ``"numba"`` (compiled)."""
 
-NUMBA_METHODS = ("DOP853", "DOPRI5", "RK45")
-"""The numba engine's methods (``"RK45"`` is an alias of ``"DOPRI5"``, the tableau of scipy's ``RK45``)."""
+NUMBA_METHODS = ("DOP853", "DOPRI5", "RK45", "expm")
+"""The numba engine's methods (``"RK45"`` is an alias of ``"DOPRI5"``, the tableau of scipy's ``RK45``;
+``"expm"``: the exact propagators of a linear family's modes, docs/engines.md "Linear modes, exactly")."""
 
 DEFAULTS = dict(
     rtol=1e-8,
@@ -97,10 +98,12 @@ def check_method(engine: str, method):
     """The method of ``engine`` (a name, or a scipy ``OdeSolver`` class), else ``ConfigError("method")``."""
     if engine == "numba":
         if not isinstance(method, str):
-            raise ConfigError("method", f"the numba engine takes a method name ('DOP853' or 'DOPRI5'), got {method!r}")
+            raise ConfigError("method", f"the numba engine takes a method name ('DOP853', 'DOPRI5' or 'expm'), "
+                                        f"got {method!r}")
         if method not in NUMBA_METHODS:
             raise ConfigError("method", f"unknown numba method {method!r}; choose 'DOP853' or 'DOPRI5' "
-                                        f"(alias 'RK45'), or engine='scipy' for implicit methods")
+                                        f"(alias 'RK45'), 'expm' for a linear family, or engine='scipy' for "
+                                        f"implicit methods")
         return method
     solver_class(method)
     return method
@@ -115,6 +118,8 @@ def solver_class(method):
     from scipy import integrate  # (heavy: only for the scipy engine)
 
     if isinstance(method, str):
+        if method == "expm":
+            raise ConfigError("method", "'expm' (the exact propagators of linear modes) runs on engine='numba'")
         if method not in SCIPY_METHODS:
             raise ConfigError("method", f"unknown scipy method {method!r}; choose one of {sorted(SCIPY_METHODS)}")
         return getattr(integrate, method)

@@ -7,6 +7,7 @@ shapes of what the user's functions return at ``(t_0, x_0)``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -18,6 +19,7 @@ from ..core.sampled import SampledSupervisor
 from ..core.supervisors import Supervisor, SupervisorSpec
 from ..core.system import SwitchedSystem, disturbance_length, static_length
 from ..errors import ConfigError
+from . import expm
 from .options import DEFAULTS, Options, _as_float, _vector, check_engine, check_method, options
 from .sampling import plan as sampling_plan
 
@@ -109,6 +111,14 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
         raise ConfigError("system", f"must be a SwitchedSystem, got {type(system).__name__}")
     if not isinstance(supervisor, Supervisor):
         raise ConfigError("supervisor", f"must be a supervisor, got {type(supervisor).__name__}")
+    key, fns = _prepared_key(system, supervisor, t_span, opts, engine, method)
+    hit = _PREPARED.get(key) if key is not None else None
+    if hit is not None and hit[0] is system and hit[1] is supervisor and _same(hit[2], fns):
+        # the same request but x0, with nothing probed at x0 but the output: only x0 and y(x0) are checked
+        P = hit[3]
+        x0a = _initial_state(x0, system.n_state)
+        _output_at(system, x0a)
+        return dataclasses.replace(P, x0=x0a)
     spec = _spec(supervisor, system.mode_names)
 
     # horizon
@@ -123,16 +133,7 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
 
     # initial state
     n = system.n_state
-    try:
-        x0a = np.asarray(x0, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError("x0", f"must be an array of {n} numbers") from None
-    if x0a.shape != (n,):
-        raise ConfigError("x0", f"must have shape ({n},), got {x0a.shape}")
-    if not all(map(math.isfinite, x0a.tolist())):
-        bad = np.flatnonzero(~np.isfinite(x0a))
-        raise ConfigError(f"x0[{bad[0]}]", f"must be finite, got {x0a[bad[0]]}")
-    x0a = x0a.copy()
+    x0a = _initial_state(x0, n)
 
     opt = options(opts, n, t0, t1, engine, method)
 
@@ -153,11 +154,8 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
         if k_d is not None and d0.shape[0] != k_d:
             raise ConfigError("system.disturbance", f"returns {d0.shape[0]} values at t0, the family's right-hand "
                                                     f"sides read {k_d} (its disturbance inputs: the columns of E)")
-    try:
-        y0 = _python_version(system.output)(x0a)
-    except Exception as exc:
-        raise ConfigError("system.output", f"raised {type(exc).__name__} at x0: {exc}") from exc
-    n_output = _probe(y0, "system.output(x0)", finite=True)
+    n_output = _output_at(system, x0a)
+    at_x0 = False  # whether a function other than the output was probed at x0 (then no template is kept)
     n_control = 0
     control_lengths = [0] * len(spec.mode_names)
     for i in used:
@@ -165,6 +163,7 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
         mode = system.modes[name]
         # (a linear family's generated affine functions declare their length and cannot raise: not called)
         if static_length(mode.rhs) != n:
+            at_x0 = True
             try:
                 dx = _python_version(mode.rhs)(t0, x0a.copy(), d0)
             except Exception as exc:
@@ -174,6 +173,7 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
         if mode.control is not None:
             k_u = static_length(mode.control)
             if k_u is None:
+                at_x0 = True
                 try:
                     u = _python_version(mode.control)(t0, x0a.copy())
                 except Exception as exc:
@@ -181,6 +181,8 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
                 k_u = _probe(u, f"system.modes[{name!r}].control(t0, x0)")
             control_lengths[i] = k_u
             n_control = max(n_control, control_lengths[i])
+    if method == expm.METHOD:  # the exact propagators of a linear family (docs/engines.md, "Linear modes, exactly")
+        expm.check(system, spec, isinstance(supervisor, SampledSupervisor), _python_version)
     sampling = None
     if isinstance(supervisor, SampledSupervisor):
         sampling = sampling_plan(supervisor, spec, t0, t1, n_output, [system.modes[nm] for nm in spec.mode_names])
@@ -198,7 +200,7 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
                                       f"raised {type(exc).__name__} at (t0, x0, u): {exc}") from exc
                 _probe(dx, f"system.modes[{name!r}].plant(t0, x0, u, d)", n)
 
-    return Problem(
+    P = Problem(
         system=system,
         supervisor=supervisor,
         spec=spec,
@@ -213,6 +215,64 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
         control_lengths=tuple(control_lengths),
         sampling=sampling,
     )
+    if key is not None and not at_x0 and sampling is None:
+        if len(_PREPARED) > 256:
+            _PREPARED.clear()
+        _PREPARED[key] = (system, supervisor, fns, P)
+    return P
+
+
+_PREPARED: dict = {}
+"""Validated requests that probed nothing at ``x0`` but the output (a linear or symbolic family's generated
+affine functions declare their lengths): the next request that differs only in ``x0`` reuses its
+:class:`Problem` (a study's runs; ``simulate``'s fixed cost per call, docs/engines.md)."""
+
+
+def _prepared_key(system, supervisor, t_span, opts, engine, method):
+    """``(key, functions)`` of a request for :data:`_PREPARED` (``key = None``: not hashable, never reused);
+    the functions are the system's, compared by identity on a hit (a system's ``modes`` is a dict)."""
+    fns = (system.output, system.disturbance, system.n_state,
+           tuple((nm, md.rhs, md.control, md.plant) for nm, md in system.modes.items()))
+    try:
+        key = (id(system), id(supervisor), engine, method,
+               tuple((type(v), v) for v in t_span) if isinstance(t_span, tuple) else None,
+               tuple((k, type(v), v) for k, v in opts.items()))
+        if key[4] is None:
+            return None, fns
+        hash(key)
+    except TypeError:  # an array among the options or the span: validated afresh
+        return None, fns
+    return key, fns
+
+
+def _same(a, b) -> bool:
+    """Whether two function tuples of :func:`_prepared_key` hold the very same objects."""
+    if a[2] != b[2] or a[0] is not b[0] or a[1] is not b[1] or len(a[3]) != len(b[3]):
+        return False
+    return all(x[0] == y[0] and x[1] is y[1] and x[2] is y[2] and x[3] is y[3] for x, y in zip(a[3], b[3]))
+
+
+def _initial_state(x0, n: int) -> np.ndarray:
+    """``x0`` as a fresh float array of shape ``(n,)``, finite (else ``ConfigError("x0")``)."""
+    try:
+        x0a = np.asarray(x0, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError("x0", f"must be an array of {n} numbers") from None
+    if x0a.shape != (n,):
+        raise ConfigError("x0", f"must have shape ({n},), got {x0a.shape}")
+    if not all(map(math.isfinite, x0a.tolist())):
+        bad = np.flatnonzero(~np.isfinite(x0a))
+        raise ConfigError(f"x0[{bad[0]}]", f"must be finite, got {x0a[bad[0]]}")
+    return x0a.copy()
+
+
+def _output_at(system, x0a) -> int:
+    """The length of ``system.output(x0)``, probed (a finite result, else ``ConfigError("system.output")``)."""
+    try:
+        y0 = _python_version(system.output)(x0a)
+    except Exception as exc:
+        raise ConfigError("system.output", f"raised {type(exc).__name__} at x0: {exc}") from exc
+    return _probe(y0, "system.output(x0)", finite=True)
 
 
 def _python_version(fn):

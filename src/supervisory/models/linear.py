@@ -37,7 +37,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core.system import CALLS_USER, Mode, SwitchedSystem
+from ..core.system import CALLS_USER, ZERO_DISTURBANCE, Mode, SwitchedSystem
 from ..errors import ConfigError
 from ._codegen import affine, function, load, mark_affine, mark_disturbance_reads, tuple_expr
 from ._checks import continuous, is_control_system, matrix, state_space, vector
@@ -431,6 +431,8 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
         fmodes[name] = Mode(getattr(mod, f"rhs_{idx}"), ctl, _describe(ctrl[name]), plant=held)
     out_fn = mod.output
     d_fn = dist_fn if dist_fn is not None else getattr(mod, "disturbance", None)
+    if disturbance is None and d_fn is not None:  # the generated d = 0 (method "expm" integrates it exactly)
+        setattr(d_fn, ZERO_DISTURBANCE, True)
     model = {"kind": "linear" if isinstance(P, LinearPlant) else "nonlinear", "blocks": blocks,
              "convention": convention, "n_state": N, "output": Cs, "output_offset": offset, "closed_loop": closed}
     return SwitchedSystem(fmodes, out_fn, N, d_fn, params={**(params or {}), "model": model})

@@ -14,6 +14,7 @@ from ...errors import ConfigError, Interrupted
 from .. import status as messages
 from ..assemble import BatchColumns, batch_metrics, metrics_from
 from ..notice import compiling
+from .. import expm
 from ..problem import Problem
 from ..tableaux import get_tableau
 from .dop853 import dop853_matches
@@ -26,8 +27,9 @@ from .layout import (
     ST_USER_ERROR, UE_DWELL, new_outputs, work_size,
 )
 from .precompile import BATCH_SIG, CORE_SIG, compile_kernel, copy_name, kernel_opt_level, prestart
+from .expm_loop import expm_core, work_size as expm_work_size
 from .loop import KERNELS, batch_core
-from .primitives import FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, RAISED, decode_length_code
+from .primitives import FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, KIND_POLY, RAISED, decode_length_code
 from .sysfn import COMPILE_STATS, _addresses, compile_system
 
 _TAB_CACHE: dict = {}
@@ -91,8 +93,15 @@ def prepare_arrays(P: Problem) -> dict:
 
 def _prepare_arrays(P: Problem) -> dict:
     """:func:`prepare_arrays`, built afresh."""
-    name, kind, ns, order_e, tab, gen = _tableau_arrays(P.options.method)
     n = P.system.n_state
+    exact = P.options.method == expm.METHOD
+    if exact:  # the tableau's slots carry the propagators (engine/numba/expm_loop.py)
+        A, h, B, G = expm.matrices(P.system, P.spec, int(P.options.event_points), float(P.options.max_step),
+                                   float(P.t1 - P.t0))
+        name, kind, ns, order_e, gen = expm.METHOD, KIND_POLY, 0, 0, False
+        tab = (A, h, B, _EMPTY1, _EMPTY1, G)
+    else:
+        name, kind, ns, order_e, tab, gen = _tableau_arrays(P.options.method)
     at = P.options.atol
     if isinstance(at, float):
         atol = np.full(n + 3, at)
@@ -144,8 +153,12 @@ def _prepare_arrays(P: Problem) -> dict:
     opt_i_off[OI_POLL] = 0
     a["args_tab_off_main"] = tab + (opt_f, opt_i_off)
     a["args_prob"] = (atol, levels, entry, mode_index, has_ctrl, dwell, a["bps"])
-    a["work_size"] = work_size(a, n)
+    a["work_size"] = expm_work_size(n, a["n_ev"], a["n_out"]) if exact else work_size(a, n)
+    a["core_key"] = (expm.METHOD, False) if exact else (bool(gen), SP is not None)
     return a
+
+
+_EMPTY1 = np.zeros(0)
 
 
 _NO_SAMPLING = (np.zeros(0), np.zeros(0), np.zeros(0))
@@ -168,7 +181,7 @@ def _entry(name, gen=True, sampled=False):
             e = _entries.get(key)
             if e is None:
                 t_start = time.perf_counter()
-                fn, sig = (KERNELS[bool(gen), bool(sampled)], CORE_SIG) if name == "core" else (batch_core, BATCH_SIG)
+                fn, sig = (_kernel(gen, sampled), CORE_SIG) if name == "core" else (batch_core, BATCH_SIG)
                 with compiling(f"the numba engine's {'batch ' if name == 'batch' else ''}kernel",
                                "first run on this machine: ~1 s on 2 cores" if name == "batch" else
                                "first run on this machine: ~15 s on 2 cores"), kernel_opt_level():
@@ -183,14 +196,22 @@ def _entry(name, gen=True, sampled=False):
     return e
 
 
+def _kernel(gen, sampled):
+    """The kernel copy ``(gen, sampled)``: :data:`.loop.KERNELS`, or ``gen = "expm"``: :func:`.expm_loop.expm_core`."""
+    return expm_core if gen == expm.METHOD else KERNELS[bool(gen), bool(sampled)]
+
+
 def _entry_key(name, gen=True, sampled=False) -> tuple:
     """The key of an entry point in ``_entries`` (a ``"core"`` per copy, one ``"batch"``)."""
-    return (name, bool(gen), bool(sampled)) if name == "core" else (name,)
+    if name != "core":
+        return (name,)
+    return (name, gen, False) if gen == expm.METHOD else (name, bool(gen), bool(sampled))
 
 
 def _core_of(a: dict):
-    """``(gen, sampled)`` of the kernel copy the arrays ``a`` of :func:`prepare_arrays` run on."""
-    return a["opt_i"][OI_GEN] != 0, a["opt_i"][OI_SAMPLED] != 0
+    """``(gen, sampled)`` of the kernel copy the arrays ``a`` of :func:`prepare_arrays` run on (``gen = "expm"``:
+    the exact propagators' loop)."""
+    return a["core_key"]
 
 
 def _prestart(a: dict) -> None:
@@ -198,7 +219,7 @@ def _prestart(a: dict) -> None:
     functions compile when that copy is not compiled yet (nothing when it is)."""
     gen, sampled = _core_of(a)
     if _entry_key("core", gen, sampled) not in _entries:
-        prestart(KERNELS[bool(gen), bool(sampled)], CORE_SIG, copy_name(gen, sampled))
+        prestart(_kernel(gen, sampled), CORE_SIG, copy_name(gen, sampled))
 
 
 def _core_address(gen, sampled=False) -> int:

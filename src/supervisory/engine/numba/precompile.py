@@ -78,6 +78,8 @@ HELPER_ENV = "SUPERVISORY_COMPILE_HELPER"
 
 def copy_name(gen: bool, sampled: bool) -> str:
     """The manifest's name of a kernel copy (``"dop853"``, ``"generic_sampled"``, ...)."""
+    if gen == "expm":
+        return "expm"
     return ("dop853" if gen else "generic") + ("_sampled" if sampled else "")
 
 

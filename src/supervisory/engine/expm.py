@@ -1,0 +1,184 @@
+"""Method ``"expm"``: what a run with the exact propagators of linear modes needs (docs/engines.md, "Linear modes, exactly").
+
+:func:`check` decides, before any work, whether a request can run with it (a linear family of
+:func:`supervisory.models.linear_family` with ``d = 0``, a continuous supervisor, the numba engine) and
+verifies that the family's functions are the closed loops its metadata states; :func:`matrices` builds
+each mode's arrays (the propagators of the interior points, the quadratures' Van Loan forms) once per
+system and step, for :mod:`supervisory.engine.numba.expm_loop`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core.system import ZERO_DISTURBANCE
+from ..errors import ConfigError
+
+METHOD = "expm"
+
+H_NORM = 2.0
+"""A mode's step ``h_m = min(max_step, H_NORM / ||M̃||_1)`` (the Taylor dense output's range: the kernel's
+:data:`~supervisory.engine.numba.expm_loop.NT` terms are exact to rounding for ``h ||M̃||_1 ≤ 2``)."""
+
+LEVELS = 4
+"""Step levels per mode: ``h_m 2^k``, ``k = 0..3``; a mode climbs one level per quiet step up to the largest
+whose interior points are at most ``1 / ρ(M̃)`` apart (every oscillation sampled at least 2π times a period)."""
+
+_CHECKED: dict = {}
+
+
+def check(system, spec, sampled: bool, python_version) -> None:
+    """``ConfigError("method")`` unless ``system`` / ``spec`` can run with the exact propagators.
+
+    The family's right-hand sides, controls and output are evaluated at two fixed pseudo-random states and
+    compared with ``M X + c``, ``U X + u0``, ``C_s X - r_s`` of its metadata (through ``python_version``: a
+    numba dispatcher's Python function, so that nothing compiles here) (a system whose metadata does not
+    describe its functions is refused, never simulated with the wrong matrices).  Cached per system.
+    """
+    if sampled:
+        raise ConfigError("method", "'expm' runs a continuous supervisor; a sampled one steps with 'DOP853'")
+    fns = _functions(system)
+    hit = _CHECKED.get(id(system))
+    if hit is not None and hit[0] is system and hit[1] is spec and _same(hit[2], fns):
+        return
+    model = system.params.get("model") if isinstance(system.params, dict) else None
+    if not (isinstance(model, dict) and model.get("kind") == "linear" and model.get("output") is not None):
+        raise ConfigError("method", "'expm' needs a linear family (supervisory.linear_family of a linear plant: "
+                                    "matrices or a control.StateSpace); use 'DOP853' for other systems")
+    closed = model["closed_loop"]
+    n = system.n_state
+    zero_d = getattr(system.disturbance, ZERO_DISTURBANCE, False) or system.disturbance is None
+    rng = np.random.default_rng(12345)
+    for name in spec.mode_names:
+        cl = closed.get(name)
+        if cl is None:
+            raise ConfigError("method", f"'expm': mode {name!r} is not one of the linear family's modes")
+        if cl["E"].size and np.any(cl["E"] != 0.0) and not zero_d:
+            raise ConfigError("method", "'expm' integrates d = 0 only (the family has a disturbance); "
+                                        "use 'DOP853' with a disturbance")
+        mode = system.modes[name]
+        rhs, ctl = python_version(mode.rhs), python_version(mode.control)
+        for _ in range(2):
+            x = rng.standard_normal(n)
+            d = np.zeros(cl["E"].shape[1])
+            _agree(rhs(0.0, x.copy(), d), cl["A"] @ x + cl["c"], np.abs(cl["A"]) @ np.abs(x) + np.abs(cl["c"]),
+                   f"system.modes[{name!r}].rhs")
+            if mode.control is not None and cl["U"] is not None:
+                _agree(ctl(0.0, x.copy()), cl["U"] @ x + cl["u0"],
+                       np.abs(cl["U"]) @ np.abs(x) + np.abs(cl["u0"]), f"system.modes[{name!r}].control")
+            Cs, off = model["output"], model["output_offset"]
+            _agree(python_version(system.output)(x.copy()), Cs @ x - off, np.abs(Cs) @ np.abs(x) + np.abs(off), "system.output")
+    if len(_CHECKED) > 256:
+        _CHECKED.clear()
+    _CHECKED[id(system)] = (system, spec, fns)
+
+
+def _functions(system) -> list:
+    """The system's functions (its ``modes`` is a dict: a check holds while they are the same objects)."""
+    out = [system.output, system.disturbance]
+    for md in system.modes.values():
+        out += [md.rhs, md.control]
+    return out
+
+
+def _same(a: list, b: list) -> bool:
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b))
+
+
+def _agree(got, want, scale, field):
+    g = np.asarray(got, dtype=float).reshape(-1)
+    if g.shape != want.shape or not np.all(np.abs(g - want) <= 1e-12 * scale + 1e-300):
+        raise ConfigError("method", f"'expm': {field} is not the linear closed loop the family's metadata "
+                                    f"(params['model']) describes; use 'DOP853'")
+
+
+def _van_loan(Mt: np.ndarray, Q: np.ndarray, h: float) -> np.ndarray:
+    """``∫_0^h e^{M̃ᵀ τ} Q e^{M̃ τ} dτ`` (Van Loan, 1978: one exponential of a block matrix)."""
+    from scipy.linalg import expm
+
+    k = Mt.shape[0]
+    Z = np.zeros((2 * k, 2 * k))
+    Z[:k, :k] = -Mt.T
+    Z[:k, k:] = Q
+    Z[k:, k:] = Mt
+    E = expm(Z * h)
+    W = E[k:, k:].T @ E[:k, k:]
+    return 0.5 * (W + W.T)
+
+
+_MATS: dict = {}
+
+
+def matrices(system, spec, n_ev: int, max_step: float, span: float):
+    """``(A, C, B, G)``: the arrays of :mod:`supervisory.engine.numba.expm_loop` for every mode of ``spec``.
+
+    Per mode ``m`` (the index in ``spec.mode_names``), with ``n1 = n + 1``: ``A[3 m n1:3 (m+1) n1]`` holds
+    ``M̃ᵀ``, ``C̃ᵀ`` and ``Ũᵀ`` (``C̃ = [C_s, -r_s]``, ``Ũ = [U, u0]``, zero columns padded); ``G[m n1:(m+1) n1]``
+    is ``[Φ(h_m/n_ev)[:n]; Φ(2 h_m/n_ev)[:n]; ...; Φ(h_m)[:n]; W_y; W_u]ᵀ`` with ``W`` the quadratic forms of
+    ``∫|y|²`` and ``∫|u|²`` over a step (:func:`_van_loan`); ``C[m] = h_m``; ``B = [rows of C̃, rows of Ũ, ||M̃_0||_1, ||M̃_1||_1, ...]``.
+    Cached per system, spec, event points, step limit and span.
+    """
+    key = (id(system), id(spec), n_ev, max_step, span)
+    hit = _MATS.get(key)
+    if hit is not None and hit[0] is system and hit[1] is spec and hit[3] is system.params.get("model"):
+        return hit[2]
+    from scipy.linalg import expm
+
+    model = system.params["model"]
+    closed = model["closed_loop"]
+    n = system.n_state
+    n1 = n + 1
+    Cs, off = model["output"], model["output_offset"]
+    p = Cs.shape[0]
+    mu = max([closed[nm]["U"].shape[0] for nm in spec.mode_names if closed[nm]["U"] is not None], default=0)
+    if p > n1 or mu > n1:  # (the blocks of n + 1 columns hold C̃ᵀ and Ũᵀ)
+        raise ConfigError("method", f"'expm' needs at most {n1} outputs and controls, got {max(p, mu)}")
+    modes = spec.mode_names
+    nG = n_ev * n + 2 * n1
+    A = np.zeros((3 * len(modes) * n1, n1))
+    G = np.zeros((len(modes) * LEVELS * n1, nG))
+    h = np.zeros(len(modes) * LEVELS)
+    info = np.zeros(3 * len(modes))
+    Ct = np.hstack([Cs, -np.asarray(off, float).reshape(-1, 1)])
+    for m, name in enumerate(modes):
+        cl = closed[name]
+        Mt = np.zeros((n1, n1))
+        Mt[:n, :n] = cl["A"]
+        Mt[:n, n] = cl["c"]
+        norm = float(np.linalg.norm(Mt, 1))
+        h0 = min(max_step, H_NORM / norm) if norm > 0.0 else max_step
+        h0 = min(h0, span)
+        # the levels h0 2^k: up to the largest whose points are at most 1 / ρ(M̃) apart (and max_step, span)
+        rho = float(np.max(np.abs(np.linalg.eigvals(Mt)))) if norm > 0.0 else 0.0
+        hmax = min(max_step, span, n_ev / rho if rho > 0.0 else math.inf)
+        top = 0
+        while top + 1 < LEVELS and h0 * 2.0 ** (top + 1) <= hmax:
+            top += 1
+        Ut = np.zeros((max(mu, 1), n1))
+        if cl["U"] is not None:
+            Ut[:cl["U"].shape[0], :n] = cl["U"]
+            Ut[:cl["U"].shape[0], n] = cl["u0"]
+        info[3 * m:3 * m + 3] = (norm, top, float(np.linalg.norm(Ut, 2)))
+        r0 = 3 * m * n1
+        A[r0:r0 + n1] = Mt.T
+        A[r0 + n1:r0 + 2 * n1, :p] = Ct.T
+        A[r0 + 2 * n1:r0 + 3 * n1, :Ut.shape[0]] = Ut.T
+        for lv in range(top + 1):
+            hl = h0 * 2.0 ** lv
+            h[m * LEVELS + lv] = hl
+            g = G[(m * LEVELS + lv) * n1:(m * LEVELS + lv + 1) * n1]
+            for j in range(1, n_ev + 1):
+                phi = expm(Mt * (hl * (j / n_ev))) if j < n_ev else expm(Mt * hl)
+                g[:, (j - 1) * n:j * n] = phi[:n].T
+            g[:, n_ev * n:n_ev * n + n1] = _van_loan(Mt, Ct.T @ Ct, hl)
+            g[:, n_ev * n + n1:] = _van_loan(Mt, Ut.T @ Ut, hl)
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(G))):
+        raise ConfigError("method", "'expm': a mode's propagator is not finite (its matrix overflows)")
+    out = (np.ascontiguousarray(A), h, np.concatenate([[float(p), float(mu), float(LEVELS)], info]),
+           np.ascontiguousarray(G))
+    if len(_MATS) > 64:
+        _MATS.clear()
+    _MATS[key] = (system, spec, out, model)
+    return out

@@ -1,0 +1,648 @@
+"""The compiled hybrid loop of method ``"expm"``: linear modes stepped by their exact propagators.
+
+Every mode of a linear family is ``X' = M X + c`` (``params["model"]["closed_loop"]``, d = 0); on the
+augmented state ``x̃ = [X, 1]`` it is ``x̃' = M̃ x̃`` and a step of size ``h`` is ``x̃ ← Φ(h) x̃`` with
+``Φ(h) = e^{M̃ h}``, exact up to rounding (docs/engines.md, "Linear modes, exactly").  The supervisor's rules,
+the guards' interior sign checks, the excursion detector, the root location, the peaks and the statuses
+are those of :func:`.loop.simulate_core`; only the solver differs:
+
+* a mode steps with a fixed ``h_m = min(max_step, 2 / ||M̃||_1)`` (cut at the segment's end); the interior
+  points of a step are ``Φ(j h_m / n_ev) x̃`` and the quadratures ``∫|y|²``, ``∫|u|²`` the quadratic
+  forms ``x̃ᵀ W x̃`` with ``W = ∫_0^h Φᵀ Q Φ`` (Van Loan), all computed once per mode in Python;
+* where a value between the points can matter (a guard, an excursion, a peak, the settling level, a
+  sample: :func:`.events._lazy_quiet` on the exact points), the step's dense output is the Taylor
+  polynomial of ``e^{M̃ θ h} x̃`` of degree :data:`NT` (``h ||M̃||_1 ≤ 2``: a remainder below 1e-16 of
+  ``|x̃|``), in the polynomial form of :func:`.kernel.dense_eval`, so that the root and extremum searches
+  of :mod:`.roots` run on it unchanged.
+
+The arguments are :func:`.loop.simulate_core`'s (one batch kernel calls either at its address); the
+tableau slots carry this method's arrays (:func:`supervisory.engine.expm.matrices`): per mode ``m``,
+``A[3 m (n+1):3 (m+1) (n+1)]`` holds ``M̃ᵀ``, ``C̃ᵀ``, ``Ũᵀ`` (the Taylor dense output's), ``Dn[m (n+1):(m+1) (n+1)]``
+the step matrix ``G = [Φ(h_m/n_ev)[:n]; ...; Φ(h_m)[:n]; W_y; W_u]ᵀ`` (one product ``Gᵀ x̃`` gives a step's
+points and quadratures), ``C[m] = h_m``, and ``B = [rows of C̃, rows of Ũ, ||M̃_0||_1, ...]``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .events import _copy, _interrupted, _lazy_quiet, _outputs, _supervise, _track
+from .kernel import dense_eval
+from .layout import (
+    FS_DWELL_END, FS_HI, FS_H_PREV, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
+    FS_T_RUN, F_TFAIL, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS, IS_STEPS, IS_TAIL,
+    I_FAILMODE, I_MSG, I_NSW, I_Q0, I_RESUME, I_STATUS, OF_BLOW, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_KEEP_LOG,
+    OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_SUP_KIND, ST_BLOW_UP, ST_COMPLETED, ST_INTERRUPTED, ST_LOG_FULL,
+    ST_NON_FINITE, ST_STEP_SIZE,
+)
+from .primitives import (
+    EPS, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, KIND_POLY, _jit, _jit_inline, first_crossing, hysteresis_guards,
+    interval_of, peak_candidates, peak_window, ptr, raise_pending, rt_int, sys_call,
+)
+from .roots import _brent, _extremum, _s_at
+
+NT = 30
+"""The most terms of the Taylor dense output (``θ^1 .. θ^NT``; :func:`_taylor` stops where the remainder is
+negligible: with ``h ||M̃||_1 ≤ 2`` by 26 terms at the latest, fewer where the state is slow)."""
+
+TAIL_TOL = 2.0 ** -55
+"""The Taylor dense output's truncation: remainder ≤ ``TAIL_TOL`` times its largest term (an eighth of an ulp)."""
+
+H_NORM = 2.0
+"""A mode's step: ``h_m ||M̃_m||_1 ≤ H_NORM`` (about the step DOP853 takes at rtol 1e-9 on such modes)."""
+
+KIND_TAYLOR = KIND_POLY
+"""The dense output's form: :func:`.kernel.dense_eval`'s polynomial ``y_old + h Σ_k F[k] θ^(k+1)``."""
+
+POLL_STEPS = 256
+"""Steps between two looks for Ctrl-C (:func:`.events._interrupted`; a step costs well under a microsecond)."""
+
+def work_size(n: int, n_ev: int, n_out: int) -> int:
+    """Length of :func:`expm_core`'s ``work`` array (its layout is in expm_core)."""
+    N = n + 3
+    n1 = n + 1
+    return (NT * N + 6 * N + n1 + 2 * n1 + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1) + NT * (n_out + n1)
+            + n_ev * n + 2 * n1)
+
+
+@_jit_inline
+def _matvec_t(AT, r0, n1, cols, v, out):
+    """``out[:cols] = AT[r0:r0 + n1, :cols]ᵀ @ v`` (a transposed block: the updates run over ``out``'s index
+    innermost, independent and vectorisable, not as one dependent sum per row)."""
+    for i in range(cols):
+        out[i] = 0.0
+    for j in range(n1):
+        vj = v[j]
+        for i in range(cols):
+            out[i] += AT[r0 + j, i] * vj
+
+
+@_jit
+def _taylor(A, rM, n1, n, h, r, xa, F, ak, an):
+    """The Taylor dense output of the state, ``x̃(ta + θ h) = e^{M̃ θ h} x̃``, into ``F`` (the form of
+    :func:`.kernel.dense_eval`); returns its number of terms ``K``.
+
+    ``F[k, i] = a_{k+1}[i] / h = (M̃ a_k)[i] / (k + 1)`` with ``a_0 = x̃``, ``a_{k+1} = h M̃ a_k / (k + 1)`` (rows
+    ``0..n-1``), up to the first ``K ≥ 2`` whose remainder is below :data:`TAIL_TOL` of the largest term: with
+    ``r = h ||M̃||_1``, ``|Σ_{k>K} a_k|_1 ≤ |a_K|_1 r / (K + 1 - r)`` (at most ``F``'s rows).  ``A``'s block at
+    ``rM`` holds ``M̃ᵀ``.
+    """
+    nT = F.shape[0]
+    big = 0.0
+    for i in range(n1):
+        ak[i] = xa[i]
+    for i in range(n):
+        big += abs(xa[i])
+    K = nT
+    for k in range(nT):
+        _matvec_t(A, rM, n1, n1, ak, an)
+        c = 1.0 / (k + 1)
+        e = 0.0
+        for i in range(n):
+            F[k, i] = an[i] * c  # a_{k+1} / h
+        for i in range(n1):
+            ak[i] = an[i] * c * h
+            e += abs(ak[i])
+        if e > big:
+            big = e
+        if k >= 1 and k + 2 > r and e * r <= TAIL_TOL * big * (k + 2 - r):
+            K = k + 1
+            break
+    return K
+
+
+@_jit
+def _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, F, K, tail_on, ak, wy, wu):
+    """The quadratures' rows of the Taylor dense output (``F[:K, n:n+3]``) from its state rows.
+
+    ``|y|² = |Σ_k θ^k C̃ a_k|²`` integrated term by term: ``F[k, n] = Σ_{i+j=k} (C̃ a_i)·(C̃ a_j) / (k + 1)``
+    (``a_0 = x̃``, ``a_k = h F[k-1]``), the same with ``Ũ`` for ``|u|²``, and the tail row (``J_a``) when its
+    window is open.  The products are summed pair by pair into their rows (independent updates, no long
+    dependent sum).  ``A``'s blocks at ``rC``, ``rU`` hold ``C̃ᵀ``, ``Ũᵀ``.
+    """
+    for k in range(K):
+        for i in range(n):
+            ak[i] = xa[i] if k == 0 else h * F[k - 1, i]
+        ak[n] = xa[n] if k == 0 else 0.0
+        _matvec_t(A, rC, n1, p, ak, wy[k * p:])
+        _matvec_t(A, rU, n1, mu, ak, wu[k * mu:])
+        F[k, n] = 0.0
+        F[k, n + 1] = 0.0
+    for i in range(K):
+        for j in range(i, K - i):
+            cy = 0.0
+            for q in range(p):
+                cy += wy[i * p + q] * wy[j * p + q]
+            cu = 0.0
+            for q in range(mu):
+                cu += wu[i * mu + q] * wu[j * mu + q]
+            w = 1.0 if j == i else 2.0
+            F[i + j, n] += w * cy
+            F[i + j, n + 1] += w * cu
+    for k in range(K):
+        F[k, n] /= k + 1
+        F[k, n + 1] /= k + 1
+        F[k, n + 2] = F[k, n] if tail_on else 0.0
+
+
+@_jit_inline
+def _track_searches(sysfn, m, hc, ta, y, buf, tl, sv, Xbf, cnt, peak_y, peak_u):
+    """Whether :func:`.events._track` (no settling level) searches the dense output on this step: a window of
+    ``logic.peak_window`` for ``|y|``, or a new peak of ``|u|`` at the points or at the step's start."""
+    pk = peak_y
+    for j in range(cnt):
+        if sv[j] > pk:
+            pk = sv[j]
+    wa, wb = peak_window(tl, sv, cnt, pk)
+    if wa < wb:
+        return True
+    if hc and cnt > 1:
+        v = sys_call(sysfn, 6, m, float(cnt), ptr(Xbf), ptr(tl))
+        u0 = sys_call(sysfn, 2, m, tl[0], ptr(y), ptr(buf))
+        return max(v, u0) >= peak_u
+    return False
+
+
+@_jit
+def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, entry, mode_index, has_ctrl,
+              dwell, bps, te, work, fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last, ys, ss,
+              smp_t, smp_noise, smp_quant, rec_sm, rec_st, rec_q):
+    """One run with the exact propagators, written into the caller's arrays (nothing is allocated here).
+
+    The arguments, outputs, statuses and the resume after a full log are those of
+    :func:`.loop.simulate_core` (a continuous supervisor: the sampling arrays are not read); ``A``, ``C``,
+    ``B`` are this method's arrays (module docstring), ``E0``, ``E1``, ``Dn`` are not read.
+    """
+    sysfn = sysj
+    t0 = opt_f[OF_T0]
+    t1 = opt_f[OF_T1]
+    settle = opt_f[OF_SETTLE]
+    tail_start = opt_f[OF_TAIL]
+    blow = opt_f[OF_BLOW]
+    max_switches = opt_i[OI_MAX_SWITCHES]
+    max_steps = opt_i[OI_MAX_STEPS]
+    n_ev = opt_i[OI_NEV]
+    sup_kind = opt_i[OI_SUP_KIND]
+    keep_log = opt_i[OI_KEEP_LOG] != 0
+    n = x0.shape[0]
+    N = n + 3
+    n1 = n + 1
+    p = int(B[0])
+    mu = int(B[1])
+    nP = n_ev * n
+    nG = nP + 2 * n1
+    # work arrays: views of the caller's block
+    o = 0
+    Fd = work[o:o + NT * N].reshape((NT, N))
+    o += NT * N
+    y = work[o:o + N]
+    o += N
+    y_new = work[o:o + N]
+    o += N
+    work2 = work[o:o + N]
+    o += N
+    buf = work[o:o + N]
+    o += N
+    z = work[o:o + N]
+    o += N
+    z_run = work[o:o + N]
+    o += N
+    xa = work[o:o + n1]
+    o += n1
+    ak = work[o:o + n1]
+    o += n1
+    an = work[o:o + n1]
+    o += n1
+    tl = work[o:o + n_ev + 1]
+    o += n_ev + 1
+    sv = work[o:o + n_ev + 1]
+    o += n_ev + 1
+    Xbf = work[o:o + (n_ev + 1) * N]
+    Xb = Xbf.reshape((n_ev + 1, N))
+    o += (n_ev + 1) * N
+    frac = work[o:o + n_ev]
+    o += n_ev
+    svH = work[o:o + n_ev + 1]  # scratch of _track (|u| at the points)
+    o += n_ev + 1
+    wy = work[o:o + NT * max(p, 1)]
+    o += NT * max(p, 1)
+    wu = work[o:o + NT * max(mu, 1)]
+    o += NT * max(mu, 1)
+    gx = work[o:o + nG]
+    sv1 = sv[1:]
+    Xbf1 = Xbf[N:]
+    cap = log_t.shape[0]
+    nte = te.shape[0]
+    nbp = bps.shape[0]
+    settle_on = not math.isnan(settle)
+
+    if io[I_RESUME] != 0:
+        io[I_RESUME] = 0
+        for j in range(n_ev):
+            frac[j] = (j + 1) / n_ev
+        t = fo[FS_T]
+        s_cur = fo[FS_S]
+        lo = fo[FS_LO]
+        hi = fo[FS_HI]
+        dwell_end = fo[FS_DWELL_END]
+        last_sw = fo[FS_LAST_SW]
+        min_gap = fo[FS_MIN_GAP]
+        peak_y = fo[FS_PEAK_Y]
+        peak_u = fo[FS_PEAK_U]
+        settle_t = fo[FS_SETTLE_T]
+        t_run = fo[FS_T_RUN]
+        q = io[IS_Q]
+        tail_on = io[IS_TAIL] != 0
+        lo_t = io[IS_LO_T]
+        hi_t = io[IS_HI_T]
+        nsw = io[IS_NSW]
+        n_steps = io[IS_STEPS]
+        ie = io[IS_IE]
+        ib = io[IS_IB]
+        dir0 = io[IS_DIR0]
+        status = ST_COMPLETED
+    else:
+        for i in range(work.shape[0]):
+            work[i] = 0.0
+        for i in range(fo.shape[0]):
+            fo[i] = 0.0
+        for i in range(io.shape[0]):
+            io[i] = 0
+        for i in range(n):
+            x_last[i] = 0.0
+        _copy(z, x0, n)
+        for j in range(n_ev):
+            frac[j] = (j + 1) / n_ev
+        t = t0
+        s_cur = sys_call(sysfn, 1, 0, t0, ptr(z), ptr(buf))
+        q = 0 if sup_kind == KIND_FIXED else interval_of(levels, s_cur)
+        io[I_Q0] = q
+        tail_on = t >= tail_start
+        lo = -math.inf
+        lo_t = -1
+        hi = math.inf
+        hi_t = -1
+        dwell_end = math.inf
+        nsw = 0
+        last_sw = math.nan
+        min_gap = math.inf
+        n_steps = 0
+        ie = 0
+        ib = 0
+        dir0 = 0
+        peak_y = s_cur
+        peak_u = sys_call(sysfn, 2, mode_index[q], t0, ptr(z), ptr(buf)) if has_ctrl[mode_index[q]] else 0.0
+        settle_t = math.nan
+        if settle_on and s_cur < settle:
+            settle_t = t0
+        status = ST_COMPLETED
+        t_run = t
+        _copy(z_run, z, N)
+        if sup_kind == KIND_HYSTERESIS:
+            lo, lo_t, hi, hi_t = hysteresis_guards(levels, entry, q)
+        elif sup_kind == KIND_DWELL:
+            (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
+                rt_int(0), rt_int(-1), t0, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, rt_int(nsw),
+                last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
+
+    next_poll = n_steps + POLL_STEPS
+    raised = False
+    while t < t1 and status == ST_COMPLETED:
+        if keep_log and nsw + 4 > cap:
+            # the log is full: the state between two segments is saved, the caller grows the log and resumes
+            fo[FS_T] = t
+            fo[FS_S] = s_cur
+            fo[FS_LO] = lo
+            fo[FS_HI] = hi
+            fo[FS_DWELL_END] = dwell_end
+            fo[FS_LAST_SW] = last_sw
+            fo[FS_MIN_GAP] = min_gap
+            fo[FS_PEAK_Y] = peak_y
+            fo[FS_PEAK_U] = peak_u
+            fo[FS_SETTLE_T] = settle_t
+            fo[FS_T_RUN] = t_run
+            fo[FS_H_PREV] = 0.0
+            io[IS_Q] = q
+            io[IS_TAIL] = 1 if tail_on else 0
+            io[IS_LO_T] = lo_t
+            io[IS_HI_T] = hi_t
+            io[IS_NSW] = nsw
+            io[IS_STEPS] = n_steps
+            io[IS_RHS] = 0
+            io[IS_IE] = ie
+            io[IS_IB] = ib
+            io[IS_DIR0] = dir0
+            io[I_NSW] = nsw
+            io[I_STATUS] = ST_LOG_FULL
+            return
+        if not tail_on and t >= tail_start:
+            tail_on = True
+        m = mode_index[q]
+        hc = has_ctrl[m]
+        while ie < nte and te[ie] <= t:
+            samp_t[ie] = te[ie]
+            _copy(samp_x[ie], z, n)
+            samp_q[ie] = q
+            ie += 1
+        nb_ = t1
+        if not tail_on and tail_start > t:
+            nb_ = min(nb_, tail_start)
+        if dwell_end > t:
+            nb_ = min(nb_, dwell_end)
+        while ib < nbp and bps[ib] <= t:
+            ib += 1
+        if ib < nbp and bps[ib] <= nb_:
+            nb_ = bps[ib]
+        # this mode's blocks: M̃ᵀ, C̃ᵀ, Ũᵀ in A, its step matrix G in Dn
+        rM = m * 3 * n1
+        rC = rM + n1
+        rU = rC + n1
+        nL = int(B[2])  # step levels stored per mode
+        nrm = B[3 + 3 * m]  # ||M̃_m||_1
+        top = int(B[4 + 3 * m])  # the mode's highest level (points at least every 1 / ρ(M̃_m))
+        unrm = B[5 + 3 * m]  # ||Ũ_m||_2 (|u| ≤ unrm |x̃|)
+        lvl = 0  # the level of the next step (a segment starts at the base step)
+        ts = t
+        _copy(y, z, N)
+        s_prev = s_cur
+        switched = False
+        while True:
+            lv = lvl
+            while lv > 0 and not ts + C[m * nL + lv] < nb_:
+                lv -= 1
+            h_l = C[m * nL + lv]
+            regular = ts + h_l < nb_
+            tb = ts + h_l if regular else nb_
+            h = tb - ts
+            if not h > 0.0:  # the step is below the resolution of t
+                status = ST_STEP_SIZE
+                fo[F_TFAIL] = ts
+                io[I_FAILMODE] = m
+                io[I_MSG] = 0
+                break
+            n_steps += 1
+            if n_steps > max_steps:
+                status = ST_STEP_SIZE
+                fo[F_TFAIL] = tb
+                io[I_FAILMODE] = m
+                io[I_MSG] = 1
+                break
+            if n_steps >= next_poll:  # Ctrl-C? (events._interrupted) the run ends at its last step, this one unused
+                next_poll = n_steps + POLL_STEPS
+                stop = _interrupted(opt_i)
+                if stop != 0:
+                    raised = stop == 2
+                    status = ST_INTERRUPTED
+                    n_steps -= 1
+                    break
+            ta = ts
+            tl[0] = ta
+            for j in range(n_ev - 1):
+                tl[j + 1] = ta + h * frac[j]
+            tl[n_ev] = tb
+            for i in range(n):
+                xa[i] = y[i]
+            xa[n] = 1.0
+            dense = False  # the Taylor rows of the state are in Fd (nK of them)
+            nK = 0
+            if regular:
+                # the exact points Φ(j h / n_ev) x̃ (the last one Φ(h) x̃) and W_y x̃, W_u x̃: one product
+                _matvec_t(Dn, (m * nL + lv) * n1, n1, nG, xa, gx)
+                for j in range(n_ev):
+                    for i in range(n):
+                        Xb[j + 1, i] = gx[j * n + i]
+                _copy(y_new, Xb[n_ev], n)
+                dq = 0.0
+                du = 0.0
+                for i in range(n1):
+                    dq += xa[i] * gx[nP + i]
+                    du += xa[i] * gx[nP + n1 + i]
+                y_new[n] = y[n] + dq
+                y_new[n + 1] = y[n + 1] + du
+                y_new[n + 2] = y[n + 2] + (dq if tail_on else 0.0)
+            else:
+                # the segment's last, shorter step: its points and its end on the Taylor dense output
+                nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
+                _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, Fd, nK, tail_on, ak, wy, wu)
+                dense = True
+                for j in range(1, n_ev):
+                    dense_eval(KIND_TAYLOR, ta, h, y, Fd, nK, tl[j], Xb[j], n)
+                dense_eval(KIND_TAYLOR, ta, h, y, Fd, nK, tb, y_new, N)
+                _copy(Xb[n_ev], y_new, n)
+            jb = -1
+            for j in range(n_ev):
+                for i in range(n):
+                    if abs(Xb[j + 1, i]) > blow:
+                        jb = j
+                        break
+                if jb >= 0:
+                    break
+            if jb >= 0 and lv > 0:  # located on the base step's finer points
+                lvl = 0
+                n_steps -= 1
+                continue
+            if jb >= 0:
+                status = ST_BLOW_UP
+                fo[F_TFAIL] = tl[jb + 1]
+                io[I_FAILMODE] = m
+                break
+            # |y| at the n_ev points in one sysfn call (op 5)
+            sys_call(sysfn, 5, m, float(n_ev), ptr(Xbf1), ptr(sv1))
+            sv[0] = s_prev
+            fin = True
+            for j in range(n_ev + 1):
+                if not math.isfinite(sv[j]):
+                    fin = False
+            if not fin and lv > 0:
+                lvl = 0
+                n_steps -= 1
+                continue
+            if not fin:
+                status = ST_NON_FINITE
+                fo[F_TFAIL] = tb
+                io[I_FAILMODE] = m
+                io[I_MSG] = 2
+                break
+            finished = not regular
+            # nothing between the points can matter (the values are exact: no margin but rounding's)
+            quiet = (dir0 == 0 and not settle_on and not (ie < nte and te[ie] <= tb)
+                     and _lazy_quiet(sv, Xb, n_ev, n, lo, hi, peak_y, blow, 0.0))
+            if quiet and hc:
+                # |u| below its peak at the points: by the bound |u| ≤ ||Ũ||_2 |x̃|_2, else evaluated
+                xm = 0.0
+                for j in range(n_ev + 1):
+                    acc = 1.0
+                    for i in range(n):
+                        xv = y[i] if j == 0 else Xb[j, i]
+                        acc += xv * xv
+                    if acc > xm:
+                        xm = acc
+                if not unrm * math.sqrt(xm) * (1.0 + 1e-12) < peak_u:
+                    vu = sys_call(sysfn, 6, m, float(n_ev + 1), ptr(Xbf), ptr(tl))
+                    quiet = (vu + 64.0 * EPS * abs(vu) < peak_u
+                             and sys_call(sysfn, 2, m, ta, ptr(y), ptr(buf)) < peak_u)
+            if not quiet and lv > 0:  # a step whose dense output is needed is the base step (h ||M̃||_1 ≤ 2)
+                lvl = 0
+                n_steps -= 1
+                continue
+            if quiet and lvl < top:
+                lvl = lv + 1
+            if not quiet:
+                # the Taylor dense output is built where a search or a sample first needs it (dense: built)
+                i, which = first_crossing(sv, lo, hi)
+                if i > 0 and not dense:
+                    nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
+                    dense = True
+                a = tl[i - 1] if i > 0 else ta
+                b = tl[i] if i > 0 else tb
+                if dir0 != 0:
+                    # the first step after a switch (as in simulate_core): a turn inside the first sub-interval
+                    sg = dir0
+                    if ((sv[1] > sv[0]) if sg < 0 else (sv[1] < sv[0])) and math.isfinite(lo if sg < 0 else hi):
+                        if not dense:
+                            nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
+                            dense = True
+                        tm, sm = _extremum(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl[0], tl[1], float(sg),
+                                           4.0 * EPS * max(1.0, abs(tl[1])), rt_int(200), rt_int(1))
+                        if (sm < lo) if sg < 0 else (sm > hi):
+                            i = 1
+                            which = sg
+                            a = tl[0]
+                            b = tm
+                    dir0 = 0
+                cmax = i if i > 0 else n_ev
+                for c in range(1, cmax):
+                    hit = 0
+                    cand_hi, cand_lo = peak_candidates(tl[c - 1], tl[c], tl[c + 1], sv[c - 1], sv[c], sv[c + 1], lo, hi)
+                    for sg in (1, -1):
+                        if cand_hi if sg > 0 else cand_lo:
+                            if not dense:
+                                nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
+                                dense = True
+                            tm, sm = _extremum(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl[c - 1], tl[c + 1],
+                                               float(sg), 4.0 * EPS * max(1.0, abs(tl[c + 1])), rt_int(200), rt_int(1))
+                            if (sm > hi) if sg > 0 else (sm < lo):
+                                if hit == 0 or tm < b:
+                                    hit = sg
+                                    a = tl[c - 1]
+                                    b = tm
+                    if hit != 0:
+                        i = c + 1
+                        which = hit
+                        break
+                if i > 0:
+                    level = lo if which < 0 else hi
+                    target = lo_t if which < 0 else hi_t
+                    fa = (sv[i - 1] if (i >= 2 and a == tl[i - 1]) else _s_at(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK,
+                                                                               a, buf, n)) - level
+                    fb = (sv[i] if b == tl[i] else _s_at(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, b, buf, n)) - level
+                    if fa == 0.0:
+                        r = a
+                        fr = fa
+                    elif (fa < 0.0) == (fb < 0.0):
+                        r = a  # the guard had already fired at a (1-ulp disagreement of two evaluations)
+                        fr = fa
+                    else:
+                        r, fr, ok = _brent(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, level, a, b, fa, fb,
+                                           4.0 * EPS * max(1.0, abs(b)), 4.0 * EPS, rt_int(200))
+                        if not ok:
+                            status = ST_NON_FINITE
+                            fo[F_TFAIL] = b
+                            io[I_FAILMODE] = m
+                            io[I_MSG] = 3
+                            break
+                    # the ulp nudge until the guard has fired (as in simulate_core)
+                    fired = (fr < 0.0) if which < 0 else (fr > 0.0)
+                    sr = math.nan
+                    t_sr = math.nan
+                    k_n = 0
+                    while not (fired or r >= b):
+                        r = min(np.nextafter(r, math.inf), b)
+                        k_n += 1
+                        if k_n == 64:
+                            break
+                        sr = _s_at(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, r, buf, n)
+                        t_sr = r
+                        fired = (sr < lo) if which < 0 else (sr > hi)
+                    # the full state at the switch: the quadratures' rows first (a partial step has them)
+                    if regular:
+                        _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, Fd, nK, tail_on, ak, wy, wu)
+                    dense_eval(KIND_TAYLOR, ta, h, y, Fd, nK, r, work2, N)
+                    if t_sr != r:
+                        sr = sys_call(sysfn, 1, m, r, ptr(work2), ptr(buf))
+                    while ie < nte and te[ie] < r:
+                        samp_t[ie] = te[ie]
+                        dense_eval(KIND_TAYLOR, ta, h, y, Fd, nK, te[ie], buf, n)
+                        _copy(samp_x[ie], buf, n)
+                        samp_q[ie] = q
+                        ie += 1
+                    pk = 0
+                    while pk < i and tl[pk] < r:
+                        pk += 1
+                    tl[pk] = r
+                    sv[pk] = sr
+                    _copy(Xb[pk], work2, N)
+                    peak_y, peak_u, settle_t = _track(sysfn, m, hc, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv, Xbf,
+                                                      pk + 1, peak_y, peak_u, settle_on, settle, settle_t, svH)
+                    t = r
+                    _copy(z, work2, N)
+                    s_cur = sr
+                    t_run = r
+                    _copy(z_run, work2, N)
+                    (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
+                        rt_int(1), rt_int(target), r, sr, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw,
+                        last_sw, min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
+                    dir0 = which
+                    switched = True
+                    break
+                if not dense and (settle_on or (ie < nte and te[ie] <= tb)
+                                  or _track_searches(sysfn, m, hc, ta, y, buf, tl, sv, Xbf, n_ev + 1, peak_y, peak_u)):
+                    nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
+                    dense = True
+                while ie < nte and (te[ie] < tb or ((not finished) and te[ie] == tb)):
+                    samp_t[ie] = te[ie]
+                    dense_eval(KIND_TAYLOR, ta, h, y, Fd, nK, te[ie], buf, n)
+                    _copy(samp_x[ie], buf, n)
+                    samp_q[ie] = q
+                    ie += 1
+                if dense:
+                    peak_y, peak_u, settle_t = _track(sysfn, m, hc, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv, Xbf,
+                                                      n_ev + 1, peak_y, peak_u, settle_on, settle, settle_t, svH)
+                else:  # what _track does where it searches nothing: the peak of |y| at the points
+                    for j in range(n_ev + 1):
+                        if sv[j] > peak_y:
+                            peak_y = sv[j]
+            t_run = tb
+            _copy(z_run, y_new, N)
+            s_prev = sv[n_ev]
+            _copy(y, y_new, N)
+            ts = tb
+            if finished:
+                break
+        if status != ST_COMPLETED:
+            break
+        if switched:
+            continue
+        t = nb_
+        _copy(z, y, N)
+        s_cur = s_prev
+        if tail_start <= t and not tail_on:
+            tail_on = True
+        if dwell_end <= t:
+            (q, lo, lo_t, hi, hi_t, dwell_end, nsw, last_sw, min_gap, status) = _supervise(
+                rt_int(2), rt_int(-1), t, s_cur, q, sup_kind, levels, entry, dwell, sysfn, max_switches, nsw, last_sw,
+                min_gap, keep_log, log_t, log_f, log_to, log_s, fo, io, buf)
+    if status != ST_COMPLETED:
+        t = t_run
+        _copy(z, z_run, N)
+    while ie < nte and te[ie] <= t:
+        samp_t[ie] = te[ie]
+        _copy(samp_x[ie], z, n)
+        samp_q[ie] = q
+        ie += 1
+    _outputs(fo, io, z, n, t, peak_y, peak_u, settle_t, min_gap, status, n_steps, rt_int(0), nsw, ie, q, keep_log)
+    for j in range(min(ie, ys.shape[0])):
+        ss[j] = sys_call(sysfn, 4, 0, 0.0, ptr(samp_x[j]), ptr(ys[j]))
+    raise_pending(raised)
