@@ -443,7 +443,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     counter = np.zeros(1, np.int64)
     opt_i = a["opt_i"].copy()  # this batch's own: Ctrl-C sets its OI_ABORT for the worker threads
     on_main = threading.current_thread() is threading.main_thread()
-    nwork = work_size(a, n)
+    nwork = a["work_size"]
     nthreads = max(1, min(workers, R))
     opt_i[OI_POLL] = 1 if (nthreads == 1 and on_main) else 0  # (with several threads, the main one only waits)
     errors: list[BaseException] = []

@@ -1,0 +1,205 @@
+"""Method "expm": a linear family stepped by the exact propagators of its modes (docs/engines.md, "Linear modes, exactly").
+
+The references are outside the code under test: switch times from ``scipy.linalg.expm`` and ``brentq``
+(the oracle of tests/test_models_linear.py), the integrals from ``scipy.integrate.quad`` of the closed form,
+and DOP853 at tight tolerances.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+from scipy.linalg import expm
+from test_models_linear import _hysteresis_oracle
+
+import supervisory as sv
+from supervisory.engine import expm as expm_mod
+from supervisory.models import linear_family
+from supervisory.models.linear import DynamicController, OutputFeedback, StateFeedback
+
+A = np.array([[0.0, 1.0], [-1.0, -0.2]])
+B = np.array([[0.0], [1.0]])
+C = np.array([[1.0, 0.0]])
+GAINS = {"fast": np.array([[4.0, 3.0]]), "medium": np.array([[1.5, 1.2]]), "slow": np.array([[0.3, 0.4]])}
+LEVELS = (0.5, 2.0)
+THETA = ("fast", "medium", "slow")
+X0 = np.array([4.0, 0.0])
+T = 12.0
+EXPM = dict(engine="numba", method="expm")
+
+
+@pytest.fixture(scope="module")
+def family():
+    return linear_family((A, B, C), {k: StateFeedback(K) for k, K in GAINS.items()}, output=np.eye(2))
+
+
+def _sup(dwell=None):
+    part = sv.Partition(LEVELS, THETA, entry=0.8)
+    return sv.HysteresisSupervisor(part) if dwell is None else sv.DwellTimeSupervisor(part, dwell)
+
+
+def _segments(res, mats, x0):
+    """``(t_a, t_b, M, x_a)`` of every interval between switches, from the closed form."""
+    ts = [res.t[0], *res.switches.t, res.metrics["t_final"]]
+    names = [res.switches.from_mode[0] if len(res.switches) else THETA[0], *res.switches.to_mode]
+    out, x = [], np.array(x0, float)
+    for a, b, nm in zip(ts[:-1], ts[1:], names):
+        out.append((a, b, mats[nm], x))
+        x = expm(mats[nm] * (b - a)) @ x
+    return out
+
+
+def test_switch_times_state_and_integrals_are_the_closed_form(family):
+    mats = {k: A - B @ K for k, K in GAINS.items()}
+    oracle = _hysteresis_oracle(mats, LEVELS, THETA, 0.8, X0, T)
+    r = sv.simulate(family, _sup(), X0, (0.0, T), n_samples=241, **EXPM)
+    assert r.ok and len(oracle) >= 2 and r.info["method"] == "expm"
+    np.testing.assert_allclose(r.switches.t, oracle, rtol=0, atol=1e-11)
+    assert sv.check_switch_log(r, _sup()).ok
+    # the samples and the integrals of |y|^2 and |u|^2 on the closed form, segment by segment
+    segs = _segments(r, mats, X0)
+    for t, x in zip(r.t, r.x):
+        a, b, M, xa = next(sg for sg in segs if sg[0] <= t <= sg[1])
+        np.testing.assert_allclose(x, expm(M * (t - a)) @ xa, rtol=1e-11, atol=1e-12)
+    J_y = sum(quad(lambda s, M=M, xa=xa, a=a: float(np.sum((expm(M * (s - a)) @ xa) ** 2)), a, b,
+                   epsabs=1e-14, epsrel=1e-13)[0] for a, b, M, xa in segs)
+    gain = {nm: GAINS[nm] for nm in GAINS}
+    inv = {id(mats[k]): k for k in mats}
+    J_u = sum(quad(lambda s, M=M, xa=xa, a=a: float(np.sum((gain[inv[id(M)]] @ expm(M * (s - a)) @ xa) ** 2)),
+                   a, b, epsabs=1e-14, epsrel=1e-13)[0] for a, b, M, xa in segs)
+    assert r.metrics["J_e"] == pytest.approx(J_y / T, rel=1e-11)
+    assert r.metrics["J_u"] == pytest.approx(J_u / T, rel=1e-11)
+
+
+def test_agrees_with_dop853_on_every_output(family):
+    for sup in (_sup(), _sup(dwell=0.7)):
+        re_ = sv.simulate(family, sup, X0, (0.0, T), n_samples=101, settle_level=0.05, **EXPM)
+        rd = sv.simulate(family, sup, X0, (0.0, T), n_samples=101, settle_level=0.05, engine="numba",
+                         rtol=1e-12, atol=1e-15)
+        assert re_.ok and rd.ok and len(re_.switches) == len(rd.switches) >= 2
+        np.testing.assert_allclose(re_.switches.t, rd.switches.t, rtol=0, atol=1e-9)
+        assert list(re_.switches.to_mode) == list(rd.switches.to_mode)
+        np.testing.assert_allclose(re_.x, rd.x, rtol=0, atol=1e-9)
+        for k in ("J_e", "J_u", "J_a", "peak_y", "peak_u", "min_gap", "settle_time"):
+            if k in rd.metrics:
+                assert re_.metrics[k] == pytest.approx(rd.metrics[k], rel=1e-8, abs=1e-12), k
+
+
+def test_affine_modes_dynamic_controller_and_reference():
+    # a PI controller on the error to a reference (c != 0 in the closed loop) and a static gain
+    PI = DynamicController((np.zeros((1, 1)), np.ones((1, 1)), np.array([[0.8]]), np.array([[2.0]])), reference=[1.0])
+    fam = linear_family((A, B, C), {"pi": PI, "of": OutputFeedback([[1.5]])}, output_offset=[1.0])
+    sup = sv.HysteresisSupervisor(sv.Partition((0.3,), ("pi", "of"), entry=0.8))
+    x0 = np.array([-2.0, 0.0, 0.0])
+    re_ = sv.simulate(fam, sup, x0, (0.0, 30.0), n_samples=61, **EXPM)
+    rd = sv.simulate(fam, sup, x0, (0.0, 30.0), n_samples=61, engine="numba", rtol=1e-12, atol=1e-15)
+    assert re_.ok and len(re_.switches) == len(rd.switches) >= 1
+    np.testing.assert_allclose(re_.switches.t, rd.switches.t, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(re_.x, rd.x, rtol=0, atol=1e-9)
+    for k in ("J_e", "J_u", "peak_u"):
+        assert re_.metrics[k] == pytest.approx(rd.metrics[k], rel=1e-8), k
+
+
+def test_batch_is_the_single_runs_bit_for_bit(family):
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-4.0, 4.0, (12, 2))
+    b = sv.simulate_batch(family, _sup(), X, (0.0, T), method="expm", workers=2)
+    for i in range(X.shape[0]):
+        r = sv.simulate(family, _sup(), X[i], (0.0, T), keep_log=False, **EXPM)
+        for k in b.metrics:
+            assert b.metrics[k][i] == r.metrics[k], k
+
+
+def test_a_full_log_resumes_where_it_stopped(family):
+    from supervisory.engine.numba import driver
+    from supervisory.engine.problem import prepare
+
+    P = prepare(family, _sup(), X0, (0.0, 60.0), {"n_samples": 3}, engine="numba", method="expm")
+    a, fn = driver.prepare_arrays(P), driver.compile_system(P)
+    te = np.array(P.options.t_eval, float)
+    outs = [driver.run_core(P, a, fn, np.array(X0), te, np.empty((3, 2)), np.empty(3), log_cap=cap)
+            for cap in (4, 4096)]
+    nsw = int(outs[1][1][4])
+    assert nsw >= 2 and int(outs[0][1][4]) == nsw
+    np.testing.assert_array_equal(outs[0][2][0][:nsw], outs[1][2][0][:nsw])
+    np.testing.assert_array_equal(outs[0][0][:12], outs[1][0][:12])
+
+
+def test_max_step_and_event_points_are_honoured(family):
+    r = sv.simulate(family, _sup(), X0, (0.0, T), max_step=0.01, **EXPM)
+    assert r.n_steps >= T / 0.01
+    for k in (1, 9):
+        rk = sv.simulate(family, _sup(), X0, (0.0, T), event_points=k, **EXPM)
+        np.testing.assert_allclose(rk.switches.t, r.switches.t, rtol=0, atol=1e-11)
+
+
+def test_blow_up_is_located():
+    fam = linear_family((np.array([[1.0]]), np.zeros((1, 0)), np.eye(1)), {"grow": None})
+    sup = sv.HysteresisSupervisor(sv.Partition((1e300,), ("grow", "grow"), entry=0.5))
+    r = sv.simulate(fam, sup, [1.0], (0.0, 100.0), blow_up=1e6, **EXPM)
+    assert r.status is sv.Status.BLOW_UP
+    # the first point of the base step (h ||M||_1 = 2, event_points = 4) beyond the level
+    assert math.log(1e6) < r.info["t_fail"] <= math.log(1e6) + 0.5
+
+
+def test_taylor_dense_output_is_the_exponential():
+    from supervisory.engine.numba.expm_loop import NT, _taylor
+    from supervisory.engine.numba.kernel import dense_eval
+
+    rng = np.random.default_rng(0)
+    n = 6
+    M = rng.standard_normal((n + 1, n + 1))
+    M[n] = 0.0
+    h = 2.0 / np.linalg.norm(M, 1)
+    x = np.append(rng.standard_normal(n), 1.0)
+    F = np.zeros((NT, n + 3))
+    K = _taylor(np.ascontiguousarray(M.T), 0, n + 1, n, h, h * np.linalg.norm(M, 1), x, F, np.zeros(n + 1),
+                np.zeros(n + 1))
+    assert 2 <= K < NT
+    y0 = np.concatenate([x[:n], np.zeros(3)])
+    for th in (0.0, 0.3, 0.77, 1.0):
+        out = np.zeros(n)
+        dense_eval(0, 0.0, h, y0, F, K, th * h, out, n)
+        np.testing.assert_allclose(out, (expm(M * th * h) @ x)[:n], rtol=0, atol=1e-14 * np.abs(x).sum())
+
+
+def test_van_loan_integral_is_the_quadrature():
+    rng = np.random.default_rng(1)
+    M = rng.standard_normal((4, 4))
+    Cm = rng.standard_normal((2, 4))
+    W = expm_mod._van_loan(M, Cm.T @ Cm, 0.7)
+    x = rng.standard_normal(4)
+    ref = quad(lambda s: float(np.sum((Cm @ expm(M * s) @ x) ** 2)), 0.0, 0.7, epsabs=1e-15, epsrel=1e-14)[0]
+    assert x @ W @ x == pytest.approx(ref, rel=1e-12)
+
+
+@pytest.mark.parametrize("case", ["nonlinear", "disturbance", "sampled", "scipy", "forged", "mutated"])
+def test_what_expm_cannot_run_is_a_config_error(family, case):
+    from supervisory.cases import lorenz as L
+
+    kw = dict(EXPM)
+    sysm, sup, x0 = family, _sup(), X0
+    if case == "nonlinear":
+        sysm, sup, x0 = L.lorenz_system(False), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic7")
+    elif case == "disturbance":
+        sysm = linear_family((A, B, C, [[0.0], [1.0]]), {k: StateFeedback(K) for k, K in GAINS.items()},
+                             output=np.eye(2), disturbance=["0.1*sin(t)"])
+    elif case == "sampled":
+        sup = sv.SampledSupervisor(_sup(), period=0.1)
+    elif case == "scipy":
+        kw["engine"] = "scipy"
+    elif case == "forged":
+        model = dict(family.params["model"])
+        model["closed_loop"] = {k: {**v, "A": v["A"] * 1.01} for k, v in model["closed_loop"].items()}
+        sysm = sv.SwitchedSystem(dict(family.modes), family.output, 2, params={"model": model})
+    elif case == "mutated":  # a mode replaced after a first run: the check and the matrices are not reused
+        sysm = linear_family((A, B, C), {k: StateFeedback(K) for k, K in GAINS.items()}, output=np.eye(2))
+        sv.simulate(sysm, sup, X0, (0.0, 1.0), **kw)
+        other = linear_family((A, B, C), {"fast": StateFeedback([[9.0, 9.0]])}, output=np.eye(2))
+        sysm.modes["fast"] = other.modes["fast"]
+    with pytest.raises(sv.ConfigError) as ei:
+        sv.simulate(sysm, sup, x0, (0.0, 1.0), **kw)
+    assert ei.value.field == "method"
