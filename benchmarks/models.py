@@ -3,7 +3,8 @@
 (a) A linear family of 4 LQR modes on a 10-state plant (five masses on springs, forces on the first
     and the last), hysteresis supervisor on |positions|: ``engine="numba"`` single run (warm) against a
     hand-written ``solve_ivp`` loop with terminal events restarted at each switch (numpy ``A_i @ x``),
-    same tolerances; the switch times of the two are compared.
+    same tolerances; the switch times of the two are compared.  Both with DOP853 and with method
+    ``"expm"`` (the exact propagators of the modes).
 (b) The Lorenz family (supervisory run from (7), T = 30, rtol 1e-9, atol 1e-12, numba engine) rebuilt
     from symbolic expressions against the case study's hand-written tuple form: single run and a batch
     of 1000 runs (slave uniform in [-15, 15]^3, seed 0, all cores).
@@ -172,6 +173,21 @@ def main(argv=None):
                linear_J_e_J_u_numba=(rn.metrics["J_e"], rn.metrics["J_u"]), linear_J_e_J_u_handwritten=(je, ju),
                linear_max_switch_time_diff_numba_vs_scipy=float(np.max(np.abs(rn.switches.t - rs.switches.t)))
                if len(rs.switches) == len(rn.switches) else "counts differ")
+
+    # method "expm": the exact propagators of the linear modes (docs/engines.md, "Linear modes, exactly"),
+    # against the same hand-written loop, the numbers of the two interleaved
+    ke = dict(kw, method="expm")
+    re_ = sv.simulate(fam, sup, x0, (0.0, T), engine="numba", **ke)
+    te_l, th_l = [], []
+    for _ in range(max(3, a.repeats // 3)):
+        te_l.append(_median(lambda: sv.simulate(fam, sup, x0, (0.0, T), engine="numba", **ke), 7)[0])
+        th_l.append(_median(lambda: handwritten_linear(*ref, x0, T), 1)[0])
+    res.update(linear_expm_s=statistics.median(te_l), linear_expm_handwritten_s=statistics.median(th_l),
+               linear_expm_speedup=statistics.median(th_l) / statistics.median(te_l),
+               linear_expm_steps=re_.n_steps,
+               linear_expm_max_switch_time_diff_vs_handwritten=float(np.max(np.abs(re_.switches.t - sw)))
+               if len(sw) == len(re_.switches) else f"counts differ: {len(sw)} vs {len(re_.switches)}",
+               linear_expm_J_e_J_u=(re_.metrics["J_e"], re_.metrics["J_u"]))
 
     # the compiled kernel alone (driver.run_core: the arrays and the system function prepared once): the
     # floor of a single run, and what is left of simulate()'s fixed Python work per call

@@ -38,7 +38,8 @@ def simulate(
     method : str
         Integration method: any scipy method (``"DOP853"``, ``"RK45"``,
         ``"Radau"``, ``"BDF"``, ``"LSODA"``…) for the scipy engine;
-        ``"DOP853"`` or ``"DOPRI5"`` for the numba engine.
+        ``"DOP853"`` or ``"DOPRI5"`` for the numba engine, or ``"expm"`` there for a linear family
+        (the exact propagators of its modes, docs/engines.md "Linear modes, exactly").
     rtol, atol : float
         Tolerances (defaults 1e-8, 1e-10).
     max_step, first_step : float, optional

@@ -16,6 +16,12 @@ from .options import check_engine
 _MODULES = {"scipy": "supervisory.engine.scipy_engine", "numba": "supervisory.engine.numba"}
 
 
+_LOADED: dict = {}
+
+
 def engine_module(engine: str):
     """The module of ``engine`` (imported on first use: numba and scipy are heavy), or ``ConfigError("engine")``."""
-    return importlib.import_module(_MODULES[check_engine(engine)])
+    mod = _LOADED.get(engine) if isinstance(engine, str) else None
+    if mod is None:
+        mod = _LOADED[engine] = importlib.import_module(_MODULES[check_engine(engine)])
+    return mod

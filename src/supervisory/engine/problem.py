@@ -7,7 +7,7 @@ shapes of what the user's functions return at ``(t_0, x_0)``.
 
 from __future__ import annotations
 
-import dataclasses
+import copy
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -118,7 +118,9 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
         P = hit[3]
         x0a = _initial_state(x0, system.n_state)
         _output_at(system, x0a)
-        return dataclasses.replace(P, x0=x0a)
+        P = copy.copy(P)  # (a frozen dataclass: its x0 set on the copy, no __init__ run again)
+        object.__setattr__(P, "x0", x0a)
+        return P
     spec = _spec(supervisor, system.mode_names)
 
     # horizon

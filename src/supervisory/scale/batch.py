@@ -168,7 +168,8 @@ def simulate_batch(
         ``"numba"`` runs the compiled kernel on threads with the GIL released;
         ``"scipy"`` runs :func:`supervisory.simulate` one by one (slow, for checks).
     method : str
-        ``"DOP853"`` or ``"DOPRI5"`` (numba), any scipy method (scipy).
+        ``"DOP853"``, ``"DOPRI5"`` or ``"expm"`` (numba; ``"expm"``: a linear family's exact propagators), any
+        scipy method (scipy).
     workers : int, optional
         Number of threads (default: all cores); ``1`` runs on one core.
     keep_log : bool

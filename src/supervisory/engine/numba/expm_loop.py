@@ -6,20 +6,24 @@ augmented state ``x̃ = [X, 1]`` it is ``x̃' = M̃ x̃`` and a step of size ``h
 the guards' interior sign checks, the excursion detector, the root location, the peaks and the statuses
 are those of :func:`.loop.simulate_core`; only the solver differs:
 
-* a mode steps with a fixed ``h_m = min(max_step, 2 / ||M̃||_1)`` (cut at the segment's end); the interior
-  points of a step are ``Φ(j h_m / n_ev) x̃`` and the quadratures ``∫|y|²``, ``∫|u|²`` the quadratic
-  forms ``x̃ᵀ W x̃`` with ``W = ∫_0^h Φᵀ Q Φ`` (Van Loan), all computed once per mode in Python;
+* a mode's base step is ``h_0 = min(max_step, 2 / ||M̃||_1)`` (cut at the segment's end); a quiet step
+  (below) lets the next one climb a level, ``h_0 2^k``, up to the mode's highest (points at most
+  ``1 / ρ(M̃)`` apart, :mod:`supervisory.engine.expm`); the interior points of a step are
+  ``Φ(j h / n_ev) x̃`` and the quadratures ``∫|y|²``, ``∫|u|²`` the quadratic forms ``x̃ᵀ W x̃`` with
+  ``W = ∫_0^h Φᵀ Q Φ`` (Van Loan), all computed once per mode and level in Python;
 * where a value between the points can matter (a guard, an excursion, a peak, the settling level, a
-  sample: :func:`.events._lazy_quiet` on the exact points), the step's dense output is the Taylor
-  polynomial of ``e^{M̃ θ h} x̃`` of degree :data:`NT` (``h ||M̃||_1 ≤ 2``: a remainder below 1e-16 of
-  ``|x̃|``), in the polynomial form of :func:`.kernel.dense_eval`, so that the root and extremum searches
-  of :mod:`.roots` run on it unchanged.
+  sample: :func:`.events._lazy_quiet` on the exact points) the step is the base step (a higher one is
+  taken again from its start at the base level) and its dense output is the Taylor polynomial of
+  ``e^{M̃ θ h} x̃`` (:func:`_taylor`: ``h ||M̃||_1 ≤ 2``, truncated where its remainder is below an eighth
+  of an ulp of its largest term), in the polynomial form of :func:`.kernel.dense_eval`, so that the
+  root and extremum searches of :mod:`.roots` run on it unchanged.
 
 The arguments are :func:`.loop.simulate_core`'s (one batch kernel calls either at its address); the
 tableau slots carry this method's arrays (:func:`supervisory.engine.expm.matrices`): per mode ``m``,
-``A[3 m (n+1):3 (m+1) (n+1)]`` holds ``M̃ᵀ``, ``C̃ᵀ``, ``Ũᵀ`` (the Taylor dense output's), ``Dn[m (n+1):(m+1) (n+1)]``
-the step matrix ``G = [Φ(h_m/n_ev)[:n]; ...; Φ(h_m)[:n]; W_y; W_u]ᵀ`` (one product ``Gᵀ x̃`` gives a step's
-points and quadratures), ``C[m] = h_m``, and ``B = [rows of C̃, rows of Ũ, ||M̃_0||_1, ...]``.
+``A[3 m (n+1):3 (m+1) (n+1)]`` holds ``M̃ᵀ``, ``C̃ᵀ``, ``Ũᵀ`` (the Taylor dense output's), ``Dn`` the step
+matrices ``G = [Φ(h/n_ev)[:n]; ...; Φ(h)[:n]; W_y; W_u]ᵀ`` of each level (one product ``Gᵀ x̃`` gives a
+step's points and quadratures), ``C[m L + k]`` the step of level ``k`` (``L`` levels), and
+``B = [rows of C̃, rows of Ũ, L, then per mode ||M̃||_1, its highest level, ||Ũ||_2]``.
 """
 
 from __future__ import annotations
@@ -49,9 +53,6 @@ negligible: with ``h ||M̃||_1 ≤ 2`` by 26 terms at the latest, fewer where th
 
 TAIL_TOL = 2.0 ** -55
 """The Taylor dense output's truncation: remainder ≤ ``TAIL_TOL`` times its largest term (an eighth of an ulp)."""
-
-H_NORM = 2.0
-"""A mode's step: ``h_m ||M̃_m||_1 ≤ H_NORM`` (about the step DOP853 takes at rtol 1e-9 on such modes)."""
 
 KIND_TAYLOR = KIND_POLY
 """The dense output's form: :func:`.kernel.dense_eval`'s polynomial ``y_old + h Σ_k F[k] θ^(k+1)``."""
