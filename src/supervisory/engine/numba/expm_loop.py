@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from .events import _copy, _interrupted, _lazy_quiet, _outputs, _supervise, _track
+from .events import _copy, _interrupted, _lazy_quiet, _outputs, _supervise, _track, _window_max
 from .kernel import dense_eval
 from .layout import (
     FS_DWELL_END, FS_HI, FS_H_PREV, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
@@ -43,7 +43,7 @@ from .layout import (
 )
 from .primitives import (
     EPS, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, KIND_POLY, _jit, _jit_inline, first_crossing, hysteresis_guards,
-    interval_of, peak_candidates, peak_window, ptr, raise_pending, rt_int, sys_call,
+    interval_of, peak_candidates, peak_window, ptr, raise_pending, rt_int, specialised, sys_call,
 )
 from .roots import _brent, _extremum, _s_at
 
@@ -146,6 +146,25 @@ def _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, F, K, tail_on, ak, wy, wu):
         F[k, n] /= k + 1
         F[k, n + 1] /= k + 1
         F[k, n + 2] = F[k, n] if tail_on else 0.0
+
+
+SEARCH_SPAN_TOL = 1e-9
+"""The extremum searches stop at ``1e-9`` of their interval (or at DOP853's ``4 eps |t|``, if larger).
+
+A search interval lies inside a base step (``h ||M̃||_1 ≤ 2``, so ``|s''| / |s|`` is at most about
+``(2 / h)^2``): the maximum's value is then missed by at most ``(2e-9)^2 / 2`` of ``|s|``, below rounding,
+in about 40 golden-section steps instead of 60 (:func:`.roots._extremum`)."""
+
+
+@_jit_inline
+def _extremum_span(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, a, b, sg, xtol, maxiter, op):
+    """:func:`.roots._extremum` with the tolerance :data:`SEARCH_SPAN_TOL` of its interval (if larger)."""
+    return _extremum(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, a, b, sg, max(xtol, SEARCH_SPAN_TOL * (b - a)),
+                     maxiter, op)
+
+
+# events._track's copy for this loop: its peak windows searched with _extremum_span
+_track_span = specialised(_track, "__expm", _window_max=specialised(_window_max, "__expm", _extremum=_extremum_span))
 
 
 @_jit_inline
@@ -505,7 +524,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                         if not dense:
                             nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
                             dense = True
-                        tm, sm = _extremum(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl[0], tl[1], float(sg),
+                        tm, sm = _extremum_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl[0], tl[1], float(sg),
                                            4.0 * EPS * max(1.0, abs(tl[1])), rt_int(200), rt_int(1))
                         if (sm < lo) if sg < 0 else (sm > hi):
                             i = 1
@@ -522,7 +541,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                             if not dense:
                                 nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
                                 dense = True
-                            tm, sm = _extremum(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl[c - 1], tl[c + 1],
+                            tm, sm = _extremum_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl[c - 1], tl[c + 1],
                                                float(sg), 4.0 * EPS * max(1.0, abs(tl[c + 1])), rt_int(200), rt_int(1))
                             if (sm > hi) if sg > 0 else (sm < lo):
                                 if hit == 0 or tm < b:
@@ -585,7 +604,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                     tl[pk] = r
                     sv[pk] = sr
                     _copy(Xb[pk], work2, N)
-                    peak_y, peak_u, settle_t = _track(sysfn, m, hc, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv, Xbf,
+                    peak_y, peak_u, settle_t = _track_span(sysfn, m, hc, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv, Xbf,
                                                       pk + 1, peak_y, peak_u, settle_on, settle, settle_t, svH)
                     t = r
                     _copy(z, work2, N)
@@ -609,7 +628,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                     samp_q[ie] = q
                     ie += 1
                 if dense:
-                    peak_y, peak_u, settle_t = _track(sysfn, m, hc, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv, Xbf,
+                    peak_y, peak_u, settle_t = _track_span(sysfn, m, hc, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv, Xbf,
                                                       n_ev + 1, peak_y, peak_u, settle_on, settle, settle_t, svH)
                 else:  # what _track does where it searches nothing: the peak of |y| at the points
                     for j in range(n_ev + 1):
