@@ -70,8 +70,12 @@ def test_switch_times_state_and_integrals_are_the_closed_form(family):
     inv = {id(mats[k]): k for k in mats}
     J_u = sum(quad(lambda s, M=M, xa=xa, a=a: float(np.sum((gain[inv[id(M)]] @ expm(M * (s - a)) @ xa) ** 2)),
                    a, b, epsabs=1e-14, epsrel=1e-13)[0] for a, b, M, xa in segs)
+    t_tail = 0.9 * T  # the J_a window: the last tail_fraction = 0.1 of the horizon
+    J_a = sum(quad(lambda s, M=M, xa=xa, a=a: float(np.sum((expm(M * (s - a)) @ xa) ** 2)), max(a, t_tail), b,
+                   epsabs=1e-18, epsrel=1e-13)[0] for a, b, M, xa in segs if b > t_tail)
     assert r.metrics["J_e"] == pytest.approx(J_y / T, rel=1e-11)
     assert r.metrics["J_u"] == pytest.approx(J_u / T, rel=1e-11)
+    assert r.metrics["J_a"] == pytest.approx(J_a / (T - t_tail), rel=1e-10)
 
 
 def test_agrees_with_dop853_on_every_output(family):

@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
+from .crossing import _first_event, _locate
 from .events import _copy, _interrupted, _lazy_quiet, _outputs, _supervise, _track, _window_max
 from .kernel import dense_eval
 from .layout import (
@@ -42,10 +42,10 @@ from .layout import (
     ST_NON_FINITE, ST_STEP_SIZE,
 )
 from .primitives import (
-    EPS, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, KIND_POLY, _jit, _jit_inline, first_crossing, hysteresis_guards,
-    interval_of, peak_candidates, peak_window, ptr, raise_pending, rt_int, specialised, sys_call,
+    EPS, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, KIND_POLY, _jit, _jit_inline, hysteresis_guards,
+    interval_of, peak_window, ptr, raise_pending, rt_int, specialised, sys_call,
 )
-from .roots import _brent, _extremum, _s_at
+from .roots import _extremum
 
 NT = 30
 """The most terms of the Taylor dense output (``θ^1 .. θ^NT``; :func:`_taylor` stops where the remainder is
@@ -163,8 +163,10 @@ def _extremum_span(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, a, b, sg, xtol, 
                      maxiter, op)
 
 
-# events._track's copy for this loop: its peak windows searched with _extremum_span
+# the copies of events._track and of the event search for this loop: every extremum searched with _extremum_span
 _track_span = specialised(_track, "__expm", _window_max=specialised(_window_max, "__expm", _extremum=_extremum_span))
+_first_event_span = specialised(_first_event, "__expm", _extremum=_extremum_span)
+_locate_span = specialised(_locate, "__expm", _track=_track_span)
 
 
 @_jit_inline
@@ -510,102 +512,27 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
             if quiet and lvl < top:
                 lvl = lv + 1
             if not quiet:
-                # the Taylor dense output is built where a search or a sample first needs it (dense: built)
-                i, which = first_crossing(sv, lo, hi)
-                if i > 0 and not dense:
+                # the Taylor dense output is formed where a search or a sample first needs it (dense: formed)
+                i, which, a, b, need = _first_event_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv, lo,
+                                                         hi, dir0, n_ev, dense)
+                if need or (i > 0 and not dense):
                     nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
                     dense = True
-                a = tl[i - 1] if i > 0 else ta
-                b = tl[i] if i > 0 else tb
-                if dir0 != 0:
-                    # the first step after a switch (as in simulate_core): a turn inside the first sub-interval
-                    sg = dir0
-                    if ((sv[1] > sv[0]) if sg < 0 else (sv[1] < sv[0])) and math.isfinite(lo if sg < 0 else hi):
-                        if not dense:
-                            nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
-                            dense = True
-                        tm, sm = _extremum_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl[0], tl[1], float(sg),
-                                           4.0 * EPS * max(1.0, abs(tl[1])), rt_int(200), rt_int(1))
-                        if (sm < lo) if sg < 0 else (sm > hi):
-                            i = 1
-                            which = sg
-                            a = tl[0]
-                            b = tm
-                    dir0 = 0
-                cmax = i if i > 0 else n_ev
-                for c in range(1, cmax):
-                    hit = 0
-                    cand_hi, cand_lo = peak_candidates(tl[c - 1], tl[c], tl[c + 1], sv[c - 1], sv[c], sv[c + 1], lo, hi)
-                    for sg in (1, -1):
-                        if cand_hi if sg > 0 else cand_lo:
-                            if not dense:
-                                nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
-                                dense = True
-                            tm, sm = _extremum_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl[c - 1], tl[c + 1],
-                                               float(sg), 4.0 * EPS * max(1.0, abs(tl[c + 1])), rt_int(200), rt_int(1))
-                            if (sm > hi) if sg > 0 else (sm < lo):
-                                if hit == 0 or tm < b:
-                                    hit = sg
-                                    a = tl[c - 1]
-                                    b = tm
-                    if hit != 0:
-                        i = c + 1
-                        which = hit
-                        break
+                if need:
+                    i, which, a, b, need = _first_event_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv,
+                                                             lo, hi, dir0, n_ev, dense)
+                dir0 = 0
                 if i > 0:
-                    level = lo if which < 0 else hi
                     target = lo_t if which < 0 else hi_t
-                    fa = (sv[i - 1] if (i >= 2 and a == tl[i - 1]) else _s_at(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK,
-                                                                               a, buf, n)) - level
-                    fb = (sv[i] if b == tl[i] else _s_at(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, b, buf, n)) - level
-                    if fa == 0.0:
-                        r = a
-                        fr = fa
-                    elif (fa < 0.0) == (fb < 0.0):
-                        r = a  # the guard had already fired at a (1-ulp disagreement of two evaluations)
-                        fr = fa
-                    else:
-                        r, fr, ok = _brent(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, level, a, b, fa, fb,
-                                           4.0 * EPS * max(1.0, abs(b)), 4.0 * EPS, rt_int(200))
-                        if not ok:
-                            status = ST_NON_FINITE
-                            fo[F_TFAIL] = b
-                            io[I_FAILMODE] = m
-                            io[I_MSG] = 3
-                            break
-                    # the ulp nudge until the guard has fired (as in simulate_core)
-                    fired = (fr < 0.0) if which < 0 else (fr > 0.0)
-                    sr = math.nan
-                    t_sr = math.nan
-                    k_n = 0
-                    while not (fired or r >= b):
-                        r = min(np.nextafter(r, math.inf), b)
-                        k_n += 1
-                        if k_n == 64:
-                            break
-                        sr = _s_at(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, r, buf, n)
-                        t_sr = r
-                        fired = (sr < lo) if which < 0 else (sr > hi)
-                    # the full state at the switch: the quadratures' rows first (a partial step has them)
+                    # the full state at the switch needs the quadratures' rows (a segment's last step has them)
                     if regular:
                         _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, Fd, nK, tail_on, ak, wy, wu)
-                    dense_eval(KIND_TAYLOR, ta, h, y, Fd, nK, r, work2, N)
-                    if t_sr != r:
-                        sr = sys_call(sysfn, 1, m, r, ptr(work2), ptr(buf))
-                    while ie < nte and te[ie] < r:
-                        samp_t[ie] = te[ie]
-                        dense_eval(KIND_TAYLOR, ta, h, y, Fd, nK, te[ie], buf, n)
-                        _copy(samp_x[ie], buf, n)
-                        samp_q[ie] = q
-                        ie += 1
-                    pk = 0
-                    while pk < i and tl[pk] < r:
-                        pk += 1
-                    tl[pk] = r
-                    sv[pk] = sr
-                    _copy(Xb[pk], work2, N)
-                    peak_y, peak_u, settle_t = _track_span(sysfn, m, hc, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv, Xbf,
-                                                      pk + 1, peak_y, peak_u, settle_on, settle, settle_t, svH)
+                    status, r, sr, ie, peak_y, peak_u, settle_t = _locate_span(
+                        sysfn, m, hc, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, N, i, which, a, b, lo, hi, tl, sv, Xb, Xbf,
+                        work2, te, ie, samp_t, samp_x, samp_q, q, peak_y, peak_u, settle_on, settle, settle_t, svH, fo,
+                        io)
+                    if status != ST_COMPLETED:
+                        break
                     t = r
                     _copy(z, work2, N)
                     s_cur = sr

@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from .. import dense_check
+from .crossing import _first_event, _locate
 from .events import (
     _copy, _interrupted, _lazy_calibrate, _lazy_quiet, _length_error, _outputs, _retry, _supervise, _track,
 )
@@ -32,10 +33,9 @@ from .layout import (
 )
 from .primitives import (
     EPS, FLAG_CLAMP, FLAG_TAIL, KIND_DOP853, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, POLL_RHS, SEG_CODE, SEG_SIZE,
-    SEG_THI, SEG_TLO, _jit, addr_of, atomic_next, dense_consistent, eval_aug, first_crossing, hermite_rows, hysteresis_guards,
-    call_at, interval_of, peak_candidates, ptr, raise_pending, rt_int, specialised, sys_call,
+    SEG_THI, SEG_TLO, _jit, addr_of, atomic_next, dense_consistent, eval_aug, hermite_rows, hysteresis_guards,
+    call_at, interval_of, ptr, raise_pending, rt_int, specialised, sys_call,
 )
-from .roots import _brent, _extremum, _s_at
 from .sampled import _smp_at, hold_u, smp_instant, smp_next
 
 SAMPLED = False  # this copy of simulate_core runs a sampled supervisor (a constant of each copy, KERNELS)
@@ -474,104 +474,18 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     io[I_FAILMODE] = m
                     io[I_MSG] = 2
                     break
-                i, which = first_crossing(sv, lo, hi)
-                a = tl[i - 1] if i > 0 else ta
-                b = tl[i] if i > 0 else tb
-                # excursions beyond a level that start and end between two samples (a touch with a tiny
-                # overshoot): parabolic detector on each triple of samples before the first sign change,
-                # then the extremum of s on the interpolant decides (as the scipy engine)
-                if dir0 != 0:
-                    # the first step after a switch: s left the switch falling (a lo guard fired) or rising
-                    # (hi); ending the first sub-interval on the other side, it turned inside it, where a
-                    # V-shaped dip of |y| (y through 0) or a sharp peak shows at no point: searched there
-                    sg = dir0
-                    if ((sv[1] > sv[0]) if sg < 0 else (sv[1] < sv[0])) and math.isfinite(lo if sg < 0 else hi):
-                        tm, sm = _extremum(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl[0], tl[1], float(sg),
-                                           4.0 * EPS * max(1.0, abs(tl[1])), rt_int(200), rt_int(1))
-                        if (sm < lo) if sg < 0 else (sm > hi):
-                            i = 1
-                            which = sg
-                            a = tl[0]
-                            b = tm
-                    dir0 = 0
-                cmax = i if i > 0 else n_ev
-                for c in range(1, cmax):
-                    hit = 0
-                    cand_hi, cand_lo = peak_candidates(tl[c - 1], tl[c], tl[c + 1], sv[c - 1], sv[c], sv[c + 1], lo, hi)
-                    for sg in (1, -1):
-                        if cand_hi if sg > 0 else cand_lo:
-                            tm, sm = _extremum(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl[c - 1], tl[c + 1], float(sg),
-                                               4.0 * EPS * max(1.0, abs(tl[c + 1])), rt_int(200), rt_int(1))
-                            if (sm > hi) if sg > 0 else (sm < lo):
-                                if hit == 0 or tm < b:
-                                    hit = sg
-                                    a = tl[c - 1]
-                                    b = tm
-                    if hit != 0:
-                        i = c + 1
-                        which = hit
-                        break
+                i, which, a, b, _need = _first_event(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, tl, sv, lo, hi, dir0,
+                                                     n_ev, True)
+                dir0 = 0
                 if i > 0:
-                    level = lo if which < 0 else hi
                     target = lo_t if which < 0 else hi_t
-                    # s at the bracket: an interior sample already holds it (the same dense output, the same
-                    # output function: the same value), only the step start and an extremum are evaluated
-                    fa = (sv[i - 1] if (i >= 2 and a == tl[i - 1]) else _s_at(sysfn, m, kind, ta, h, y, Fd, nF, a, buf, n)) - level
-                    fb = (sv[i] if b == tl[i] else _s_at(sysfn, m, kind, ta, h, y, Fd, nF, b, buf, n)) - level
-                    if fa == 0.0:
-                        r = a
-                        fr = fa
-                    elif not (math.isfinite(fa) and math.isfinite(fb)):
-                        status = ST_NON_FINITE
-                        fo[F_TFAIL] = b
-                        io[I_FAILMODE] = m
-                        io[I_MSG] = 3
-                        break
-                    elif (fa < 0.0) == (fb < 0.0):
-                        r = a  # the guard had already fired at a (1-ulp disagreement of two interpolants)
-                        fr = fa
-                    else:
-                        r, fr, ok = _brent(sysfn, m, kind, ta, h, y, Fd, nF, buf, n, level, a, b, fa, fb,
-                                           4.0 * EPS * max(1.0, abs(b)), 4.0 * EPS, rt_int(200))
-                        if not ok:
-                            status = ST_NON_FINITE
-                            fo[F_TFAIL] = b
-                            io[I_FAILMODE] = m
-                            io[I_MSG] = 3
-                            break
-                    # the ulp nudge (at most 64 evaluations) until the guard has fired: at r itself the value
-                    # f(r) = s(r) - level is known (s - level < 0 exactly when s < level)
-                    fired = (fr < 0.0) if which < 0 else (fr > 0.0)
-                    sr = math.nan
-                    t_sr = math.nan
-                    k_n = 0
-                    while not (fired or r >= b):
-                        r = min(np.nextafter(r, math.inf), b)
-                        k_n += 1
-                        if k_n == 64:
-                            break
-                        sr = _s_at(sysfn, m, kind, ta, h, y, Fd, nF, r, buf, n)
-                        t_sr = r
-                        fired = (sr < lo) if which < 0 else (sr > hi)
-                    # the full state at the switch: the dense rows of the quadrature states first
+                    # the full state at the switch needs the dense rows of the quadrature states
                     dense_rows(kind, h, y, y_new, K, Dn, ns, Fd, n, N)
-                    dense_eval(kind, ta, h, y, Fd, nF, r, work2, N)
-                    if t_sr != r:
-                        sr = sys_call(sysfn, 1, m, r, ptr(work2), ptr(buf))
-                    while ie < nte and te[ie] < r:
-                        samp_t[ie] = te[ie]
-                        dense_eval(kind, ta, h, y, Fd, nF, te[ie], buf, n)
-                        _copy(samp_x[ie], buf, n)
-                        samp_q[ie] = q
-                        ie += 1
-                    pk = 0
-                    while pk < i and tl[pk] < r:
-                        pk += 1
-                    tl[pk] = r
-                    sv[pk] = sr
-                    _copy(Xb[pk], work2, N)
-                    peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, pk + 1,
-                                                      peak_y, peak_u, settle_on, settle, settle_t, svH)
+                    status, r, sr, ie, peak_y, peak_u, settle_t = _locate(
+                        sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, N, i, which, a, b, lo, hi, tl, sv, Xb, Xbf, work2,
+                        te, ie, samp_t, samp_x, samp_q, q, peak_y, peak_u, settle_on, settle, settle_t, svH, fo, io)
+                    if status != ST_COMPLETED:
+                        break
                     t = r
                     _copy(z, work2, N)
                     s_cur = sr
