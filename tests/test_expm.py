@@ -207,3 +207,33 @@ def test_what_expm_cannot_run_is_a_config_error(family, case):
     with pytest.raises(sv.ConfigError) as ei:
         sv.simulate(sysm, sup, x0, (0.0, 1.0), **kw)
     assert ei.value.field == "method"
+
+
+def test_a_mode_replaced_with_its_metadata_is_simulated_anew():
+    # (found by an adversarial run) the arrays of a first run are not reused for the changed family
+    Ap = np.array([[0.0, 1.0], [-2.0, -0.3]])
+    sup = sv.HysteresisSupervisor(sv.Partition((0.3,), ("a", "b"), entry=0.8))
+
+    def make(Ka):
+        return linear_family((Ap, B, C), {"a": np.array([Ka]), "b": np.array([[4.0, 2.0]])})
+
+    fam, other = make([1.0, 1.0]), make([0.2, 3.0])
+    sv.simulate(fam, sup, [1.0, 0.0], (0.0, 5.0), **EXPM)
+    fam.modes["a"] = other.modes["a"]
+    fam.params["model"]["closed_loop"]["a"] = other.params["model"]["closed_loop"]["a"]
+    r = sv.simulate(fam, sup, [1.0, 0.0], (0.0, 5.0), **EXPM)
+    fresh = sv.simulate(make([0.2, 3.0]), sup, [1.0, 0.0], (0.0, 5.0), **EXPM)
+    np.testing.assert_array_equal(r.x, fresh.x)
+    np.testing.assert_array_equal(r.switches.t, fresh.switches.t)
+    # the metadata cannot change in place
+    with pytest.raises(ValueError):
+        fam.params["model"]["closed_loop"]["b"]["A"][0, 0] = 1.0
+
+
+def test_integrals_that_overflow_end_the_run_non_finite():
+    # (found by an adversarial run) |y|^2 beyond the float range: not a completed run with NaN integrals
+    fam = linear_family((np.array([[-0.2, 2.0], [-2.0, -0.2]]), np.zeros((2, 0)), np.eye(2)), {"m": None})
+    sup = sv.HysteresisSupervisor(sv.Partition((1e300,), ("m", "m"), entry=0.5))
+    r = sv.simulate(fam, sup, [1e160, 0.0], (0.0, 30.0), blow_up=1e305, **EXPM)
+    assert r.status is sv.Status.NON_FINITE and "overflow" in r.message
+    assert all(math.isfinite(r.metrics[k]) for k in ("J_e", "J_u", "J_a"))

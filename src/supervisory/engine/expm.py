@@ -39,9 +39,9 @@ def check(system, spec, sampled: bool, python_version) -> None:
     """
     if sampled:
         raise ConfigError("method", "'expm' runs a continuous supervisor; a sampled one steps with 'DOP853'")
-    fns = _functions(system)
+    fns = fingerprint(system)
     hit = _CHECKED.get(id(system))
-    if hit is not None and hit[0] is system and hit[1] is spec and _same(hit[2], fns):
+    if hit is not None and hit[0] is system and hit[1] is spec and same(hit[2], fns):
         return
     model = system.params.get("model") if isinstance(system.params, dict) else None
     if not (isinstance(model, dict) and model.get("kind") == "linear" and model.get("output") is not None):
@@ -75,16 +75,33 @@ def check(system, spec, sampled: bool, python_version) -> None:
     _CHECKED[id(system)] = (system, spec, fns)
 
 
-def _functions(system) -> list:
-    """The system's functions (its ``modes`` is a dict: a check holds while they are the same objects)."""
+def fingerprint(system) -> tuple:
+    """What the exact method reads of ``system``: its functions and its closed loops' metadata, as objects.
+
+    A check or a cache of this module (and the numba driver's arrays) holds while these are the very same
+    objects (:func:`same`): a mode replaced, or an entry of ``params["model"]`` swapped, is seen; the
+    metadata's arrays are read-only (:func:`~supervisory.models.linear_family`), so that they cannot change
+    in place.
+    """
     out = [system.output, system.disturbance]
-    for md in system.modes.values():
-        out += [md.rhs, md.control]
-    return out
+    for nm, md in system.modes.items():
+        out += [nm, md.rhs, md.control]
+    model = system.params.get("model") if isinstance(system.params, dict) else None
+    out.append(model)
+    if isinstance(model, dict):
+        closed = model.get("closed_loop")
+        out += [closed, model.get("output"), model.get("output_offset")]
+        if isinstance(closed, dict):
+            for nm, cl in closed.items():
+                out += [nm, cl]
+                if isinstance(cl, dict):
+                    out += [cl.get(k) for k in ("A", "c", "E", "U", "u0")]
+    return tuple(out)
 
 
-def _same(a: list, b: list) -> bool:
-    return len(a) == len(b) and all(x is y for x, y in zip(a, b))
+def same(a: tuple, b: tuple) -> bool:
+    """Whether two :func:`fingerprint` tuples hold the very same objects (names: equal strings)."""
+    return len(a) == len(b) and all(x is y or (type(x) is str and x == y) for x, y in zip(a, b))
 
 
 def _agree(got, want, scale, field):
@@ -121,8 +138,9 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
     Cached per system, spec, event points, step limit and span.
     """
     key = (id(system), id(spec), n_ev, max_step, span)
+    fp = fingerprint(system)
     hit = _MATS.get(key)
-    if hit is not None and hit[0] is system and hit[1] is spec and hit[3] is system.params.get("model"):
+    if hit is not None and hit[0] is system and hit[1] is spec and same(hit[3], fp):
         return hit[2]
     from scipy.linalg import expm
 
@@ -180,5 +198,5 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
            np.ascontiguousarray(G))
     if len(_MATS) > 64:
         _MATS.clear()
-    _MATS[key] = (system, spec, out, model)
+    _MATS[key] = (system, spec, out, fp)
     return out

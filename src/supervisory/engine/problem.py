@@ -112,6 +112,8 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
     if not isinstance(supervisor, Supervisor):
         raise ConfigError("supervisor", f"must be a supervisor, got {type(supervisor).__name__}")
     key, fns = _prepared_key(system, supervisor, t_span, opts, engine, method)
+    if method == expm.METHOD:  # (what the exact method reads: the closed loops' metadata too)
+        fns = fns + (expm.fingerprint(system),)
     hit = _PREPARED.get(key) if key is not None else None
     if hit is not None and hit[0] is system and hit[1] is supervisor and _same(hit[2], fns):
         # the same request but x0, with nothing probed at x0 but the output: only x0 and y(x0) are checked
@@ -249,7 +251,9 @@ def _prepared_key(system, supervisor, t_span, opts, engine, method):
 
 def _same(a, b) -> bool:
     """Whether two function tuples of :func:`_prepared_key` hold the very same objects."""
-    if a[2] != b[2] or a[0] is not b[0] or a[1] is not b[1] or len(a[3]) != len(b[3]):
+    if len(a) != len(b) or a[2] != b[2] or a[0] is not b[0] or a[1] is not b[1] or len(a[3]) != len(b[3]):
+        return False
+    if len(a) > 4 and not expm.same(a[4], b[4]):
         return False
     return all(x[0] == y[0] and x[1] is y[1] and x[2] is y[2] and x[3] is y[3] for x, y in zip(a[3], b[3]))
 

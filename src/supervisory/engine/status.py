@@ -37,6 +37,10 @@ def non_finite_output(t: float) -> str:
     return f"the output is non-finite near t={t:.17g}"
 
 
+def non_finite_integrals(t: float, mode: str) -> str:
+    return f"the integrals of |y|^2 and |u|^2 overflow near t={t:.17g} in mode {mode!r} (the state is beyond ~1e154)"
+
+
 def step_limit(limit: int, t: float, mode: str, method: str, hint: str) -> str:
     return f"step limit max_steps={limit} reached at t={t:.17g} in mode {mode!r} ({method}){hint}"
 

@@ -433,6 +433,13 @@ def linear_family(plant, modes: Mapping[str, Any], *, output=None, output_offset
     d_fn = dist_fn if dist_fn is not None else getattr(mod, "disturbance", None)
     if disturbance is None and d_fn is not None:  # the generated d = 0 (method "expm" integrates it exactly)
         setattr(d_fn, ZERO_DISTURBANCE, True)
+    for cl in closed.values():  # read-only metadata (method "expm" simulates with it: it cannot drift in place)
+        for v in (*cl.values(), *cl.get("held", {}).values()):
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
+    for v in (Cs, offset):
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)
     model = {"kind": "linear" if isinstance(P, LinearPlant) else "nonlinear", "blocks": blocks,
              "convention": convention, "n_state": N, "output": Cs, "output_offset": offset, "closed_loop": closed}
     return SwitchedSystem(fmodes, out_fn, N, d_fn, params={**(params or {}), "model": model})

@@ -80,14 +80,16 @@ def prepare_arrays(P: Problem) -> dict:
     if P.sampling is not None:  # a sampling plan is made afresh for each run: never reused
         return _prepare_arrays(P)
     key = (id(P.options), id(P.spec), id(P.system), P.t0, P.t1, id(P.breakpoints))
+    # (method "expm" reads the system's closed-loop metadata too: its arrays hold while that is the same)
+    fp = expm.fingerprint(P.system) if P.options.method == expm.METHOD else ()
     hit = _ARR_CACHE.get(key)
     if (hit is not None and hit[0] is P.options and hit[1] is P.spec and hit[2] is P.system
-            and hit[3] is P.breakpoints):
+            and hit[3] is P.breakpoints and expm.same(hit[5], fp)):
         return hit[4]
     a = _prepare_arrays(P)
     if len(_ARR_CACHE) > 256:
         _ARR_CACHE.clear()
-    _ARR_CACHE[key] = (P.options, P.spec, P.system, P.breakpoints, a)
+    _ARR_CACHE[key] = (P.options, P.spec, P.system, P.breakpoints, a, fp)
     return a
 
 
@@ -267,6 +269,8 @@ def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, d
         if msg == 1:
             return (Status.NON_FINITE, messages.non_finite_mode(mname, tf, float(fo[F_TLAST])),
                     {"t_fail": tf, "mode": mname, "t_last": float(fo[F_TLAST])})
+        if msg == 4:  # (method "expm": the quadratic forms of the integrals overflow)
+            return Status.NON_FINITE, messages.non_finite_integrals(tf, mname), {"t_fail": tf, "mode": mname}
         return Status.NON_FINITE, messages.non_finite_output(tf), {"t_fail": tf, "mode": mname}
     if st == ST_STEP_SIZE:
         if msg == 1:

@@ -477,6 +477,14 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
             for j in range(n_ev + 1):
                 if not math.isfinite(sv[j]):
                     fin = False
+            # (and the quadratures: |y|² and |u|² overflow at states beyond ~1e154)
+            fin_q = math.isfinite(y_new[n]) and math.isfinite(y_new[n + 1])
+            if fin and not fin_q:
+                status = ST_NON_FINITE
+                fo[F_TFAIL] = tb
+                io[I_FAILMODE] = m
+                io[I_MSG] = 4
+                break
             if not fin and lv > 0:
                 lvl = 0
                 n_steps -= 1

@@ -673,7 +673,7 @@ def _build(P, system, names, used, dist, dwell_fn, fns, guarded, hold=False):
         sysfn.compile(SYSFN_SIG)
     except Exception as exc:
         raise ConfigError("system", f"numba cannot combine the system's functions ({type(exc).__name__}: "
-                                    f"{str(exc).strip().splitlines()[0][:200]}); use engine='scipy'") from None
+                                    f"{(str(exc).strip().splitlines() or ['no message'])[0][:200]}); use engine='scipy'") from None
     _addresses(sysfn)
     return sysfn
 
