@@ -161,7 +161,7 @@ def test_taylor_dense_output_is_the_exponential():
     x = np.append(rng.standard_normal(n), 1.0)
     F = np.zeros((NT, n + 3))
     K = _taylor(np.ascontiguousarray(M.T), 0, n + 1, n, h, h * np.linalg.norm(M, 1), x, F, np.zeros(n + 1),
-                np.zeros(n + 1))
+                np.zeros(n + 1), np.ones(n + 1), 0)
     assert 2 <= K < NT
     y0 = np.concatenate([x[:n], np.zeros(3)])
     for th in (0.0, 0.3, 0.77, 1.0):
@@ -237,3 +237,26 @@ def test_integrals_that_overflow_end_the_run_non_finite():
     r = sv.simulate(fam, sup, [1e160, 0.0], (0.0, 30.0), blow_up=1e305, **EXPM)
     assert r.status is sv.Status.NON_FINITE and "overflow" in r.message
     assert all(math.isfinite(r.metrics[k]) for k in ("J_e", "J_u", "J_a"))
+
+
+@pytest.mark.parametrize("case", ["set-point 1e6", "coupling 1e6"])
+def test_large_affine_terms_and_non_normal_couplings_keep_the_steps_of_the_dynamics(case):
+    # (found by an adversarial run) ||M||_1 counted the affine column and the coupling: a million times the steps
+    if case == "set-point 1e6":
+        r_ref = 1e6
+        PI = DynamicController((np.zeros((1, 1)), np.ones((1, 1)), np.array([[0.5]]), np.array([[1.0]])),
+                               reference=[r_ref])
+        fam = linear_family((np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]])), {"a": PI, "b": PI},
+                            output_offset=[r_ref])
+        sup = sv.HysteresisSupervisor(sv.Partition((0.5 * r_ref,), ("a", "b"), entry=0.8))
+        x0, T1 = np.zeros(fam.n_state), 50.0
+    else:
+        M1 = np.array([[-1.0, 1e6], [0.0, -1.0]])
+        fam = linear_family((M1, np.zeros((2, 0)), np.eye(2)), {"a": None, "b": None})
+        sup = sv.HysteresisSupervisor(sv.Partition((1e12,), ("a", "b"), entry=0.8))
+        x0, T1 = np.array([0.0, 1.0]), 10.0
+    re_ = sv.simulate(fam, sup, x0, (0.0, T1), n_samples=11, **EXPM)
+    rd = sv.simulate(fam, sup, x0, (0.0, T1), n_samples=11, engine="numba", rtol=1e-12, atol=1e-15)
+    assert re_.ok and re_.n_steps < 500
+    np.testing.assert_allclose(re_.x, rd.x, rtol=1e-9, atol=1e-9 * np.abs(rd.x).max())
+    assert re_.metrics["J_e"] == pytest.approx(rd.metrics["J_e"], rel=1e-9)

@@ -19,7 +19,7 @@ from ..errors import ConfigError
 METHOD = "expm"
 
 H_NORM = 2.0
-"""A mode's step ``h_m = min(max_step, H_NORM / ||M̃||_1)`` (the Taylor dense output's range: the kernel's
+"""A mode's step ``h_m = min(max_step, H_NORM / ||S^-1 M̃ S||_1)`` (``S`` balances ``M̃``) (the Taylor dense output's range: the kernel's
 :data:`~supervisory.engine.numba.expm_loop.NT` terms are exact to rounding for ``h ||M̃||_1 ≤ 2``)."""
 
 LEVELS = 4
@@ -131,10 +131,12 @@ _MATS: dict = {}
 def matrices(system, spec, n_ev: int, max_step: float, span: float):
     """``(A, C, B, G)``: the arrays of :mod:`supervisory.engine.numba.expm_loop` for every mode of ``spec``.
 
-    Per mode ``m`` (the index in ``spec.mode_names``), with ``n1 = n + 1``: ``A[3 m n1:3 (m+1) n1]`` holds
-    ``M̃ᵀ``, ``C̃ᵀ`` and ``Ũᵀ`` (``C̃ = [C_s, -r_s]``, ``Ũ = [U, u0]``, zero columns padded); ``G[m n1:(m+1) n1]``
+    Per mode ``m`` (the index in ``spec.mode_names``), with ``n1 = n + 1`` and ``x̃ = [X, σ_m]``:
+    ``A[3 m n1:3 (m+1) n1]`` holds ``M̃ᵀ``, ``C̃ᵀ`` and ``Ũᵀ`` (``M̃ = [[M, c/σ], [0, 0]]``, ``C̃ = [C_s, -r_s/σ]``,
+    ``Ũ = [U, u0/σ]``, zero columns padded); ``G[m n1:(m+1) n1]``
     is ``[Φ(h_m/n_ev)[:n]; Φ(2 h_m/n_ev)[:n]; ...; Φ(h_m)[:n]; W_y; W_u]ᵀ`` with ``W`` the quadratic forms of
-    ``∫|y|²`` and ``∫|u|²`` over a step (:func:`_van_loan`); ``C[m] = h_m``; ``B = [rows of C̃, rows of Ũ, ||M̃_0||_1, ||M̃_1||_1, ...]``.
+    ``∫|y|²`` and ``∫|u|²`` over a step (:func:`_van_loan`); ``C[m L + k]`` the step of level ``k``; ``B = [rows of C̃, rows of Ũ, L, then per mode ||M̃||_1, its highest
+    level, ||Ũ||_2, σ; then per mode the weights 1/S of the norm |S^-1 v|_1]``.
     Cached per system, spec, event points, step limit and span.
     """
     key = (id(system), id(spec), n_ev, max_step, span)
@@ -142,7 +144,7 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
     hit = _MATS.get(key)
     if hit is not None and hit[0] is system and hit[1] is spec and same(hit[3], fp):
         return hit[2]
-    from scipy.linalg import expm
+    from scipy.linalg import expm, matrix_balance
 
     model = system.params["model"]
     closed = model["closed_loop"]
@@ -158,14 +160,24 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
     A = np.zeros((3 * len(modes) * n1, n1))
     G = np.zeros((len(modes) * LEVELS * n1, nG))
     h = np.zeros(len(modes) * LEVELS)
-    info = np.zeros(3 * len(modes))
-    Ct = np.hstack([Cs, -np.asarray(off, float).reshape(-1, 1)])
+    info = np.zeros(4 * len(modes))
+    weights = np.zeros(len(modes) * n1)
     for m, name in enumerate(modes):
         cl = closed[name]
+        # the constant component of x̃ = [X, σ]: σ balances the affine column c / σ against M (a set-point of
+        # 1e6 would otherwise make ||M̃||_1, and so the steps, a million times what the dynamics need)
+        nM, nc = float(np.linalg.norm(cl["A"], 1)), float(np.abs(cl["c"]).sum())
+        sig = 1.0 if nc == 0.0 else max(1.0, nc / nM if nM > 0.0 else nc)
+        Ct = np.hstack([Cs, -np.asarray(off, float).reshape(-1, 1) / sig])
         Mt = np.zeros((n1, n1))
         Mt[:n, :n] = cl["A"]
-        Mt[:n, n] = cl["c"]
-        norm = float(np.linalg.norm(Mt, 1))
+        Mt[:n, n] = cl["c"] / sig
+        # the norm of the balanced matrix S^-1 M̃ S (S a diagonal of powers of 2, LAPACK's gebal): the Taylor
+        # dense output's bound in the norm |S^-1 v|_1 (a non-normal coupling far above the eigenvalues no
+        # longer shrinks the steps by as much)
+        Mb, (scale, _perm) = matrix_balance(Mt, permute=False, separate=True)
+        norm = float(np.linalg.norm(Mb, 1))
+        weights[m * n1:(m + 1) * n1] = 1.0 / scale
         h0 = min(max_step, H_NORM / norm) if norm > 0.0 else max_step
         h0 = min(h0, span)
         # the levels h0 2^k: up to the largest whose points are at most 1 / ρ(M̃) apart (and max_step, span)
@@ -177,8 +189,8 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
         Ut = np.zeros((max(mu, 1), n1))
         if cl["U"] is not None:
             Ut[:cl["U"].shape[0], :n] = cl["U"]
-            Ut[:cl["U"].shape[0], n] = cl["u0"]
-        info[3 * m:3 * m + 3] = (norm, top, float(np.linalg.norm(Ut, 2)))
+            Ut[:cl["U"].shape[0], n] = cl["u0"] / sig
+        info[4 * m:4 * m + 4] = (norm, top, float(np.linalg.norm(Ut, 2)), sig)
         r0 = 3 * m * n1
         A[r0:r0 + n1] = Mt.T
         A[r0 + n1:r0 + 2 * n1, :p] = Ct.T
@@ -194,7 +206,7 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
             g[:, n_ev * n + n1:] = _van_loan(Mt, Ut.T @ Ut, hl)
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(G))):
         raise ConfigError("method", "'expm': a mode's propagator is not finite (its matrix overflows)")
-    out = (np.ascontiguousarray(A), h, np.concatenate([[float(p), float(mu), float(LEVELS)], info]),
+    out = (np.ascontiguousarray(A), h, np.concatenate([[float(p), float(mu), float(LEVELS)], info, weights]),
            np.ascontiguousarray(G))
     if len(_MATS) > 64:
         _MATS.clear()

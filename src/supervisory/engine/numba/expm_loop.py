@@ -1,7 +1,7 @@
 """The compiled hybrid loop of method ``"expm"``: linear modes stepped by their exact propagators.
 
 Every mode of a linear family is ``X' = M X + c`` (``params["model"]["closed_loop"]``, d = 0); on the
-augmented state ``x̃ = [X, 1]`` it is ``x̃' = M̃ x̃`` and a step of size ``h`` is ``x̃ ← Φ(h) x̃`` with
+augmented state ``x̃ = [X, σ]`` it is ``x̃' = M̃ x̃`` and a step of size ``h`` is ``x̃ ← Φ(h) x̃`` with
 ``Φ(h) = e^{M̃ h}``, exact up to rounding (docs/engines.md, "Linear modes, exactly").  The supervisor's rules,
 the guards' interior sign checks, the excursion detector, the root location, the peaks and the statuses
 are those of :func:`.loop.simulate_core`; only the solver differs:
@@ -23,7 +23,8 @@ tableau slots carry this method's arrays (:func:`supervisory.engine.expm.matrice
 ``A[3 m (n+1):3 (m+1) (n+1)]`` holds ``M̃ᵀ``, ``C̃ᵀ``, ``Ũᵀ`` (the Taylor dense output's), ``Dn`` the step
 matrices ``G = [Φ(h/n_ev)[:n]; ...; Φ(h)[:n]; W_y; W_u]ᵀ`` of each level (one product ``Gᵀ x̃`` gives a
 step's points and quadratures), ``C[m L + k]`` the step of level ``k`` (``L`` levels), and
-``B = [rows of C̃, rows of Ũ, L, then per mode ||M̃||_1, its highest level, ||Ũ||_2]``.
+``B = [rows of C̃, rows of Ũ, L, then per mode ||M̃||_1, its highest level, ||Ũ||_2, σ]``; the constant
+component of ``x̃`` is ``σ`` (it balances an affine term against the dynamics, engine/expm.py).
 """
 
 from __future__ import annotations
@@ -81,21 +82,21 @@ def _matvec_t(AT, r0, n1, cols, v, out):
 
 
 @_jit
-def _taylor(A, rM, n1, n, h, r, xa, F, ak, an):
+def _taylor(A, rM, n1, n, h, r, xa, F, ak, an, wt, w0):
     """The Taylor dense output of the state, ``x̃(ta + θ h) = e^{M̃ θ h} x̃``, into ``F`` (the form of
     :func:`.kernel.dense_eval`); returns its number of terms ``K``.
 
     ``F[k, i] = a_{k+1}[i] / h = (M̃ a_k)[i] / (k + 1)`` with ``a_0 = x̃``, ``a_{k+1} = h M̃ a_k / (k + 1)`` (rows
-    ``0..n-1``), up to the first ``K ≥ 2`` whose remainder is below :data:`TAIL_TOL` of the largest term: with
-    ``r = h ||M̃||_1``, ``|Σ_{k>K} a_k|_1 ≤ |a_K|_1 r / (K + 1 - r)`` (at most ``F``'s rows).  ``A``'s block at
-    ``rM`` holds ``M̃ᵀ``.
+    ``0..n-1``), up to the first ``K ≥ 2`` whose remainder is below :data:`TAIL_TOL` of the largest term, in
+    the norm ``|v| = Σ_i wt[w0 + i] |v_i|`` (``wt = 1/S``, ``S`` balancing ``M̃``): with ``r = h ||S^-1 M̃ S||_1``,
+    ``|Σ_{k>K} a_k| ≤ |a_K| r / (K + 1 - r)`` (at most ``F``'s rows).  ``A``'s block at ``rM`` holds ``M̃ᵀ``.
     """
     nT = F.shape[0]
     big = 0.0
     for i in range(n1):
         ak[i] = xa[i]
     for i in range(n):
-        big += abs(xa[i])
+        big += abs(xa[i]) * wt[w0 + i]
     K = nT
     for k in range(nT):
         _matvec_t(A, rM, n1, n1, ak, an)
@@ -105,7 +106,7 @@ def _taylor(A, rM, n1, n, h, r, xa, F, ak, an):
             F[k, i] = an[i] * c  # a_{k+1} / h
         for i in range(n1):
             ak[i] = an[i] * c * h
-            e += abs(ak[i])
+            e += abs(ak[i]) * wt[w0 + i]
         if e > big:
             big = e
         if k >= 1 and k + 2 > r and e * r <= TAIL_TOL * big * (k + 2 - r):
@@ -382,9 +383,11 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
         rC = rM + n1
         rU = rC + n1
         nL = int(B[2])  # step levels stored per mode
-        nrm = B[3 + 3 * m]  # ||M̃_m||_1
-        top = int(B[4 + 3 * m])  # the mode's highest level (points at least every 1 / ρ(M̃_m))
-        unrm = B[5 + 3 * m]  # ||Ũ_m||_2 (|u| ≤ unrm |x̃|)
+        nrm = B[3 + 4 * m]  # ||S^-1 M̃_m S||_1 (balanced)
+        top = int(B[4 + 4 * m])  # the mode's highest level (points at least every 1 / ρ(M̃_m))
+        unrm = B[5 + 4 * m]  # ||Ũ_m||_2 (|u| ≤ unrm |x̃|)
+        sig = B[6 + 4 * m]  # the constant component of x̃ = [X, σ] (engine/expm.py)
+        w0 = 3 + 4 * (C.shape[0] // nL) + m * n1  # the mode's weights of the balanced norm in B
         lvl = 0  # the level of the next step (a segment starts at the base step)
         ts = t
         _copy(y, z, N)
@@ -426,7 +429,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
             tl[n_ev] = tb
             for i in range(n):
                 xa[i] = y[i]
-            xa[n] = 1.0
+            xa[n] = sig
             dense = False  # the Taylor rows of the state are in Fd (nK of them)
             nK = 0
             if regular:
@@ -446,7 +449,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                 y_new[n + 2] = y[n + 2] + (dq if tail_on else 0.0)
             else:
                 # the segment's last, shorter step: its points and its end on the Taylor dense output
-                nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
+                nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0)
                 _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, Fd, nK, tail_on, ak, wy, wu)
                 dense = True
                 for j in range(1, n_ev):
@@ -503,7 +506,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                 # |u| below its peak at the points: by the bound |u| ≤ ||Ũ||_2 |x̃|_2, else evaluated
                 xm = 0.0
                 for j in range(n_ev + 1):
-                    acc = 1.0
+                    acc = sig * sig
                     for i in range(n):
                         xv = y[i] if j == 0 else Xb[j, i]
                         acc += xv * xv
@@ -524,7 +527,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                 i, which, a, b, need = _first_event_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv, lo,
                                                          hi, dir0, n_ev, dense)
                 if need or (i > 0 and not dense):
-                    nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
+                    nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0)
                     dense = True
                 if need:
                     i, which, a, b, need = _first_event_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv,
@@ -554,7 +557,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                     break
                 if not dense and (settle_on or (ie < nte and te[ie] <= tb)
                                   or _track_searches(sysfn, m, hc, ta, y, buf, tl, sv, Xbf, n_ev + 1, peak_y, peak_u)):
-                    nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an)
+                    nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0)
                     dense = True
                 while ie < nte and (te[ie] < tb or ((not finished) and te[ie] == tb)):
                     samp_t[ie] = te[ie]
