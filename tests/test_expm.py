@@ -260,3 +260,64 @@ def test_large_affine_terms_and_non_normal_couplings_keep_the_steps_of_the_dynam
     assert re_.ok and re_.n_steps < 500
     np.testing.assert_allclose(re_.x, rd.x, rtol=1e-9, atol=1e-9 * np.abs(rd.x).max())
     assert re_.metrics["J_e"] == pytest.approx(rd.metrics["J_e"], rel=1e-9)
+
+
+def _affine_oracle(fam, levels, theta, ratio, x0, T, dt):
+    """Hysteresis switch times (eq. 7) of a linear family with an affine closed loop: x̃ = [X, 1] stepped by
+    e^{M̃ dt} on a grid, each crossing refined by brentq on e^{M̃ (t - t_j)} x̃ (independent of the engine)."""
+    from scipy.optimize import brentq
+
+    model = fam.params["model"]
+    cl, Cs, off = model["closed_loop"], model["output"], model["output_offset"]
+    n = fam.n_state
+    D = (0.0, *levels, math.inf)
+    chi = [ratio * v for v in levels]
+
+    def aug(name):
+        Mt = np.zeros((n + 1, n + 1))
+        Mt[:n, :n], Mt[:n, n] = cl[name]["A"], cl[name]["c"]
+        return Mt
+
+    def s_of(xt):
+        return float(np.linalg.norm(Cs @ xt[:n] - off))
+
+    xt = np.append(np.asarray(x0, float), 1.0)
+    q = int(np.searchsorted(levels, s_of(xt), side="right"))
+    t, out = 0.0, []
+    while t < T:
+        Mt = aug(theta[q])
+        Ph = expm(Mt * dt)
+        up, down = D[q + 1], (chi[q - 1] if q > 0 else -1.0)
+        xk, tk, hit = xt.copy(), t, None
+        while tk < T:
+            xn, tn = Ph @ xk, tk + dt
+            sn = s_of(xn)
+            if sn > up or sn < down:
+                lev, nq = (up, q + 1) if sn > up else (down, q - 1)
+                g = (lambda tt, lev=lev, x_=xt, t_=t, M_=Mt: s_of(expm(M_ * (tt - t_)) @ x_) - lev)
+                hit = (brentq(g, tk, tn, xtol=1e-14, rtol=1e-15), nq)
+                break
+            xk, tk = xn, tn
+        if hit is None:
+            return np.array(out)
+        xt = expm(Mt * (hit[0] - t)) @ xt
+        t, q = hit
+        out.append(t)
+    return np.array(out)
+
+
+def test_a_dip_of_an_error_through_zero_between_two_points_is_found():
+    # (found by an adversarial run) |e| has a V-shaped dip where e passes through 0: a guard crossed and
+    # crossed back within a few ms, between two points of a step, which no parabola through them shows
+    import control as ct
+
+    Ap = np.array([[0.0, 1.0], [-2.0, -0.3]])
+    pi1, pi2 = ct.ss(ct.tf([2.0, 1.0], [1.0, 0.0])), ct.ss(ct.tf([8.0, 6.0], [1.0, 0.0]))
+    fam = linear_family((Ap, B, C), {"slow": DynamicController(pi1, reference=[1.0]),
+                                     "fast": DynamicController(pi2, reference=[1.0])}, output_offset=[1.0])
+    sup = sv.HysteresisSupervisor(sv.Partition((0.2, 0.6), ("slow", "fast", "fast"), entry=0.8))
+    x0 = np.zeros(fam.n_state)
+    ref = _affine_oracle(fam, (0.2, 0.6), ("slow", "fast", "fast"), 0.8, x0, 40.0, 2.5e-4)
+    r = sv.simulate(fam, sup, x0, (0.0, 40.0), **EXPM)
+    assert len(ref) > 150 and len(r.switches) == len(ref)
+    np.testing.assert_allclose(r.switches.t, ref, rtol=0, atol=1e-9)

@@ -66,7 +66,7 @@ def work_size(n: int, n_ev: int, n_out: int) -> int:
     N = n + 3
     n1 = n + 1
     return (NT * N + 6 * N + n1 + 2 * n1 + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1) + NT * (n_out + n1)
-            + n_ev * n + 2 * n1)
+            + n_ev * n + 2 * n1 + 2 * (n_ev + 1) + (n_ev + 1) * max(n_out, 1))
 
 
 @_jit_inline
@@ -171,6 +171,45 @@ _locate_span = specialised(_locate, "__expm", _track=_track_span)
 
 
 @_jit_inline
+def _dips(A, rC, p, n1, n, sig, y, Xb, n_ev, lo, sv, yv, xt, flags):
+    """Flag the sub-intervals where ``|y|`` may dip below ``lo`` and rise again between two points.
+
+    ``|y|`` is smooth except where ``y`` passes through 0: there it has a V-shaped dip, faster than the
+    parabola through three points shows (a scalar error through zero).  A sub-interval whose points are
+    both above ``lo`` is flagged (``-1``) when the straight segment between the outputs ``y_{j-1}``,
+    ``y_j`` (``C̃ x̃`` at the points, into ``yv``) passes within ``lo`` of 0; the loop then searches the
+    minimum of ``s`` there on the dense output.  Returns how many are flagged.
+    """
+    cnt = 0
+    if not lo > 0.0:
+        return cnt
+    for j in range(n_ev + 1):
+        for i in range(n):
+            xt[i] = y[i] if j == 0 else Xb[j, i]
+        xt[n] = sig
+        _matvec_t(A, rC, n1, p, xt, yv[j * p:])
+    for j in range(1, n_ev + 1):
+        flags[j] = 0.0
+        if not (sv[j - 1] > lo and sv[j] > lo):
+            continue
+        dd = 0.0
+        pd = 0.0
+        for q in range(p):
+            d = yv[j * p + q] - yv[(j - 1) * p + q]
+            dd += d * d
+            pd += yv[(j - 1) * p + q] * d
+        t = 0.0 if dd == 0.0 else min(1.0, max(0.0, -pd / dd))
+        r2 = 0.0
+        for q in range(p):
+            v = yv[(j - 1) * p + q] + t * (yv[j * p + q] - yv[(j - 1) * p + q])
+            r2 += v * v
+        if math.sqrt(r2) < lo * (1.0 + 1e-9):
+            flags[j] = -1.0
+            cnt += 1
+    return cnt
+
+
+@_jit_inline
 def _track_searches(sysfn, m, hc, ta, y, buf, tl, sv, Xbf, cnt, peak_y, peak_u):
     """Whether :func:`.events._track` (no settling level) searches the dense output on this step: a window of
     ``logic.peak_window`` for ``|y|``, or a new peak of ``|u|`` at the points or at the step's start."""
@@ -254,6 +293,12 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
     wu = work[o:o + NT * max(mu, 1)]
     o += NT * max(mu, 1)
     gx = work[o:o + nG]
+    o += nG
+    xn = work[o:o + n_ev + 1]  # |x̃|_2 at the points
+    o += n_ev + 1
+    lip = work[o:o + n_ev + 1]  # per sub-interval: -1 where |y| may dip below lo between the points (_dips)
+    o += n_ev + 1
+    yv = work[o:o + (n_ev + 1) * max(p, 1)]  # the outputs at the points (_dips)
     sv1 = sv[1:]
     Xbf1 = Xbf[N:]
     cap = log_t.shape[0]
@@ -387,7 +432,8 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
         top = int(B[4 + 4 * m])  # the mode's highest level (points at least every 1 / ρ(M̃_m))
         unrm = B[5 + 4 * m]  # ||Ũ_m||_2 (|u| ≤ unrm |x̃|)
         sig = B[6 + 4 * m]  # the constant component of x̃ = [X, σ] (engine/expm.py)
-        w0 = 3 + 4 * (C.shape[0] // nL) + m * n1  # the mode's weights of the balanced norm in B
+        nmodes = C.shape[0] // nL
+        w0 = 3 + 4 * nmodes + m * n1  # the mode's weights of the balanced norm in B
         lvl = 0  # the level of the next step (a segment starts at the base step)
         ts = t
         _copy(y, z, N)
@@ -499,19 +545,22 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                 io[I_MSG] = 2
                 break
             finished = not regular
+            xm = 0.0
+            for j in range(n_ev + 1):
+                acc = sig * sig
+                for i in range(n):
+                    xv = y[i] if j == 0 else Xb[j, i]
+                    acc += xv * xv
+                xn[j] = math.sqrt(acc)
+                if acc > xm:
+                    xm = acc
+            # a lo guard crossed and crossed back between two points where y passes (near) 0 (_dips)
+            nlip = _dips(A, rC, p, n1, n, sig, y, Xb, n_ev, lo, sv, yv, ak, lip)
             # nothing between the points can matter (the values are exact: no margin but rounding's)
-            quiet = (dir0 == 0 and not settle_on and not (ie < nte and te[ie] <= tb)
+            quiet = (nlip == 0 and dir0 == 0 and not settle_on and not (ie < nte and te[ie] <= tb)
                      and _lazy_quiet(sv, Xb, n_ev, n, lo, hi, peak_y, blow, 0.0))
             if quiet and hc:
                 # |u| below its peak at the points: by the bound |u| ≤ ||Ũ||_2 |x̃|_2, else evaluated
-                xm = 0.0
-                for j in range(n_ev + 1):
-                    acc = sig * sig
-                    for i in range(n):
-                        xv = y[i] if j == 0 else Xb[j, i]
-                        acc += xv * xv
-                    if acc > xm:
-                        xm = acc
                 if not unrm * math.sqrt(xm) * (1.0 + 1e-12) < peak_u:
                     vu = sys_call(sysfn, 6, m, float(n_ev + 1), ptr(Xbf), ptr(tl))
                     quiet = (vu + 64.0 * EPS * abs(vu) < peak_u
@@ -532,6 +581,23 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                 if need:
                     i, which, a, b, need = _first_event_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv,
                                                              lo, hi, dir0, n_ev, dense)
+                if nlip > 0:
+                    # the sub-intervals the bound leaves open: the extremum of s there, on the dense output
+                    if not dense:
+                        nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0)
+                        dense = True
+                    for j in range(1, n_ev + 1):
+                        if lip[j] == 0.0 or not (i <= 0 or tl[j - 1] < a):
+                            continue
+                        sg = lip[j]
+                        tm, sm = _extremum_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl[j - 1], tl[j], sg,
+                                                4.0 * EPS * max(1.0, abs(tl[j])), rt_int(200), rt_int(1))
+                        if (sm < lo) if sg < 0 else (sm > hi):
+                            i = j
+                            which = int(sg)
+                            a = tl[j - 1]
+                            b = tm
+                            break
                 dir0 = 0
                 if i > 0:
                     target = lo_t if which < 0 else hi_t
