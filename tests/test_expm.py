@@ -321,3 +321,31 @@ def test_a_dip_of_an_error_through_zero_between_two_points_is_found():
     r = sv.simulate(fam, sup, x0, (0.0, 40.0), **EXPM)
     assert len(ref) > 150 and len(r.switches) == len(ref)
     np.testing.assert_allclose(r.switches.t, ref, rtol=0, atol=1e-9)
+
+
+def test_a_shallow_minimum_of_an_oscillating_output_between_points_is_found():
+    # (found by an adversarial run) s = |diag(1, 0.5) x| oscillates at twice the mode's frequency: its points
+    # are at most 1 / (2 max |Im λ|) apart; s dips below the entry level for ~5 ms at t = 1.518
+    from scipy.optimize import minimize_scalar
+
+    Cm = np.array([[1.0, 0.0], [0.0, 0.5]])
+    Mdec = np.array([[-0.02, 50.0], [-50.0, -0.02]])
+    fam = linear_family((np.zeros((2, 2)), np.eye(2), Cm), {"dec": StateFeedback(-Mdec),
+                                                            "fast": StateFeedback(5.0 * np.eye(2))})
+    chi0 = 0.4851453729735989
+    sup = sv.HysteresisSupervisor(sv.Partition((chi0 / 0.8,), ("fast", "dec"), entry=0.8))
+    x0 = np.array([0.49816856625092915, -0.867080203671779])
+    m = minimize_scalar(lambda t: np.linalg.norm(Cm @ expm(Mdec * t) @ x0), bounds=(1.50, 1.535), method="bounded",
+                        options=dict(xatol=1e-12))
+    assert m.fun < chi0  # the dip is there
+    r = sv.simulate(fam, sup, x0, (0.0, 3.0), max_switches=1, **EXPM)
+    assert r.switches.t[0] == pytest.approx(1.51816108, abs=1e-7)
+
+
+def test_a_hand_made_mode_is_refused_even_with_the_familys_metadata(family):
+    # (found by an adversarial run) a forcing t sin t is 0 at the probe's t = 0: only generated modes are taken
+    rhs = family.modes["fast"].rhs
+    mode = sv.Mode(lambda t, x, d: np.asarray(rhs(t, x, d)) + t * np.sin(t), family.modes["fast"].control)
+    sysm = sv.SwitchedSystem({**family.modes, "fast": mode}, family.output, 2, params=dict(family.params))
+    with pytest.raises(sv.ConfigError, match="not a function linear_family generated"):
+        sv.simulate(sysm, _sup(), X0, (0.0, 1.0), **EXPM)

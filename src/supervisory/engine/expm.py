@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from ..core.system import ZERO_DISTURBANCE
+from ..core.system import _generated as generated_function
 from ..errors import ConfigError
 
 METHOD = "expm"
@@ -24,7 +25,8 @@ H_NORM = 2.0
 
 LEVELS = 4
 """Step levels per mode: ``h_m 2^k``, ``k = 0..3``; a mode climbs one level per quiet step up to the largest
-whose interior points are at most ``1 / ρ(M̃)`` apart (every oscillation sampled at least 2π times a period)."""
+whose interior points are at most ``1 / ρ(M̃)`` and ``1 / (2 max |Im λ|)`` apart (every oscillation of ``|y|``
+sampled at least 2π times a period)."""
 
 _CHECKED: dict = {}
 
@@ -49,6 +51,8 @@ def check(system, spec, sampled: bool, python_version) -> None:
                                     "matrices or a control.StateSpace); use 'DOP853' for other systems")
     closed = model["closed_loop"]
     n = system.n_state
+    if generated_function(system.output) is None:
+        raise ConfigError("method", "'expm': system.output is not the function linear_family generated; use 'DOP853'")
     zero_d = getattr(system.disturbance, ZERO_DISTURBANCE, False) or system.disturbance is None
     rng = np.random.default_rng(12345)
     for name in spec.mode_names:
@@ -59,6 +63,12 @@ def check(system, spec, sampled: bool, python_version) -> None:
             raise ConfigError("method", "'expm' integrates d = 0 only (the family has a disturbance); "
                                         "use 'DOP853' with a disturbance")
         mode = system.modes[name]
+        # only the functions linear_family generated are known to be the closed loops everywhere (a probe at a
+        # few states cannot see a forcing in t or a saturation of a user's own function)
+        for fn, what in ((mode.rhs, "rhs"), (mode.control, "control")):
+            if fn is not None and generated_function(fn) is None:
+                raise ConfigError("method", f"'expm': system.modes[{name!r}].{what} is not a function linear_family "
+                                            f"generated (its closed loop is not known exactly); use 'DOP853'")
         rhs, ctl = python_version(mode.rhs), python_version(mode.control)
         for _ in range(2):
             x = rng.standard_normal(n)
@@ -178,11 +188,15 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
         Mb, (scale, _perm) = matrix_balance(Mt, permute=False, separate=True)
         norm = float(np.linalg.norm(Mb, 1))
         weights[m * n1:(m + 1) * n1] = 1.0 / scale
+        # the points at most 1 / ρ(M̃) apart, and 1 / (2 ω) for the fastest oscillation ω = max |Im λ|: s = |C x|
+        # oscillates up to twice as fast as the state (|y|² holds the frequencies 2 ω), and each of its periods
+        # is sampled 2π times; the levels h0 2^k up to the largest that keeps this (and max_step, span); the
+        # base step too, with few event points
+        lam = np.linalg.eigvals(Mt) if norm > 0.0 else np.zeros(1)
+        rate = max(float(np.max(np.abs(lam))), 2.0 * float(np.max(np.abs(lam.imag))))
+        hmax = min(max_step, span, n_ev / rate if rate > 0.0 else math.inf)
         h0 = min(max_step, H_NORM / norm) if norm > 0.0 else max_step
-        h0 = min(h0, span)
-        # the levels h0 2^k: up to the largest whose points are at most 1 / ρ(M̃) apart (and max_step, span)
-        rho = float(np.max(np.abs(np.linalg.eigvals(Mt)))) if norm > 0.0 else 0.0
-        hmax = min(max_step, span, n_ev / rho if rho > 0.0 else math.inf)
+        h0 = min(h0, span, hmax)
         top = 0
         while top + 1 < LEVELS and h0 * 2.0 ** (top + 1) <= hmax:
             top += 1
