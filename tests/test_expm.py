@@ -13,21 +13,14 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 from scipy.linalg import expm
-from test_models_linear import _hysteresis_oracle
+from test_models_linear import GAINS, LEVELS, THETA, X0, A, B, C, _hysteresis_oracle
 
 import supervisory as sv
 from supervisory.engine import expm as expm_mod
 from supervisory.models import linear_family
 from supervisory.models.linear import DynamicController, OutputFeedback, StateFeedback
 
-A = np.array([[0.0, 1.0], [-1.0, -0.2]])
-B = np.array([[0.0], [1.0]])
-C = np.array([[1.0, 0.0]])
-GAINS = {"fast": np.array([[4.0, 3.0]]), "medium": np.array([[1.5, 1.2]]), "slow": np.array([[0.3, 0.4]])}
-LEVELS = (0.5, 2.0)
-THETA = ("fast", "medium", "slow")
-X0 = np.array([4.0, 0.0])
-T = 12.0
+T = 12.0  # (the family of tests/test_models_linear.py: its A, B, C, gains, levels and x0)
 EXPM = dict(engine="numba", method="expm")
 
 

@@ -13,8 +13,10 @@ import math
 from .kernel import hermite_eval
 from .layout import (
     F_BADS, F_BADVAL, F_INT_TAIL_Y2, F_INT_U2, F_INT_Y2, F_MINGAP, F_PEAK_U, F_PEAK_Y, F_SETTLE, F_TFAIL, F_TFINAL,
-    I_BADQ, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_QFINAL, I_RHS, I_SMP_FLIPS, I_SMP_N, I_STATUS, I_STEPS,
-    IS_SMP_FLIPS, IS_SMP_K, OI_ABORT, OI_POLL, ST_COMPLETED, ST_MAX_SWITCHES, ST_USER_ERROR, UE_DWELL, UE_LENGTH,
+    FS_DWELL_END, FS_HI, FS_H_PREV, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
+    FS_T_RUN, I_BADQ, I_FAILMODE, I_MSG, I_NLOG, I_NSAMP, I_NSW, I_QFINAL, I_RHS, I_SMP_FLIPS, I_SMP_N, I_STATUS,
+    I_STEPS, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS, IS_SMP_FLIPS, IS_SMP_K, IS_STEPS, IS_TAIL,
+    OI_ABORT, OI_POLL, ST_COMPLETED, ST_LOG_FULL, ST_MAX_SWITCHES, ST_USER_ERROR, UE_DWELL, UE_LENGTH,
 )
 from .primitives import (
     EPS, KIND_DWELL, KIND_HYSTERESIS, SEG_CODE, _jit, _jit_inline, band_of, dwell_guards, hysteresis_guards,
@@ -308,3 +310,42 @@ def _copy(dst, src, cnt):
     """``dst[:cnt] = src[:cnt]`` as a plain loop (a slice assignment would need numba's runtime)."""
     for i in range(cnt):
         dst[i] = src[i]
+
+
+@_jit_inline
+def _save_run(fo, io, t, s_cur, lo, hi, dwell_end, last_sw, min_gap, peak_y, peak_u, settle_t, t_run, h_prev, q,
+              tail_on, lo_t, hi_t, nsw, n_steps, n_rhs, ie, ib, dir0):
+    """Save a run's state between two segments when its log is full (``FS_*``, ``IS_*``; status ``ST_LOG_FULL``):
+    the caller grows the log and the run resumes from it (:func:`_saved_run`)."""
+    fo[FS_T] = t
+    fo[FS_S] = s_cur
+    fo[FS_LO] = lo
+    fo[FS_HI] = hi
+    fo[FS_DWELL_END] = dwell_end
+    fo[FS_LAST_SW] = last_sw
+    fo[FS_MIN_GAP] = min_gap
+    fo[FS_PEAK_Y] = peak_y
+    fo[FS_PEAK_U] = peak_u
+    fo[FS_SETTLE_T] = settle_t
+    fo[FS_T_RUN] = t_run
+    fo[FS_H_PREV] = h_prev
+    io[IS_Q] = q
+    io[IS_TAIL] = 1 if tail_on else 0
+    io[IS_LO_T] = lo_t
+    io[IS_HI_T] = hi_t
+    io[IS_NSW] = nsw
+    io[IS_STEPS] = n_steps
+    io[IS_RHS] = n_rhs
+    io[IS_IE] = ie
+    io[IS_IB] = ib
+    io[IS_DIR0] = dir0
+    io[I_NSW] = nsw
+    io[I_STATUS] = ST_LOG_FULL
+
+
+@_jit_inline
+def _saved_run(fo, io):
+    """The state :func:`_save_run` saved, in its order (``t`` ... ``dir0``)."""
+    return (fo[FS_T], fo[FS_S], fo[FS_LO], fo[FS_HI], fo[FS_DWELL_END], fo[FS_LAST_SW], fo[FS_MIN_GAP], fo[FS_PEAK_Y],
+            fo[FS_PEAK_U], fo[FS_SETTLE_T], fo[FS_T_RUN], fo[FS_H_PREV], io[IS_Q], io[IS_TAIL] != 0, io[IS_LO_T],
+            io[IS_HI_T], io[IS_NSW], io[IS_STEPS], io[IS_RHS], io[IS_IE], io[IS_IB], io[IS_DIR0])

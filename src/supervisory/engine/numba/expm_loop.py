@@ -33,14 +33,11 @@ import math
 
 
 from .crossing import _first_event, _locate
-from .events import _copy, _interrupted, _lazy_quiet, _outputs, _supervise, _track, _window_max
+from .events import _copy, _interrupted, _lazy_quiet, _outputs, _save_run, _saved_run, _supervise, _track, _window_max
 from .kernel import dense_eval
 from .layout import (
-    FS_DWELL_END, FS_HI, FS_H_PREV, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
-    FS_T_RUN, F_TFAIL, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS, IS_STEPS, IS_TAIL,
-    I_FAILMODE, I_MSG, I_NSW, I_Q0, I_RESUME, I_STATUS, OF_BLOW, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_KEEP_LOG,
-    OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_SUP_KIND, ST_BLOW_UP, ST_COMPLETED, ST_INTERRUPTED, ST_LOG_FULL,
-    ST_NON_FINITE, ST_STEP_SIZE,
+    F_TFAIL, I_FAILMODE, I_MSG, I_Q0, I_RESUME, OF_BLOW, OF_SETTLE, OF_T0, OF_T1, OF_TAIL, OI_KEEP_LOG,
+    OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_SUP_KIND, ST_BLOW_UP, ST_COMPLETED, ST_INTERRUPTED, ST_NON_FINITE, ST_STEP_SIZE,
 )
 from .primitives import (
     EPS, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, KIND_POLY, _jit, _jit_inline, hysteresis_guards,
@@ -66,7 +63,7 @@ def work_size(n: int, n_ev: int, n_out: int) -> int:
     N = n + 3
     n1 = n + 1
     return (NT * N + 6 * N + n1 + 2 * n1 + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1) + NT * (n_out + n1)
-            + n_ev * n + 2 * n1 + 2 * (n_ev + 1) + (n_ev + 1) * max(n_out, 1))
+            + n_ev * n + 2 * n1 + (n_ev + 1) + (n_ev + 1) * max(n_out, 1))
 
 
 @_jit_inline
@@ -294,8 +291,6 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
     o += NT * max(mu, 1)
     gx = work[o:o + nG]
     o += nG
-    xn = work[o:o + n_ev + 1]  # |x̃|_2 at the points
-    o += n_ev + 1
     lip = work[o:o + n_ev + 1]  # per sub-interval: -1 where |y| may dip below lo between the points (_dips)
     o += n_ev + 1
     yv = work[o:o + (n_ev + 1) * max(p, 1)]  # the outputs at the points (_dips)
@@ -310,26 +305,8 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
         io[I_RESUME] = 0
         for j in range(n_ev):
             frac[j] = (j + 1) / n_ev
-        t = fo[FS_T]
-        s_cur = fo[FS_S]
-        lo = fo[FS_LO]
-        hi = fo[FS_HI]
-        dwell_end = fo[FS_DWELL_END]
-        last_sw = fo[FS_LAST_SW]
-        min_gap = fo[FS_MIN_GAP]
-        peak_y = fo[FS_PEAK_Y]
-        peak_u = fo[FS_PEAK_U]
-        settle_t = fo[FS_SETTLE_T]
-        t_run = fo[FS_T_RUN]
-        q = io[IS_Q]
-        tail_on = io[IS_TAIL] != 0
-        lo_t = io[IS_LO_T]
-        hi_t = io[IS_HI_T]
-        nsw = io[IS_NSW]
-        n_steps = io[IS_STEPS]
-        ie = io[IS_IE]
-        ib = io[IS_IB]
-        dir0 = io[IS_DIR0]
+        (t, s_cur, lo, hi, dwell_end, last_sw, min_gap, peak_y, peak_u, settle_t, t_run, _h_prev, q, tail_on, lo_t,
+         hi_t, nsw, n_steps, _n_rhs, ie, ib, dir0) = _saved_run(fo, io)
         status = ST_COMPLETED
     else:
         for i in range(work.shape[0]):
@@ -380,30 +357,8 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
     while t < t1 and status == ST_COMPLETED:
         if keep_log and nsw + 4 > cap:
             # the log is full: the state between two segments is saved, the caller grows the log and resumes
-            fo[FS_T] = t
-            fo[FS_S] = s_cur
-            fo[FS_LO] = lo
-            fo[FS_HI] = hi
-            fo[FS_DWELL_END] = dwell_end
-            fo[FS_LAST_SW] = last_sw
-            fo[FS_MIN_GAP] = min_gap
-            fo[FS_PEAK_Y] = peak_y
-            fo[FS_PEAK_U] = peak_u
-            fo[FS_SETTLE_T] = settle_t
-            fo[FS_T_RUN] = t_run
-            fo[FS_H_PREV] = 0.0
-            io[IS_Q] = q
-            io[IS_TAIL] = 1 if tail_on else 0
-            io[IS_LO_T] = lo_t
-            io[IS_HI_T] = hi_t
-            io[IS_NSW] = nsw
-            io[IS_STEPS] = n_steps
-            io[IS_RHS] = 0
-            io[IS_IE] = ie
-            io[IS_IB] = ib
-            io[IS_DIR0] = dir0
-            io[I_NSW] = nsw
-            io[I_STATUS] = ST_LOG_FULL
+            _save_run(fo, io, t, s_cur, lo, hi, dwell_end, last_sw, min_gap, peak_y, peak_u, settle_t, t_run, 0.0, q,
+                      tail_on, lo_t, hi_t, nsw, n_steps, rt_int(0), ie, ib, dir0)
             return
         if not tail_on and t >= tail_start:
             tail_on = True
@@ -551,7 +506,6 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                 for i in range(n):
                     xv = y[i] if j == 0 else Xb[j, i]
                     acc += xv * xv
-                xn[j] = math.sqrt(acc)
                 if acc > xm:
                     xm = acc
             # a lo guard crossed and crossed back between two points where y passes (near) 0 (_dips)

@@ -16,19 +16,18 @@ import numpy as np
 from .. import dense_check
 from .crossing import _first_event, _locate
 from .events import (
-    _copy, _interrupted, _lazy_calibrate, _lazy_quiet, _length_error, _outputs, _retry, _supervise, _track,
+    _copy, _interrupted, _lazy_calibrate, _lazy_quiet, _length_error, _outputs, _retry, _save_run, _saved_run, _supervise,
+    _track,
 )
 from .kernel import (
     DENSE_PREPARE, DENSE_ROWS, STEP_IMPL, STEP_NON_FINITE, STEP_TOO_SMALL, dense_eval, dense_prepare, dense_rows,
     hermite_eval, select_initial_step, step_impl,
 )
 from .layout import (
-    FS_DWELL_END, FS_HI, FS_H_PREV, FS_LAST_SW, FS_LO, FS_MIN_GAP, FS_PEAK_U, FS_PEAK_Y, FS_S, FS_SETTLE_T, FS_T,
-    FS_T_RUN, F_TFAIL, F_TLAST, HP_NORM, HP_PEND, IS_DIR0, IS_HI_T, IS_IB, IS_IE, IS_LO_T, IS_NSW, IS_Q, IS_RHS,
-    IS_STEPS, IS_TAIL, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_NSW, I_Q0, I_RESUME, I_STATUS, LZ_AGE, LZ_SF, NFO, NIO,
+    F_TFAIL, F_TLAST, HP_NORM, HP_PEND, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_Q0, I_RESUME, I_STATUS, LZ_AGE, LZ_SF, NFO, NIO,
     OF_BLOW, OF_DELAY, OF_ERR_EXP, OF_FIRST_STEP, OF_MAX_STEP, OF_PERIOD, OF_RTOL, OF_SETTLE, OF_T0, OF_T1, OF_TAIL,
     OI_HOLD, OI_KEEP_LOG, OI_KIND, OI_LAZY, OI_MAX_STEPS, OI_MAX_SWITCHES, OI_NEV, OI_NS, OI_NU, OI_ORDER_E,
-    OI_RESTART, OI_SUP_KIND, RESTART_PREVIOUS, ST_BLOW_UP, ST_COMPLETED, ST_INTERRUPTED, ST_LOG_FULL, ST_NON_FINITE,
+    OI_RESTART, OI_SUP_KIND, RESTART_PREVIOUS, ST_BLOW_UP, ST_COMPLETED, ST_INTERRUPTED, ST_NON_FINITE,
     ST_STEP_SIZE,
 )
 from .primitives import (
@@ -147,28 +146,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
         io[I_RESUME] = 0
         for j in range(n_ev):
             frac[j] = (j + 1) / n_ev
-        t = fo[FS_T]
-        s_cur = fo[FS_S]
-        lo = fo[FS_LO]
-        hi = fo[FS_HI]
-        dwell_end = fo[FS_DWELL_END]
-        last_sw = fo[FS_LAST_SW]
-        min_gap = fo[FS_MIN_GAP]
-        peak_y = fo[FS_PEAK_Y]
-        peak_u = fo[FS_PEAK_U]
-        settle_t = fo[FS_SETTLE_T]
-        t_run = fo[FS_T_RUN]
-        h_prev = fo[FS_H_PREV]
-        q = io[IS_Q]
-        tail_on = io[IS_TAIL] != 0
-        lo_t = io[IS_LO_T]
-        hi_t = io[IS_HI_T]
-        nsw = io[IS_NSW]
-        n_steps = io[IS_STEPS]
-        n_rhs = io[IS_RHS]
-        ie = io[IS_IE]
-        ib = io[IS_IB]
-        dir0 = io[IS_DIR0]
+        (t, s_cur, lo, hi, dwell_end, last_sw, min_gap, peak_y, peak_u, settle_t, t_run, h_prev, q, tail_on, lo_t,
+         hi_t, nsw, n_steps, n_rhs, ie, ib, dir0) = _saved_run(fo, io)
         status = ST_COMPLETED
     else:
         for i in range(work.shape[0]):
@@ -239,30 +218,8 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
     while t < t1 and status == ST_COMPLETED:
         if keep_log and nsw + 4 > cap:
             # the log is full: save the state between two segments, the caller grows the log and resumes
-            fo[FS_T] = t
-            fo[FS_S] = s_cur
-            fo[FS_LO] = lo
-            fo[FS_HI] = hi
-            fo[FS_DWELL_END] = dwell_end
-            fo[FS_LAST_SW] = last_sw
-            fo[FS_MIN_GAP] = min_gap
-            fo[FS_PEAK_Y] = peak_y
-            fo[FS_PEAK_U] = peak_u
-            fo[FS_SETTLE_T] = settle_t
-            fo[FS_T_RUN] = t_run
-            fo[FS_H_PREV] = h_prev
-            io[IS_Q] = q
-            io[IS_TAIL] = 1 if tail_on else 0
-            io[IS_LO_T] = lo_t
-            io[IS_HI_T] = hi_t
-            io[IS_NSW] = nsw
-            io[IS_STEPS] = n_steps
-            io[IS_RHS] = n_rhs
-            io[IS_IE] = ie
-            io[IS_IB] = ib
-            io[IS_DIR0] = dir0
-            io[I_NSW] = nsw
-            io[I_STATUS] = ST_LOG_FULL
+            _save_run(fo, io, t, s_cur, lo, hi, dwell_end, last_sw, min_gap, peak_y, peak_u, settle_t, t_run, h_prev, q,
+                      tail_on, lo_t, hi_t, nsw, n_steps, n_rhs, ie, ib, dir0)
             return
         # a switch exactly at the start of the J_a window opens the window too
         if not tail_on and t >= tail_start:

@@ -16,6 +16,7 @@ def A(dtype, ndim):
 
 CALLEES = {
     'dop853': (
+        ('supervisory.engine.numba.events:_saved_run', (A(F8, 1), A(I8, 1))),
         ('supervisory.engine.numba.events:_copy', (A(F8, 1), A(F8, 1), I8)),
         ('supervisory.engine.logic:interval_of', (A(F8, 1), F8)),
         ('supervisory.engine.logic:hysteresis_guards', (A(F8, 1), A(F8, 1), I8)),
@@ -24,6 +25,7 @@ CALLEES = {
         ('supervisory.engine.numba.events:dwell_time', (I8, A(F8, 1), I8, F8, A(F8, 1))),
         ('supervisory.engine.numba.events:dwell_error', (I8, F8, F8, F8, A(F8, 1), A(I8, 1))),
         ('supervisory.engine.numba.events:_supervise', (I8, I8, F8, F8, I8, I8, A(F8, 1), A(F8, 1), A(F8, 1), I8, I8, I8, F8, F8, B1, A(F8, 1), A(I8, 1), A(I8, 1), A(F8, 1), A(F8, 1), A(I8, 1), A(F8, 1))),
+        ('supervisory.engine.numba.events:_save_run', (A(F8, 1), A(I8, 1), F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, I8, B1, I8, I8, I8, I8, I8, I8, I8, I8)),
         ('supervisory.engine.numba.primitives:eval_aug', (I8, I8, I8, A(F8, 1), F8, A(F8, 1), A(F8, 1))),
         ('supervisory.engine.numba.kernel:select_initial_step', (I8, I8, I8, A(F8, 1), F8, A(F8, 1), F8, F8, A(F8, 1), I8, F8, A(F8, 1), A(F8, 1), A(F8, 1))),
         ('supervisory.engine.numba.events:_length_error', (A(F8, 1), F8, I8, A(F8, 1), A(I8, 1))),
@@ -59,6 +61,7 @@ CALLEES = {
         ('supervisory.engine.numba.events:_outputs', (A(F8, 1), A(I8, 1), A(F8, 1), I8, F8, F8, F8, F8, F8, I8, I8, I8, I8, I8, I8, B1)),
     ),
     'dop853_sampled': (
+        ('supervisory.engine.numba.events:_saved_run', (A(F8, 1), A(I8, 1))),
         ('supervisory.engine.numba.events:_copy', (A(F8, 1), A(F8, 1), I8)),
         ('supervisory.engine.logic:interval_of', (A(F8, 1), F8)),
         ('supervisory.engine.numba.sampled:hold_u', (I8, I8, B1, F8, A(F8, 1), A(F8, 1), I8, I8, A(F8, 1), A(F8, 1), A(I8, 1))),
@@ -69,6 +72,7 @@ CALLEES = {
         ('supervisory.engine.logic:hysteresis_guards', (A(F8, 1), A(F8, 1), I8)),
         ('supervisory.engine.logic:sampled_hysteresis', (A(F8, 1), A(F8, 1), I8, F8)),
         ('supervisory.engine.numba.sampled:smp_instant', (I8, F8, A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), F8, F8, I8, A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), A(I8, 1), A(F8, 1), A(F8, 1), A(I8, 1), B1, A(I8, 1), A(B1, 1), A(F8, 1), A(F8, 1))),
+        ('supervisory.engine.numba.events:_save_run', (A(F8, 1), A(I8, 1), F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, I8, B1, I8, I8, I8, I8, I8, I8, I8, I8)),
         ('supervisory.engine.logic:dwell_guards', (A(F8, 1), A(F8, 1), I8, F8)),
         ('supervisory.engine.numba.events:_supervise', (I8, I8, F8, F8, I8, I8, A(F8, 1), A(F8, 1), A(F8, 1), I8, I8, I8, F8, F8, B1, A(F8, 1), A(I8, 1), A(I8, 1), A(F8, 1), A(F8, 1), A(I8, 1), A(F8, 1))),
         ('supervisory.engine.numba.sampled:_smp_at', (I8, F8, A(F8, 1), F8, I8, A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), F8, F8, I8, A(F8, 1), A(F8, 1), A(F8, 1), I8, I8, F8, F8, B1, A(F8, 1), A(I8, 1), A(I8, 1), A(F8, 1), A(F8, 1), A(I8, 1), A(F8, 1), A(F8, 1), A(I8, 1), B1, A(I8, 1), A(B1, 1), A(F8, 1), A(F8, 1))),
@@ -108,6 +112,7 @@ CALLEES = {
         ('supervisory.engine.numba.events:_outputs', (A(F8, 1), A(I8, 1), A(F8, 1), I8, F8, F8, F8, F8, F8, I8, I8, I8, I8, I8, I8, B1)),
     ),
     'generic': (
+        ('supervisory.engine.numba.events:_saved_run', (A(F8, 1), A(I8, 1))),
         ('supervisory.engine.numba.events:_copy', (A(F8, 1), A(F8, 1), I8)),
         ('supervisory.engine.logic:interval_of', (A(F8, 1), F8)),
         ('supervisory.engine.logic:hysteresis_guards', (A(F8, 1), A(F8, 1), I8)),
@@ -116,6 +121,7 @@ CALLEES = {
         ('supervisory.engine.numba.events:dwell_time', (I8, A(F8, 1), I8, F8, A(F8, 1))),
         ('supervisory.engine.numba.events:dwell_error', (I8, F8, F8, F8, A(F8, 1), A(I8, 1))),
         ('supervisory.engine.numba.events:_supervise', (I8, I8, F8, F8, I8, I8, A(F8, 1), A(F8, 1), A(F8, 1), I8, I8, I8, F8, F8, B1, A(F8, 1), A(I8, 1), A(I8, 1), A(F8, 1), A(F8, 1), A(I8, 1), A(F8, 1))),
+        ('supervisory.engine.numba.events:_save_run', (A(F8, 1), A(I8, 1), F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, I8, B1, I8, I8, I8, I8, I8, I8, I8, I8)),
         ('supervisory.engine.numba.primitives:eval_aug', (I8, I8, I8, A(F8, 1), F8, A(F8, 1), A(F8, 1))),
         ('supervisory.engine.numba.kernel:select_initial_step', (I8, I8, I8, A(F8, 1), F8, A(F8, 1), F8, F8, A(F8, 1), I8, F8, A(F8, 1), A(F8, 1), A(F8, 1))),
         ('supervisory.engine.numba.events:_length_error', (A(F8, 1), F8, I8, A(F8, 1), A(I8, 1))),
@@ -149,6 +155,7 @@ CALLEES = {
         ('supervisory.engine.numba.events:_outputs', (A(F8, 1), A(I8, 1), A(F8, 1), I8, F8, F8, F8, F8, F8, I8, I8, I8, I8, I8, I8, B1)),
     ),
     'generic_sampled': (
+        ('supervisory.engine.numba.events:_saved_run', (A(F8, 1), A(I8, 1))),
         ('supervisory.engine.numba.events:_copy', (A(F8, 1), A(F8, 1), I8)),
         ('supervisory.engine.logic:interval_of', (A(F8, 1), F8)),
         ('supervisory.engine.numba.sampled:hold_u', (I8, I8, B1, F8, A(F8, 1), A(F8, 1), I8, I8, A(F8, 1), A(F8, 1), A(I8, 1))),
@@ -159,6 +166,7 @@ CALLEES = {
         ('supervisory.engine.logic:hysteresis_guards', (A(F8, 1), A(F8, 1), I8)),
         ('supervisory.engine.logic:sampled_hysteresis', (A(F8, 1), A(F8, 1), I8, F8)),
         ('supervisory.engine.numba.sampled:smp_instant', (I8, F8, A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), F8, F8, I8, A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), A(I8, 1), A(F8, 1), A(F8, 1), A(I8, 1), B1, A(I8, 1), A(B1, 1), A(F8, 1), A(F8, 1))),
+        ('supervisory.engine.numba.events:_save_run', (A(F8, 1), A(I8, 1), F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, F8, I8, B1, I8, I8, I8, I8, I8, I8, I8, I8)),
         ('supervisory.engine.logic:dwell_guards', (A(F8, 1), A(F8, 1), I8, F8)),
         ('supervisory.engine.numba.events:_supervise', (I8, I8, F8, F8, I8, I8, A(F8, 1), A(F8, 1), A(F8, 1), I8, I8, I8, F8, F8, B1, A(F8, 1), A(I8, 1), A(I8, 1), A(F8, 1), A(F8, 1), A(I8, 1), A(F8, 1))),
         ('supervisory.engine.numba.sampled:_smp_at', (I8, F8, A(F8, 1), F8, I8, A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), A(F8, 1), F8, F8, I8, A(F8, 1), A(F8, 1), A(F8, 1), I8, I8, F8, F8, B1, A(F8, 1), A(I8, 1), A(I8, 1), A(F8, 1), A(F8, 1), A(I8, 1), A(F8, 1), A(F8, 1), A(I8, 1), B1, A(I8, 1), A(B1, 1), A(F8, 1), A(F8, 1))),
