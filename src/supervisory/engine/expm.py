@@ -144,8 +144,9 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
     Per mode ``m`` (the index in ``spec.mode_names``), with ``n1 = n + 1`` and ``x̃ = [X, σ_m]``:
     ``A[3 m n1:3 (m+1) n1]`` holds ``M̃ᵀ``, ``C̃ᵀ`` and ``Ũᵀ`` (``M̃ = [[M, c/σ], [0, 0]]``, ``C̃ = [C_s, -r_s/σ]``,
     ``Ũ = [U, u0/σ]``, zero columns padded); ``G[m n1:(m+1) n1]``
-    is ``[Φ(h_m/n_ev)[:n]; Φ(2 h_m/n_ev)[:n]; ...; Φ(h_m)[:n]; W_y; W_u]ᵀ`` with ``W`` the quadratic forms of
-    ``∫|y|²`` and ``∫|u|²`` over a step (:func:`_van_loan`); ``C[m L + k]`` the step of level ``k``; ``B = [rows of C̃, rows of Ũ, L, then per mode ||M̃||_1, its highest
+    is ``[Φ(h_m/n_ev)[:n]; Φ(2 h_m/n_ev)[:n]; ...; Φ(h_m)[:n]; W_y; W_u; C̃; C̃ Φ(h_m/n_ev); ...; C̃ Φ(h_m)]ᵀ``
+    with ``W`` the quadratic forms of ``∫|y|²`` and ``∫|u|²`` over a step (:func:`_van_loan`) and the outputs at
+    the points last (the V-dip screen's); ``C[m L + k]`` the step of level ``k``; ``B = [rows of C̃, rows of Ũ, L, then per mode ||M̃||_1, its highest
     level, ||Ũ||_2, σ; then per mode the weights 1/S of the norm |S^-1 v|_1]``.
     Cached per system, spec, event points, step limit and span.
     """
@@ -166,7 +167,8 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
     if p > n1 or mu > n1:  # (the blocks of n + 1 columns hold C̃ᵀ and Ũᵀ)
         raise ConfigError("method", f"'expm' needs at most {n1} outputs and controls, got {max(p, mu)}")
     modes = spec.mode_names
-    nG = n_ev * n + 2 * n1
+    nY = n_ev * n + 2 * n1
+    nG = nY + (n_ev + 1) * p
     A = np.zeros((3 * len(modes) * n1, n1))
     G = np.zeros((len(modes) * LEVELS * n1, nG))
     h = np.zeros(len(modes) * LEVELS)
@@ -213,11 +215,13 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
             hl = h0 * 2.0 ** lv
             h[m * LEVELS + lv] = hl
             g = G[(m * LEVELS + lv) * n1:(m * LEVELS + lv + 1) * n1]
+            g[:, nY:nY + p] = Ct.T
             for j in range(1, n_ev + 1):
                 phi = expm(Mt * (hl * (j / n_ev))) if j < n_ev else expm(Mt * hl)
                 g[:, (j - 1) * n:j * n] = phi[:n].T
+                g[:, nY + j * p:nY + (j + 1) * p] = (Ct @ phi).T
             g[:, n_ev * n:n_ev * n + n1] = _van_loan(Mt, Ct.T @ Ct, hl)
-            g[:, n_ev * n + n1:] = _van_loan(Mt, Ut.T @ Ut, hl)
+            g[:, n_ev * n + n1:nY] = _van_loan(Mt, Ut.T @ Ut, hl)
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(G))):
         raise ConfigError("method", "'expm': a mode's propagator is not finite (its matrix overflows)")
     out = (np.ascontiguousarray(A), h, np.concatenate([[float(p), float(mu), float(LEVELS)], info, weights]),

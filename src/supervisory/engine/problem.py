@@ -46,6 +46,9 @@ class Problem:
     """The length of each mode's control at ``(t0, x0)`` (by mode index; 0 without control)."""
     sampling: Any = None
     """The :class:`~supervisory.engine.sampling.SamplingPlan` of a sampled supervisor (else ``None``)."""
+    fingerprint: tuple = ()
+    """Method ``"expm"``: what it reads of the system (:func:`.expm.fingerprint`), as validated here (the
+    numba driver's arrays hold while it is the same, compared by identity first)."""
 
 
 def check_vector_result(value, field, n=None, allow_empty=False) -> np.ndarray:
@@ -218,6 +221,7 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
         breakpoints=breakpoints,
         control_lengths=tuple(control_lengths),
         sampling=sampling,
+        fingerprint=fns[4] if len(fns) > 4 else (),
     )
     if key is not None and not at_x0 and sampling is None:
         if len(_PREPARED) > 256:

@@ -81,10 +81,11 @@ def prepare_arrays(P: Problem) -> dict:
         return _prepare_arrays(P)
     key = (id(P.options), id(P.spec), id(P.system), P.t0, P.t1, id(P.breakpoints))
     # (method "expm" reads the system's closed-loop metadata too: its arrays hold while that is the same)
-    fp = expm.fingerprint(P.system) if P.options.method == expm.METHOD else ()
+    # (P.fingerprint, taken when P was validated: the very tuple of the arrays' on a repeated request)
+    fp = P.fingerprint
     hit = _ARR_CACHE.get(key)
     if (hit is not None and hit[0] is P.options and hit[1] is P.spec and hit[2] is P.system
-            and hit[3] is P.breakpoints and expm.same(hit[5], fp)):
+            and hit[3] is P.breakpoints and (hit[5] is fp or expm.same(hit[5], fp))):
         return hit[4]
     a = _prepare_arrays(P)
     if len(_ARR_CACHE) > 256:

@@ -21,8 +21,8 @@ are those of :func:`.loop.simulate_core`; only the solver differs:
 The arguments are :func:`.loop.simulate_core`'s (one batch kernel calls either at its address); the
 tableau slots carry this method's arrays (:func:`supervisory.engine.expm.matrices`): per mode ``m``,
 ``A[3 m (n+1):3 (m+1) (n+1)]`` holds ``M̃ᵀ``, ``C̃ᵀ``, ``Ũᵀ`` (the Taylor dense output's), ``Dn`` the step
-matrices ``G = [Φ(h/n_ev)[:n]; ...; Φ(h)[:n]; W_y; W_u]ᵀ`` of each level (one product ``Gᵀ x̃`` gives a
-step's points and quadratures), ``C[m L + k]`` the step of level ``k`` (``L`` levels), and
+matrices ``G = [Φ(h/n_ev)[:n]; ...; Φ(h)[:n]; W_y; W_u; C̃; C̃ Φ(h/n_ev); ...; C̃ Φ(h)]ᵀ`` of each level (one
+product ``Gᵀ x̃`` gives a step's points, quadratures and outputs), ``C[m L + k]`` the step of level ``k`` (``L`` levels), and
 ``B = [rows of C̃, rows of Ũ, L, then per mode ||M̃||_1, its highest level, ||Ũ||_2, σ]``; the constant
 component of ``x̃`` is ``σ`` (it balances an affine term against the dynamics, engine/expm.py).
 """
@@ -63,7 +63,7 @@ def work_size(n: int, n_ev: int, n_out: int) -> int:
     N = n + 3
     n1 = n + 1
     return (NT * N + 6 * N + n1 + 2 * n1 + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1) + NT * (n_out + n1)
-            + n_ev * n + 2 * n1 + (n_ev + 1) + (n_ev + 1) * max(n_out, 1))
+            + n_ev * n + 2 * n1 + (n_ev + 1) * n_out + (n_ev + 1) + (n_ev + 1) * max(n_out, 1))
 
 
 @_jit_inline
@@ -168,23 +168,26 @@ _locate_span = specialised(_locate, "__expm", _track=_track_span)
 
 
 @_jit_inline
-def _dips(A, rC, p, n1, n, sig, y, Xb, n_ev, lo, sv, yv, xt, flags):
+def _dips(A, rC, p, n1, n, sig, y, Xb, n_ev, lo, sv, yv, have_y, xt, flags):
     """Flag the sub-intervals where ``|y|`` may dip below ``lo`` and rise again between two points.
 
     ``|y|`` is smooth except where ``y`` passes through 0: there it has a V-shaped dip, faster than the
     parabola through three points shows (a scalar error through zero).  A sub-interval whose points are
     both above ``lo`` is flagged (``-1``) when the straight segment between the outputs ``y_{j-1}``,
-    ``y_j`` (``C̃ x̃`` at the points, into ``yv``) passes within ``lo`` of 0; the loop then searches the
-    minimum of ``s`` there on the dense output.  Returns how many are flagged.
+    ``y_j`` (``C̃ x̃`` at the points, in ``yv``: a regular step's come with its points, ``have_y``, else they
+    are formed here) passes within ``lo`` of 0; the loop then searches the minimum of ``s`` there on the
+    dense output.  (A screen: its outputs need not be the output function's to the last bit.)  Returns how
+    many are flagged.
     """
     cnt = 0
     if not lo > 0.0:
         return cnt
-    for j in range(n_ev + 1):
-        for i in range(n):
-            xt[i] = y[i] if j == 0 else Xb[j, i]
-        xt[n] = sig
-        _matvec_t(A, rC, n1, p, xt, yv[j * p:])
+    if not have_y:
+        for j in range(n_ev + 1):
+            for i in range(n):
+                xt[i] = y[i] if j == 0 else Xb[j, i]
+            xt[n] = sig
+            _matvec_t(A, rC, n1, p, xt, yv[j * p:])
     for j in range(1, n_ev + 1):
         flags[j] = 0.0
         if not (sv[j - 1] > lo and sv[j] > lo):
@@ -251,7 +254,8 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
     p = int(B[0])
     mu = int(B[1])
     nP = n_ev * n
-    nG = nP + 2 * n1
+    nY = nP + 2 * n1  # (where the outputs at the points begin in a step's product)
+    nG = nY + (n_ev + 1) * p
     # work arrays: views of the caller's block
     o = 0
     Fd = work[o:o + NT * N].reshape((NT, N))
@@ -293,7 +297,8 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
     o += nG
     lip = work[o:o + n_ev + 1]  # per sub-interval: -1 where |y| may dip below lo between the points (_dips)
     o += n_ev + 1
-    yv = work[o:o + (n_ev + 1) * max(p, 1)]  # the outputs at the points (_dips)
+    yv = work[o:o + (n_ev + 1) * max(p, 1)]  # the outputs at the points of a segment's last step (_dips)
+    gy = gx[nY:]  # (those of a regular step)
     sv1 = sv[1:]
     Xbf1 = Xbf[N:]
     cap = log_t.shape[0]
@@ -434,7 +439,8 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
             dense = False  # the Taylor rows of the state are in Fd (nK of them)
             nK = 0
             if regular:
-                # the exact points Φ(j h / n_ev) x̃ (the last one Φ(h) x̃) and W_y x̃, W_u x̃: one product
+                # the exact points Φ(j h / n_ev) x̃ (the last one Φ(h) x̃), W_y x̃, W_u x̃ and the outputs
+                # C̃ Φ(j h / n_ev) x̃ (j = 0..n_ev, for _dips): one product
                 _matvec_t(Dn, (m * nL + lv) * n1, n1, nG, xa, gx)
                 for j in range(n_ev):
                     for i in range(n):
@@ -509,7 +515,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                 if acc > xm:
                     xm = acc
             # a lo guard crossed and crossed back between two points where y passes (near) 0 (_dips)
-            nlip = _dips(A, rC, p, n1, n, sig, y, Xb, n_ev, lo, sv, yv, ak, lip)
+            nlip = _dips(A, rC, p, n1, n, sig, y, Xb, n_ev, lo, sv, gy if regular else yv, regular, ak, lip)
             # nothing between the points can matter (the values are exact: no margin but rounding's)
             quiet = (nlip == 0 and dir0 == 0 and not settle_on and not (ie < nte and te[ie] <= tb)
                      and _lazy_quiet(sv, Xb, n_ev, n, lo, hi, peak_y, blow, 0.0))
