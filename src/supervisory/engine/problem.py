@@ -7,7 +7,6 @@ shapes of what the user's functions return at ``(t_0, x_0)``.
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -49,6 +48,10 @@ class Problem:
     fingerprint: tuple = ()
     """Method ``"expm"``: what it reads of the system (:func:`.expm.fingerprint`), as validated here (the
     numba driver's arrays hold while it is the same, compared by identity first)."""
+    memo: dict = field(default_factory=dict, compare=False, repr=False)
+    """What an engine derived from this request's functions (the numba engine's compiled system function and
+    its snapshot of what numba froze), shared by the requests :func:`prepare` makes from one validated
+    template (the same functions: checked by identity on each), and by nothing else."""
 
 
 def check_vector_result(value, field, n=None, allow_empty=False) -> np.ndarray:
@@ -123,9 +126,10 @@ def prepare(system: SwitchedSystem, supervisor: Supervisor, x0, t_span, opts: Ma
         P = hit[3]
         x0a = _initial_state(x0, system.n_state)
         _output_at(system, x0a)
-        P = copy.copy(P)  # (a frozen dataclass: its x0 set on the copy, no __init__ run again)
-        object.__setattr__(P, "x0", x0a)
-        return P
+        Q = object.__new__(Problem)  # (a copy of the frozen dataclass with its x0: no __init__ run again)
+        Q.__dict__.update(P.__dict__)
+        object.__setattr__(Q, "x0", x0a)
+        return Q
     spec = _spec(supervisor, system.mode_names)
 
     # horizon

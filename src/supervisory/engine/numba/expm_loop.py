@@ -63,7 +63,7 @@ def work_size(n: int, n_ev: int, n_out: int) -> int:
     N = n + 3
     n1 = n + 1
     return (NT * N + 6 * N + n1 + 2 * n1 + 2 * (n_ev + 1) + (n_ev + 1) * N + n_ev + (n_ev + 1) + NT * (n_out + n1)
-            + n_ev * n + 2 * n1 + (n_ev + 1) * n_out + (n_ev + 1) + (n_ev + 1) * max(n_out, 1))
+            + NT * (n1 + 1) + n_ev * n + 2 * n1 + (n_ev + 1) * n_out + (n_ev + 1) + (n_ev + 1) * max(n_out, 1))
 
 
 @_jit_inline
@@ -112,34 +112,55 @@ def _taylor(A, rM, n1, n, h, r, xa, F, ak, an, wt, w0):
     return K
 
 
+@_jit_inline
+def _coefficients(AT, r0, p, n1, K, aT, W):
+    """``W[q NT + k] = (Cᵀ[r0:r0 + n1, :p]ᵀ a_k)[q]`` for ``k < K`` (``aT[j NT + k] = a_k[j]``): the output's Taylor
+    coefficients, each summed over ``j`` in increasing order as by :func:`_matvec_t` (the same bits), the updates
+    running over ``k`` innermost (contiguous, vectorisable)."""
+    for q in range(p):
+        for k in range(K):
+            W[q * NT + k] = 0.0
+    for j in range(n1):
+        for q in range(p):
+            c = AT[r0 + j, q]
+            for k in range(K):
+                W[q * NT + k] += c * aT[j * NT + k]
+
+
+@_jit_inline
+def _square_series(W, p, K, F, col, acc):
+    """``F[k, col] = Σ_{i+j=k} W_i·W_j`` (``k < K``, ``W_i`` the coefficients of :func:`_coefficients`): the pairs
+    ``i <= j`` in increasing ``i``, each product summed over the outputs in increasing order, a pair ``i < j``
+    counted twice (the order of the sums of the plain double loop: the same bits)."""
+    for k in range(K):
+        F[k, col] = 0.0
+    for i in range(K):
+        for j in range(i, K - i):
+            acc[j] = 0.0
+        for q in range(p):
+            wi = W[q * NT + i]
+            for j in range(i, K - i):
+                acc[j] += wi * W[q * NT + j]
+        for j in range(i, K - i):
+            F[i + j, col] += (1.0 if j == i else 2.0) * acc[j]
+
+
 @_jit
-def _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, F, K, tail_on, ak, wy, wu):
+def _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, F, K, tail_on, aT, wy, wu, acc):
     """The quadratures' rows of the Taylor dense output (``F[:K, n:n+3]``) from its state rows.
 
     ``|y|² = |Σ_k θ^k C̃ a_k|²`` integrated term by term: ``F[k, n] = Σ_{i+j=k} (C̃ a_i)·(C̃ a_j) / (k + 1)``
-    (``a_0 = x̃``, ``a_k = h F[k-1]``), the same with ``Ũ`` for ``|u|²``, and the tail row (``J_a``) when its
-    window is open.  The products are summed pair by pair into their rows (independent updates, no long
-    dependent sum).  ``A``'s blocks at ``rC``, ``rU`` hold ``C̃ᵀ``, ``Ũᵀ``.
+    (``a_0 = x̃``, ``a_k = h F[k-1]``, by component in ``aT``), the same with ``Ũ`` for ``|u|²``, and the tail
+    row (``J_a``) when its window is open.  ``A``'s blocks at ``rC``, ``rU`` hold ``C̃ᵀ``, ``Ũᵀ``.
     """
     for k in range(K):
-        for i in range(n):
-            ak[i] = xa[i] if k == 0 else h * F[k - 1, i]
-        ak[n] = xa[n] if k == 0 else 0.0
-        _matvec_t(A, rC, n1, p, ak, wy[k * p:])
-        _matvec_t(A, rU, n1, mu, ak, wu[k * mu:])
-        F[k, n] = 0.0
-        F[k, n + 1] = 0.0
-    for i in range(K):
-        for j in range(i, K - i):
-            cy = 0.0
-            for q in range(p):
-                cy += wy[i * p + q] * wy[j * p + q]
-            cu = 0.0
-            for q in range(mu):
-                cu += wu[i * mu + q] * wu[j * mu + q]
-            w = 1.0 if j == i else 2.0
-            F[i + j, n] += w * cy
-            F[i + j, n + 1] += w * cu
+        for j in range(n):
+            aT[j * NT + k] = xa[j] if k == 0 else h * F[k - 1, j]
+        aT[n * NT + k] = xa[n] if k == 0 else 0.0
+    _coefficients(A, rC, p, n1, K, aT, wy)
+    _coefficients(A, rU, mu, n1, K, aT, wu)
+    _square_series(wy, p, K, F, n, acc)
+    _square_series(wu, mu, K, F, n + 1, acc)
     for k in range(K):
         F[k, n] /= k + 1
         F[k, n + 1] /= k + 1
@@ -293,6 +314,10 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
     o += NT * max(p, 1)
     wu = work[o:o + NT * max(mu, 1)]
     o += NT * max(mu, 1)
+    aT = work[o:o + NT * n1]  # the Taylor coefficients by component (_taylor_quad)
+    o += NT * n1
+    sq = work[o:o + NT]  # (scratch of _taylor_quad)
+    o += NT
     gx = work[o:o + nG]
     o += nG
     lip = work[o:o + n_ev + 1]  # per sub-interval: -1 where |y| may dip below lo between the points (_dips)
@@ -457,7 +482,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
             else:
                 # the segment's last, shorter step: its points and its end on the Taylor dense output
                 nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0)
-                _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, Fd, nK, tail_on, ak, wy, wu)
+                _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, Fd, nK, tail_on, aT, wy, wu, sq)
                 dense = True
                 for j in range(1, n_ev):
                     dense_eval(KIND_TAYLOR, ta, h, y, Fd, nK, tl[j], Xb[j], n)
@@ -563,7 +588,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                     target = lo_t if which < 0 else hi_t
                     # the full state at the switch needs the quadratures' rows (a segment's last step has them)
                     if regular:
-                        _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, Fd, nK, tail_on, ak, wy, wu)
+                        _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, Fd, nK, tail_on, aT, wy, wu, sq)
                     status, r, sr, ie, peak_y, peak_u, settle_t = _locate_span(
                         sysfn, m, hc, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, N, i, which, a, b, lo, hi, tl, sv, Xb, Xbf,
                         work2, te, ie, samp_t, samp_x, samp_q, q, peak_y, peak_u, settle_on, settle, settle_t, svH, fo,

@@ -559,6 +559,10 @@ def compile_system(P: Problem, guarded: bool = False):
     whose user function raised is run again with it (:func:`run`, ``simulate_batch``), so that it ends with
     the status ``user_error`` and its partial result.
     """
+    # (a request made from a validated template has its functions: its memo holds what was compiled for them)
+    memo = P.memo.get(("system", guarded))
+    if memo is not None and memo[1].unchanged():
+        return memo[0]
     system = P.system
     spec = P.spec
     names = spec.mode_names
@@ -580,6 +584,7 @@ def compile_system(P: Problem, guarded: bool = False):
         hit = _SYS_CACHE.get(key)
         # reused only while the values numba froze into it (globals, closure cells, defaults) are unchanged
         if hit is not None and all(a is b for a, b in zip(hit[1], fns)) and hit[2].unchanged():
+            P.memo[("system", guarded)] = (hit[0], hit[2])
             return hit[0]
         frozen_now = frozen.snapshot(fns)
         t_start = time.perf_counter()
@@ -587,6 +592,7 @@ def compile_system(P: Problem, guarded: bool = False):
             sysfn = _build(P, system, names, used, dist, dwell_fn, fns, guarded, hold)
         COMPILE_STATS["system"] = time.perf_counter() - t_start
         _SYS_CACHE[key] = (sysfn, fns, frozen_now)
+        P.memo[("system", guarded)] = (sysfn, frozen_now)
         return sysfn
 
 
