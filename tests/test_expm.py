@@ -342,3 +342,125 @@ def test_a_hand_made_mode_is_refused_even_with_the_familys_metadata(family):
     sysm = sv.SwitchedSystem({**family.modes, "fast": mode}, family.output, 2, params=dict(family.params))
     with pytest.raises(sv.ConfigError, match="not a function linear_family generated"):
         sv.simulate(sysm, _sup(), X0, (0.0, 1.0), **EXPM)
+
+
+def _two_state_family(M):
+    """A homogeneous linear family of one mode ``x' = M x`` (no input), output ``y = x_1``."""
+    Ab = np.asarray(M, float)
+    return linear_family((Ab, np.zeros((2, 1)), np.array([[1.0, 0.0]])), {"only": StateFeedback(np.zeros((1, 2)))})
+
+
+def test_lyapunov_bounds_hold_along_every_solution_and_refuse_unstable_modes():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        M = rng.standard_normal((4, 4)) * 2.0
+        M -= (np.max(np.linalg.eigvals(M).real) + rng.uniform(0.05, 1.0)) * np.eye(4)  # stable, often non-normal
+        C_, U_ = rng.standard_normal((2, 4)), rng.standard_normal((1, 4))
+        got = expm_mod.lyapunov_bounds(M, C_, U_)
+        assert got is not None
+        P, gy, gu, gx = got
+        for _ in range(5):
+            x0 = rng.standard_normal(4)
+            rv = math.sqrt(x0 @ P @ x0)
+            xs = np.array([expm(M * t) @ x0 for t in np.linspace(0.0, 20.0, 801)])
+            assert np.max(np.linalg.norm(xs @ C_.T, axis=1)) <= gy * rv
+            assert np.max(np.abs(xs @ U_.T)) <= gu * rv
+            assert np.max(np.abs(xs)) <= gx * rv
+    assert expm_mod.lyapunov_bounds(np.array([[0.1, 1.0], [0.0, -1.0]]), np.eye(2), None) is None
+    assert expm_mod.lyapunov_bounds(np.array([[0.0, 1.0], [-1.0, 0.0]]), np.eye(2), None) is None  # (not asymptotic)
+
+
+def _fast_and_slow():
+    """A fast (-5 ± 2i) and a slow (-0.05 ± i) oscillation, the output their sum."""
+    M = np.zeros((4, 4))
+    M[:2, :2] = [[-5.0, 2.0], [-2.0, -5.0]]
+    M[2:, 2:] = [[-0.05, 1.0], [-1.0, -0.05]]
+    return M
+
+
+@pytest.mark.parametrize("which", ["slow", "fast and slow"])
+def test_a_long_run_of_a_stable_mode_coasts_and_keeps_the_closed_form(which):
+    # one stable mode, no guard: after the first steps it coasts (levels far above the detection levels); the
+    # integral over a long coast step with a fast component is exact too (Van Loan's own block exponential at
+    # such a step loses every digit: the quadratic forms are doubled from the base step's)
+    if which == "slow":
+        M = np.array([[-0.3, 2.0], [-2.0, -0.3]])
+        fam = _two_state_family(M)
+        x0 = np.array([1.0, -0.5])
+    else:
+        M = _fast_and_slow()
+        fam = linear_family((M, np.zeros((4, 1)), np.array([[1.0, 0.0, 1.0, 0.0]])),
+                            {"only": StateFeedback(np.zeros((1, 4)))})
+        x0 = np.array([1.0, -0.5, 0.3, 0.2])
+    T_ = 200.0
+    r = sv.simulate(fam, sv.FixedMode("only"), x0, (0.0, T_), n_samples=5, **EXPM)
+    fine = sv.simulate(fam, sv.FixedMode("only"), x0, (0.0, T_), n_samples=5, max_step=0.5, **EXPM)
+    assert r.ok and r.n_steps < fine.n_steps / 4
+    for t, x in zip(r.t, r.x):  # (norm-wise: a component can be far below the state's norm)
+        ref = expm(M * t) @ x0
+        assert np.linalg.norm(x - ref) <= 1e-11 * np.linalg.norm(ref)
+    c = fam.params["model"]["output"][0]
+    J = sum(quad(lambda s: float((c @ expm(M * s) @ x0) ** 2), a, b, limit=400, epsabs=1e-300, epsrel=1e-13)[0]
+            for a, b in ((0.0, 1.0), (1.0, 10.0), (10.0, T_)))
+    assert r.metrics["J_e"] == pytest.approx(J / T_, rel=1e-11)
+    assert r.metrics["J_e"] == pytest.approx(fine.metrics["J_e"], rel=1e-12)
+
+
+def test_a_coast_is_allowed_only_where_nothing_can_happen_afterwards():
+    # the kernel's predicate (its Python version) against the closed form: wherever it allows a coast, |y| stays
+    # below the upper guard and its peak, and |u| below its peak, from there on; and it does allow some
+    from supervisory.engine.numba import expm_loop
+    from supervisory.engine.numba.expm_loop import INFO, _coasts
+
+    # (the kernel's copies of the layout and of the margin are the module's)
+    assert (expm_loop.INFO, expm_loop.BOUND_MARGIN) == (expm_mod.INFO, expm_mod.BOUND_MARGIN)
+
+    rng = np.random.default_rng(11)
+    allowed = refused = 0
+    for _ in range(30):
+        M = rng.standard_normal((3, 3)) * 1.5
+        M -= (np.max(np.linalg.eigvals(M).real) + rng.uniform(0.1, 1.0)) * np.eye(3)
+        C_, U_ = rng.standard_normal((1, 3)), rng.standard_normal((1, 3))
+        P, gy, gu, gx = expm_mod.lyapunov_bounds(M, C_, U_)
+        A_ = np.zeros((4, 4))
+        A_[:3, :3] = P
+        B_ = np.zeros(3 + INFO)
+        B_[3 + 5:3 + 8] = gy, gu, gx
+        for _ in range(10):
+            x = rng.standard_normal(3)
+            hi, peak_y, peak_u = (float(v) for v in rng.uniform(0.2, 3.0, 3))
+            xs = np.array([expm(M * t) @ x for t in np.linspace(0.0, 15.0, 1501)])
+            ok = _coasts.py_func(A_, 0, 3, x, B_, 3, True, -math.inf, hi, peak_y, peak_u, 1e12, 0, False)
+            if ok:
+                allowed += 1
+                ys = np.abs(xs @ C_[0])
+                assert ys.max() < min(hi, peak_y) and np.abs(xs @ U_[0]).max() <= peak_u
+            else:
+                refused += 1
+            # never with a lower guard, a turn to check, a settling level or without bounds
+            assert not _coasts.py_func(A_, 0, 3, x, B_, 3, True, 0.01, hi, peak_y, peak_u, 1e12, 0, False)
+            assert not _coasts.py_func(A_, 0, 3, x, B_, 3, True, -math.inf, hi, peak_y, peak_u, 1e12, 1, False)
+            assert not _coasts.py_func(A_, 0, 3, x, B_, 3, True, -math.inf, hi, peak_y, peak_u, 1e12, 0, True)
+            B_none = B_.copy()
+            B_none[3 + 5] = -1.0
+            assert not _coasts.py_func(A_, 0, 3, x, B_none, 3, True, -math.inf, hi, peak_y, peak_u, 1e12, 0, False)
+    assert allowed > 10 and refused > 10
+
+
+def test_a_transient_growth_above_the_upper_guard_is_never_coasted_over():
+    # a stable, strongly non-normal mode: y = x_1 starts tiny and grows far above the level before it decays;
+    # the interval below the level has no lower guard, so only the Lyapunov bound decides whether to coast
+    M = np.array([[-1.0, 30.0], [0.0, -1.0]])
+    fam = linear_family((M, np.zeros((2, 1)), np.array([[1.0, 0.0]])),
+                        {"in": StateFeedback(np.zeros((1, 2))), "out": StateFeedback(np.zeros((1, 2)))})
+    from scipy.optimize import brentq
+
+    for level, x0 in ((0.5, [1e-3, 0.05]), (2.0, [1e-6, 0.2]), (1e-3, [1e-7, 1e-4])):
+        x0 = np.array(x0)
+        sup = sv.HysteresisSupervisor(sv.Partition((level,), ("in", "out"), entry=0.5))
+        r = sv.simulate(fam, sup, x0, (0.0, 30.0), n_samples=3, **EXPM)
+        s = lambda t: abs((expm(M * t) @ x0)[0]) - level  # noqa: E731
+        t_peak = 1.0 - x0[0] / (30.0 * x0[1])  # x_1 = (x1_0 + 30 x2_0 t) e^{-t}: its maximum
+        assert s(t_peak) > 0
+        assert r.ok and len(r.switches) >= 1
+        assert r.switches.t[0] == pytest.approx(brentq(s, 0.0, t_peak, xtol=1e-15), abs=1e-11)

@@ -28,6 +28,18 @@ LEVELS = 4
 whose interior points are at most ``1 / ρ(M̃)`` and ``1 / (2 max |Im λ|)`` apart (every oscillation of ``|y|``
 sampled at least 2π times a period)."""
 
+COAST = 6
+"""Coast levels above a mode's highest: ``h_top 2^k``, ``k = 1..COAST`` (at most the span), taken only from a state
+where a Lyapunov bound shows that nothing a step records can happen in the mode from there on
+(:func:`lyapunov_bounds`; docs/engines.md, "Linear modes, exactly")."""
+
+INFO = 8
+"""Entries per mode in the ``B`` array of :func:`matrices`: ``||M̃||_1``, top level, ``||Ũ||_2``, ``σ``, top coast
+level, and the bounds ``γ_y``, ``γ_u``, ``γ_x`` of :func:`lyapunov_bounds` (``-1``: none)."""
+
+BOUND_MARGIN = 1e-6
+"""The relative margin of the Lyapunov bounds (and of ``√V`` in the kernel): far above their rounding."""
+
 _CHECKED: dict = {}
 
 
@@ -135,6 +147,49 @@ def _van_loan(Mt: np.ndarray, Q: np.ndarray, h: float) -> np.ndarray:
     return 0.5 * (W + W.T)
 
 
+def lyapunov_bounds(M: np.ndarray, Cs: np.ndarray, U) -> tuple:
+    """``(P, γ_y, γ_u, γ_x)``: for ``X' = M X`` and every ``t ≥ 0``, ``|C_s X(t)| ≤ γ_y √V``, ``|U X(t)| ≤ γ_u √V`` and
+    ``max_i |X_i(t)| ≤ γ_x √V`` with ``V = X(0)ᵀ P X(0)``; ``None`` when ``M`` is not certified stable.
+
+    ``P`` solves ``Mᵀ P + P M = -I``; it is accepted only when ``P`` is positive definite and the residual
+    ``Mᵀ P + P M``, computed, is negative definite with room for its rounding (``V`` then decreases along every
+    solution: the bounds hold for all later times, ``|C X|² ≤ λ_max(CᵀC, P) V``).  The ``γ`` carry
+    :data:`BOUND_MARGIN`.
+    """
+    from scipy.linalg import eigh, solve_continuous_lyapunov
+
+    n = M.shape[0]
+    if not np.max(np.linalg.eigvals(M).real) < 0.0:  # (not asymptotically stable: no such P)
+        return None
+    try:
+        P = solve_continuous_lyapunov(M.T, -np.eye(n))
+    except (ValueError, np.linalg.LinAlgError):  # pragma: no cover - a singular Sylvester operator
+        return None
+    P = 0.5 * (P + P.T)
+    if not np.all(np.isfinite(P)):
+        return None
+    S = M.T @ P + P @ M
+    S = 0.5 * (S + S.T)
+    lp = np.linalg.eigvalsh(P)
+    room = 64.0 * n * np.finfo(float).eps * float(np.linalg.norm(M, 2)) * float(lp[-1])
+    if not (lp[0] > 1e-12 * lp[-1] and np.linalg.eigvalsh(S)[-1] < -max(0.5, 2.0 * room)):
+        return None
+
+    def gamma(K):
+        if K is None or K.size == 0:
+            return 0.0
+        return math.sqrt(max(float(eigh(K.T @ K, P, eigvals_only=True)[-1]), 0.0)) * (1.0 + BOUND_MARGIN)
+
+    gx = math.sqrt(float(np.max(np.diag(np.linalg.inv(P))))) * (1.0 + BOUND_MARGIN)  # |X_i|² ≤ (P^-1)_ii V
+    return P, gamma(Cs), gamma(U), gx
+
+
+def _doubled(W: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """``∫_0^{2h} Φᵀ Q Φ`` from ``W = ∫_0^h Φᵀ Q Φ`` and ``phi = Φ(h)``."""
+    W2 = W + phi.T @ W @ phi
+    return 0.5 * (W2 + W2.T)
+
+
 _MATS: dict = {}
 
 
@@ -142,12 +197,14 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
     """``(A, C, B, G)``: the arrays of :mod:`supervisory.engine.numba.expm_loop` for every mode of ``spec``.
 
     Per mode ``m`` (the index in ``spec.mode_names``), with ``n1 = n + 1`` and ``x̃ = [X, σ_m]``:
-    ``A[3 m n1:3 (m+1) n1]`` holds ``M̃ᵀ``, ``C̃ᵀ`` and ``Ũᵀ`` (``M̃ = [[M, c/σ], [0, 0]]``, ``C̃ = [C_s, -r_s/σ]``,
-    ``Ũ = [U, u0/σ]``, zero columns padded); ``G[m n1:(m+1) n1]``
+    ``A[4 m n1:4 (m+1) n1]`` holds ``M̃ᵀ``, ``C̃ᵀ``, ``Ũᵀ`` (``M̃ = [[M, c/σ], [0, 0]]``, ``C̃ = [C_s, -r_s/σ]``,
+    ``Ũ = [U, u0/σ]``, zero columns padded) and the Lyapunov matrix ``P`` of :func:`lyapunov_bounds` (a mode
+    without affine terms; zeros otherwise); ``G[(m L + k) n1:(m L + k + 1) n1]``
     is ``[Φ(h_m/n_ev)[:n]; Φ(2 h_m/n_ev)[:n]; ...; Φ(h_m)[:n]; W_y; W_u; C̃; C̃ Φ(h_m/n_ev); ...; C̃ Φ(h_m)]ᵀ``
     with ``W`` the quadratic forms of ``∫|y|²`` and ``∫|u|²`` over a step (:func:`_van_loan`) and the outputs at
-    the points last (the V-dip screen's); ``C[m L + k]`` the step of level ``k``; ``B = [rows of C̃, rows of Ũ, L, then per mode ||M̃||_1, its highest
-    level, ||Ũ||_2, σ; then per mode the weights 1/S of the norm |S^-1 v|_1]``.
+    the points last (the V-dip screen's); ``C[m L + k]`` the step of level ``k`` (``L = LEVELS + COAST``: the coast levels follow the mode's highest);
+    ``B = [rows of C̃, rows of Ũ, L, then per mode the INFO entries ||M̃||_1, its highest level, ||Ũ||_2, σ, its top
+    coast level, γ_y, γ_u, γ_x; then per mode the weights 1/S of the norm |S^-1 v|_1]``.
     Cached per system, spec, event points, step limit and span.
     """
     key = (id(system), id(spec), n_ev, max_step, span)
@@ -169,10 +226,11 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
     modes = spec.mode_names
     nY = n_ev * n + 2 * n1
     nG = nY + (n_ev + 1) * p
-    A = np.zeros((3 * len(modes) * n1, n1))
-    G = np.zeros((len(modes) * LEVELS * n1, nG))
-    h = np.zeros(len(modes) * LEVELS)
-    info = np.zeros(4 * len(modes))
+    L = LEVELS + COAST
+    A = np.zeros((4 * len(modes) * n1, n1))
+    G = np.zeros((len(modes) * L * n1, nG))
+    h = np.zeros(len(modes) * L)
+    info = np.zeros(INFO * len(modes))
     weights = np.zeros(len(modes) * n1)
     for m, name in enumerate(modes):
         cl = closed[name]
@@ -206,25 +264,44 @@ def matrices(system, spec, n_ev: int, max_step: float, span: float):
         if cl["U"] is not None:
             Ut[:cl["U"].shape[0], :n] = cl["U"]
             Ut[:cl["U"].shape[0], n] = cl["u0"] / sig
-        info[4 * m:4 * m + 4] = (norm, top, float(np.linalg.norm(Ut, 2)), sig)
-        r0 = 3 * m * n1
+        # the coast levels: a mode without affine terms (its equilibrium 0) certified stable
+        homogeneous = nc == 0.0 and not np.any(np.asarray(off) != 0.0) and (
+            cl["U"] is None or not np.any(np.asarray(cl["u0"]) != 0.0))
+        bounds = lyapunov_bounds(cl["A"], Cs, cl["U"]) if homogeneous else None
+        top_c = top
+        while bounds is not None and top_c - top < COAST and h0 * 2.0 ** (top_c + 1) <= min(span, max_step):
+            top_c += 1
+        gam = bounds[1:] if bounds is not None else (-1.0, -1.0, -1.0)
+        info[INFO * m:INFO * (m + 1)] = (norm, top, float(np.linalg.norm(Ut, 2)), sig, top_c, *gam)
+        r0 = 4 * m * n1
         A[r0:r0 + n1] = Mt.T
         A[r0 + n1:r0 + 2 * n1, :p] = Ct.T
         A[r0 + 2 * n1:r0 + 3 * n1, :Ut.shape[0]] = Ut.T
-        for lv in range(top + 1):
+        if bounds is not None:
+            A[r0 + 3 * n1:r0 + 3 * n1 + n, :n] = bounds[0]
+        Wy = Wu = phi_prev = None
+        for lv in range(top_c + 1):
             hl = h0 * 2.0 ** lv
-            h[m * LEVELS + lv] = hl
-            g = G[(m * LEVELS + lv) * n1:(m * LEVELS + lv + 1) * n1]
+            h[m * L + lv] = hl
+            g = G[(m * L + lv) * n1:(m * L + lv + 1) * n1]
             g[:, nY:nY + p] = Ct.T
             for j in range(1, n_ev + 1):
                 phi = expm(Mt * (hl * (j / n_ev))) if j < n_ev else expm(Mt * hl)
                 g[:, (j - 1) * n:j * n] = phi[:n].T
                 g[:, nY + j * p:nY + (j + 1) * p] = (Ct @ phi).T
-            g[:, n_ev * n:n_ev * n + n1] = _van_loan(Mt, Ct.T @ Ct, hl)
-            g[:, n_ev * n + n1:nY] = _van_loan(Mt, Ut.T @ Ut, hl)
+            # the quadratic forms: Van Loan's block exponential at the base step, then doubled level by level,
+            # W(2h) = W(h) + Φ(h)ᵀ W(h) Φ(h) (Van Loan's own at a long step cancels e^{-M̃ᵀ h} against e^{M̃ h}: a
+            # stable mode's loses every digit)
+            if phi_prev is None:
+                Wy, Wu = _van_loan(Mt, Ct.T @ Ct, hl), _van_loan(Mt, Ut.T @ Ut, hl)
+            else:
+                Wy, Wu = _doubled(Wy, phi_prev), _doubled(Wu, phi_prev)
+            phi_prev = phi
+            g[:, n_ev * n:n_ev * n + n1] = Wy
+            g[:, n_ev * n + n1:nY] = Wu
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(G))):
         raise ConfigError("method", "'expm': a mode's propagator is not finite (its matrix overflows)")
-    out = (np.ascontiguousarray(A), h, np.concatenate([[float(p), float(mu), float(LEVELS)], info, weights]),
+    out = (np.ascontiguousarray(A), h, np.concatenate([[float(p), float(mu), float(L)], info, weights]),
            np.ascontiguousarray(G))
     if len(_MATS) > 64:
         _MATS.clear()

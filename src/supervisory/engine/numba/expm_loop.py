@@ -45,6 +45,12 @@ from .primitives import (
 )
 from .roots import _extremum
 
+BOUND_MARGIN = 1e-6
+"""The relative margin of ``√V`` in :func:`_coasts` (that of the bounds: :data:`supervisory.engine.expm.BOUND_MARGIN`)."""
+
+INFO = 8
+"""Entries per mode in ``B`` (:data:`supervisory.engine.expm.INFO`)."""
+
 NT = 30
 """The most terms of the Taylor dense output (``θ^1 .. θ^NT``; :func:`_taylor` stops where the remainder is
 negligible: with ``h ||M̃||_1 ≤ 2`` by 26 terms at the latest, fewer where the state is slow)."""
@@ -231,6 +237,30 @@ def _dips(A, rC, p, n1, n, sig, y, Xb, n_ev, lo, sv, yv, have_y, xt, flags):
 
 
 @_jit_inline
+def _coasts(A, rP, n, y, B, bi, hc, lo, hi, peak_y, peak_u, blow, dir0, settle_on):
+    """Whether a coast step may start at the state ``y``: nothing a step records can happen in the mode from there.
+
+    With ``V = yᵀ P y`` (``A``'s block at ``rP``) and the mode's bounds ``γ`` (``B[bi + 5:bi + 8]``,
+    :func:`supervisory.engine.expm.lyapunov_bounds`), every later ``|y|`` is below ``γ_y √V``: below the upper
+    guard and the peak of ``|y|`` so far, ``|u|`` below its peak and ``|x|`` below half the blow-up level, in an
+    interval without a lower guard, no settling level watched, no turn after a switch to check.
+    """
+    gy = B[bi + 5]
+    if not (gy >= 0.0 and dir0 == 0 and not settle_on and lo == -math.inf):
+        return False
+    v = 0.0
+    for i in range(n):
+        r = 0.0
+        for j in range(n):
+            r += A[rP + i, j] * y[j]
+        v += y[i] * r
+    rv = math.sqrt(max(v, 0.0)) * (1.0 + BOUND_MARGIN)
+    if not (gy * rv < hi and gy * rv < peak_y and B[bi + 7] * rv < 0.5 * blow):
+        return False
+    return (not hc) or B[bi + 6] * rv <= peak_u  # (a peak moves only where |u| exceeds it; γ_u = 0: u = 0)
+
+
+@_jit_inline
 def _track_searches(sysfn, m, hc, ta, y, buf, tl, sv, Xbf, cnt, peak_y, peak_u):
     """Whether :func:`.events._track` (no settling level) searches the dense output on this step: a window of
     ``logic.peak_window`` for ``|y|``, or a new peak of ``|u|`` at the points or at the step's start."""
@@ -408,17 +438,20 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
             ib += 1
         if ib < nbp and bps[ib] <= nb_:
             nb_ = bps[ib]
-        # this mode's blocks: M̃ᵀ, C̃ᵀ, Ũᵀ in A, its step matrix G in Dn
-        rM = m * 3 * n1
+        # this mode's blocks: M̃ᵀ, C̃ᵀ, Ũᵀ, P in A, its step matrices G in Dn
+        rM = m * 4 * n1
         rC = rM + n1
         rU = rC + n1
+        rP = rU + n1
         nL = int(B[2])  # step levels stored per mode
-        nrm = B[3 + 4 * m]  # ||S^-1 M̃_m S||_1 (balanced)
-        top = int(B[4 + 4 * m])  # the mode's highest level (points at least every 1 / ρ(M̃_m))
-        unrm = B[5 + 4 * m]  # ||Ũ_m||_2 (|u| ≤ unrm |x̃|)
-        sig = B[6 + 4 * m]  # the constant component of x̃ = [X, σ] (engine/expm.py)
+        bi = 3 + INFO * m  # the mode's entries in B (engine/expm.py, INFO)
+        nrm = B[bi]  # ||S^-1 M̃_m S||_1 (balanced)
+        top = int(B[bi + 1])  # the mode's highest level (points at least every 1 / ρ(M̃_m))
+        unrm = B[bi + 2]  # ||Ũ_m||_2 (|u| ≤ unrm |x̃|)
+        sig = B[bi + 3]  # the constant component of x̃ = [X, σ] (engine/expm.py)
+        top_c = int(B[bi + 4])  # its top coast level (above top: only where _coasts)
         nmodes = C.shape[0] // nL
-        w0 = 3 + 4 * nmodes + m * n1  # the mode's weights of the balanced norm in B
+        w0 = 3 + INFO * nmodes + m * n1  # the mode's weights of the balanced norm in B
         lvl = 0  # the level of the next step (a segment starts at the base step)
         ts = t
         _copy(y, z, N)
@@ -426,7 +459,11 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
         switched = False
         while True:
             lv = lvl
+            if lv > top and not _coasts(A, rP, n, y, B, bi, hc, lo, hi, peak_y, peak_u, blow, dir0, settle_on):
+                lv = top
             while lv > 0 and not ts + C[m * nL + lv] < nb_:
+                lv -= 1
+            while lv > top and ie < nte and not ts + C[m * nL + lv] < te[ie]:  # (a coast step ends before a sample)
                 lv -= 1
             h_l = C[m * nL + lv]
             regular = ts + h_l < nb_
@@ -546,7 +583,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                      and _lazy_quiet(sv, Xb, n_ev, n, lo, hi, peak_y, blow, 0.0))
             if quiet and hc:
                 # |u| below its peak at the points: by the bound |u| ≤ ||Ũ||_2 |x̃|_2, else evaluated
-                if not unrm * math.sqrt(xm) * (1.0 + 1e-12) < peak_u:
+                if not (unrm == 0.0 or unrm * math.sqrt(xm) * (1.0 + 1e-12) < peak_u):  # (unrm = 0: u = 0)
                     vu = sys_call(sysfn, 6, m, float(n_ev + 1), ptr(Xbf), ptr(tl))
                     quiet = (vu + 64.0 * EPS * abs(vu) < peak_u
                              and sys_call(sysfn, 2, m, ta, ptr(y), ptr(buf)) < peak_u)
@@ -554,7 +591,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                 lvl = 0
                 n_steps -= 1
                 continue
-            if quiet and lvl < top:
+            if quiet and lvl < top_c:
                 lvl = lv + 1
             if not quiet:
                 # the Taylor dense output is formed where a search or a sample first needs it (dense: formed)
