@@ -203,3 +203,29 @@ def test_entry_sweep_repr_names_the_best_ratio_and_every_row():
         line = next(s for s in text.splitlines() if s.split()[:1] == [value(r.entry_ratio)])
         assert f"{100 * r.mean_deviation:.1f}%" in line and f"{r.n_switches['table1_no_disturbance'][0]}" in line
     _parse(sw._repr_html_())
+
+
+def test_a_result_assembled_without_init_is_the_constructed_one():
+    import dataclasses
+
+    from supervisory.core.result import SimulationResult, Status, SwitchLog, assembled
+
+    kw = dict(t=np.array([1.0, 2.0]), from_interval=np.array([0, 1]), to_interval=np.array([1, 0]),
+              s=np.array([0.5, 0.2]), from_mode=("a", "b"), to_mode=("b", "a"), t_sample=None, s_measured=None,
+              s_true=None)
+    a, b = assembled(SwitchLog, **kw), SwitchLog(**kw)
+    assert type(a) is SwitchLog and repr(a) == repr(b)
+    for f in dataclasses.fields(SwitchLog):
+        assert getattr(a, f.name) is getattr(b, f.name)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a.t = None
+    assert dataclasses.replace(a, t_sample=np.zeros(2)).t_sample.shape == (2,)
+    with pytest.raises(TypeError, match="s_true"):
+        assembled(SwitchLog, **{k: v for k, v in kw.items() if k != "s_true"})
+    with pytest.raises(TypeError, match="extra"):
+        assembled(SwitchLog, extra=1, **kw)
+    rk = dict(t=np.zeros(1), x=np.zeros((1, 2)), y=np.zeros((1, 1)), s=np.zeros(1), interval=np.zeros(1, int),
+              mode=("a",), switches=b, metrics={"J_e": 1.0}, status=Status.COMPLETED, message="m", t_span=(0.0, 1.0),
+              n_steps=3, n_rhs=4, initial_interval=0, info={}, final_interval=0, sampled=None)
+    r = assembled(SimulationResult, **rk)
+    assert r.ok and r.n_switches == 2 and repr(r) == repr(SimulationResult(**rk))

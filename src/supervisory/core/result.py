@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from enum import Enum
 from typing import Any, Mapping
 
@@ -11,6 +11,26 @@ import numpy as np
 from .reprs import Summarized, Summary, value
 
 __all__ = ["Status", "STATUS_NAMES", "SwitchLog", "SimulationResult"]
+
+
+_FIELD_NAMES: dict = {}
+
+
+def assembled(cls, **values):
+    """An instance of the frozen dataclass ``cls`` (of this module) from every one of its fields, ``__init__`` not run.
+
+    The same object as ``cls(**values)`` (these classes have no ``__post_init__``), built in one dictionary update
+    instead of one ``object.__setattr__`` per field (~4 µs a result on an engine's repeated runs,
+    docs/engines.md); a field missing or unknown is a ``TypeError``, as for ``cls(**values)``.
+    """
+    names = _FIELD_NAMES.get(cls)
+    if names is None:
+        names = _FIELD_NAMES[cls] = frozenset(f.name for f in fields(cls))
+    if values.keys() != names:
+        raise TypeError(f"{cls.__name__}: fields {sorted(names ^ values.keys())} missing or unknown")
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
 
 
 class Status(str, Enum):

@@ -10,6 +10,7 @@ system and step, for :mod:`supervisory.engine.numba.expm_loop`.
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
@@ -107,23 +108,34 @@ def fingerprint(system) -> tuple:
     """
     out = [system.output, system.disturbance]
     for nm, md in system.modes.items():
-        out += [nm, md.rhs, md.control]
+        out += (nm, md.rhs, md.control)
     model = system.params.get("model") if isinstance(system.params, dict) else None
     out.append(model)
     if isinstance(model, dict):
         closed = model.get("closed_loop")
-        out += [closed, model.get("output"), model.get("output_offset")]
+        out += (closed, model.get("output"), model.get("output_offset"))
         if isinstance(closed, dict):
             for nm, cl in closed.items():
-                out += [nm, cl]
+                out += (nm, cl)
                 if isinstance(cl, dict):
-                    out += [cl.get(k) for k in ("A", "c", "E", "U", "u0")]
+                    try:
+                        out += _CLOSED_LOOP_ENTRIES(cl)
+                    except KeyError:  # (an entry missing: check() refuses such a family)
+                        out += tuple(cl.get(k) for k in _CLOSED_LOOP_KEYS)
     return tuple(out)
+
+
+_CLOSED_LOOP_KEYS = ("A", "c", "E", "U", "u0")
+_CLOSED_LOOP_ENTRIES = operator.itemgetter(*_CLOSED_LOOP_KEYS)
 
 
 def same(a: tuple, b: tuple) -> bool:
     """Whether two :func:`fingerprint` tuples hold the very same objects (names: equal strings)."""
-    return len(a) == len(b) and all(x is y or (type(x) is str and x == y) for x, y in zip(a, b))
+    if len(a) != len(b):
+        return False
+    if all(map(operator.is_, a, b)):  # (the usual case, the names the same strings too: one pass in C)
+        return True
+    return all(x is y or (type(x) is str and x == y) for x, y in zip(a, b))
 
 
 def _agree(got, want, scale, field):

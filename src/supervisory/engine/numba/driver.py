@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ...core.result import SimulationResult, Status, SwitchLog
+from ...core.result import SimulationResult, Status, SwitchLog, assembled
 from ...errors import ConfigError, Interrupted
 from .. import status as messages
 from ..assemble import BatchColumns, batch_metrics, metrics_from
@@ -330,7 +330,7 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     cap = max(4, min(int(P.options.max_switches) + 4, log_cap)) if keep_log else 0
     log = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap))
     n_rec = a["smp"][0].shape[0] if keep_log else 0  # a sampled supervisor's record of every sample
-    rec = (np.empty(n_rec), np.empty(n_rec), np.empty(n_rec, np.int64))
+    rec = (np.empty(n_rec), np.empty(n_rec), np.empty(n_rec, np.int64)) if n_rec else _NO_RECORD
     while True:
         try:
             core(c_addr, jit_addr, *head, x0, *prob, te, work, fo, io, log[0], log[1], log[2], log[3], samp_t, samp_x,
@@ -554,8 +554,9 @@ def _run_with(P: Problem, a: dict, sysfn) -> SimulationResult:
     by_q = _mode_names_by_interval(spec)
     frm, to = log_f[:nl].copy(), log_to[:nl].copy()
     # switch_log's own name lookup costs ~0.1 µs a switch (0.6 ms for the 2,500 switches of case (7))
-    log = SwitchLog(t=log_t[:nl].copy(), from_interval=frm, to_interval=to, s=log_s[:nl].copy(),
-                    from_mode=tuple(by_q[frm].tolist()), to_mode=tuple(by_q[to].tolist()))
+    log = assembled(SwitchLog, t=log_t[:nl].copy(), from_interval=frm, to_interval=to, s=log_s[:nl].copy(),
+                    from_mode=tuple(by_q[frm].tolist()), to_mode=tuple(by_q[to].tolist()), t_sample=None,
+                    s_measured=None, s_true=None)
     record = None
     if P.sampling is not None:
         log, record = _sampled_log(P, log, rec, int(io[I_SMP_N]), keep_log)
@@ -575,8 +576,8 @@ def _run_with(P: Problem, a: dict, sysfn) -> SimulationResult:
     if P.sampling is not None:
         metrics["n_samples"] = float(io[I_SMP_N])
         metrics["noise_flips"] = float(io[I_SMP_FLIPS])
-    result = SimulationResult(
-        t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(by_q[qs].tolist()), switches=log,
+    result = assembled(
+        SimulationResult, t=ts, x=xs, y=ys, s=ss, interval=qs, mode=tuple(by_q[qs].tolist()), switches=log,
         metrics=metrics, status=status, message=message, t_span=(P.t0, P.t1), n_steps=int(io[I_STEPS]),
         n_rhs=int(io[I_RHS]), initial_interval=int(io[I_Q0]), info=info, final_interval=int(io[I_QFINAL]),
         sampled=record,
@@ -608,6 +609,7 @@ def _sampled_log(P: Problem, log: SwitchLog, rec, n_taken: int, keep_log: bool):
 
 
 _EMPTY = np.zeros(0)  # (never written: no samples)
+_NO_RECORD = (np.zeros(0), np.zeros(0), np.zeros(0, np.int64))  # (never written: no sampled supervisor)
 
 
 _NAMES_CACHE: dict = {}
