@@ -152,15 +152,19 @@ def test_taylor_dense_output_is_the_exponential():
     M[n] = 0.0
     h = 2.0 / np.linalg.norm(M, 1)
     x = np.append(rng.standard_normal(n), 1.0)
-    F = np.zeros((NT, n + 3))
-    K = _taylor(np.ascontiguousarray(M.T), 0, n + 1, n, h, h * np.linalg.norm(M, 1), x, F, np.zeros(n + 1),
-                np.zeros(n + 1), np.ones(n + 1), 0)
-    assert 2 <= K < NT
     y0 = np.concatenate([x[:n], np.zeros(3)])
-    for th in (0.0, 0.3, 0.77, 1.0):
-        out = np.zeros(n)
-        dense_eval(0, 0.0, h, y0, F, K, th * h, out, n)
-        np.testing.assert_allclose(out, (expm(M * th * h) @ x)[:n], rtol=0, atol=1e-14 * np.abs(x).sum())
+    terms = {}
+    for upto in (1.0, 0.5, 0.25):  # (a dense output read up to θ = upto only: fewer terms, as exact there)
+        F = np.zeros((NT, n + 3))
+        K = _taylor(np.ascontiguousarray(M.T), 0, n + 1, n, h, h * np.linalg.norm(M, 1), x, F, np.zeros(n + 1),
+                    np.zeros(n + 1), np.ones(n + 1), 0, upto)
+        assert 2 <= K < NT
+        terms[upto] = K
+        for th in (0.0, 0.3 * upto, 0.77 * upto, upto):
+            out = np.zeros(n)
+            dense_eval(0, 0.0, h, y0, F, K, th * h, out, n)
+            np.testing.assert_allclose(out, (expm(M * th * h) @ x)[:n], rtol=0, atol=1e-14 * np.abs(x).sum())
+    assert terms[0.25] < terms[0.5] < terms[1.0]
 
 
 def test_van_loan_integral_is_the_quadrature():

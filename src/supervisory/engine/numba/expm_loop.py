@@ -85,16 +85,20 @@ def _matvec_t(AT, r0, n1, cols, v, out):
 
 
 @_jit
-def _taylor(A, rM, n1, n, h, r, xa, F, ak, an, wt, w0):
-    """The Taylor dense output of the state, ``x̃(ta + θ h) = e^{M̃ θ h} x̃``, into ``F`` (the form of
-    :func:`.kernel.dense_eval`); returns its number of terms ``K``.
+def _taylor(A, rM, n1, n, h, r, xa, F, ak, an, wt, w0, th):
+    """The Taylor dense output of the state, ``x̃(ta + θ h) = e^{M̃ θ h} x̃`` for ``0 ≤ θ ≤ th`` (``th ≤ 1``), into ``F``
+    (the form of :func:`.kernel.dense_eval`); returns its number of terms ``K``.
 
     ``F[k, i] = a_{k+1}[i] / h = (M̃ a_k)[i] / (k + 1)`` with ``a_0 = x̃``, ``a_{k+1} = h M̃ a_k / (k + 1)`` (rows
     ``0..n-1``), up to the first ``K ≥ 2`` whose remainder is below :data:`TAIL_TOL` of the largest term, in
     the norm ``|v| = Σ_i wt[w0 + i] |v_i|`` (``wt = 1/S``, ``S`` balancing ``M̃``): with ``r = h ||S^-1 M̃ S||_1``,
-    ``|Σ_{k>K} a_k| ≤ |a_K| r / (K + 1 - r)`` (at most ``F``'s rows).  ``A``'s block at ``rM`` holds ``M̃ᵀ``.
+    ``|Σ_{k>K} a_k| ≤ |a_K| r / (K + 1 - r)`` (at most ``F``'s rows), the terms and ``r`` taken at ``θ = th``
+    (``a_k th^k``, ``r th``: a switch in the step's first points needs fewer terms).  ``A``'s block at ``rM`` holds
+    ``M̃ᵀ``.
     """
     nT = F.shape[0]
+    rt = r * th
+    thk = 1.0
     big = 0.0
     for i in range(n1):
         ak[i] = xa[i]
@@ -110,9 +114,11 @@ def _taylor(A, rM, n1, n, h, r, xa, F, ak, an, wt, w0):
         for i in range(n1):
             ak[i] = an[i] * c * h
             e += abs(ak[i]) * wt[w0 + i]
+        thk *= th
+        e *= thk
         if e > big:
             big = e
-        if k >= 1 and k + 2 > r and e * r <= TAIL_TOL * big * (k + 2 - r):
+        if k >= 1 and k + 2 > rt and e * rt <= TAIL_TOL * big * (k + 2 - rt):
             K = k + 1
             break
     return K
@@ -518,7 +524,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                 y_new[n + 2] = y[n + 2] + (dq if tail_on else 0.0)
             else:
                 # the segment's last, shorter step: its points and its end on the Taylor dense output
-                nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0)
+                nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0, 1.0)
                 _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, Fd, nK, tail_on, aT, wy, wu, sq)
                 dense = True
                 for j in range(1, n_ev):
@@ -598,7 +604,9 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                 i, which, a, b, need = _first_event_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv, lo,
                                                          hi, dir0, n_ev, dense)
                 if need or (i > 0 and not dense):
-                    nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0)
+                    # (a switch at i, known: the dense output is read up to tl[i] only, its terms as many as there)
+                    nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0,
+                                 1.0 if need else min(1.0, (tl[i] - ta) / h))
                     dense = True
                 if need:
                     i, which, a, b, need = _first_event_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl, sv,
@@ -606,7 +614,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                 if nlip > 0:
                     # the sub-intervals the bound leaves open: the extremum of s there, on the dense output
                     if not dense:
-                        nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0)
+                        nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0, 1.0)
                         dense = True
                     for j in range(1, n_ev + 1):
                         if lip[j] == 0.0 or not (i <= 0 or tl[j - 1] < a):
@@ -645,7 +653,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                     break
                 if not dense and (settle_on or (ie < nte and te[ie] <= tb)
                                   or _track_searches(sysfn, m, hc, ta, y, buf, tl, sv, Xbf, n_ev + 1, peak_y, peak_u)):
-                    nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0)
+                    nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0, 1.0)
                     dense = True
                 while ie < nte and (te[ie] < tb or ((not finished) and te[ie] == tb)):
                     samp_t[ie] = te[ie]
