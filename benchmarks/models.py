@@ -175,15 +175,19 @@ def main(argv=None):
                if len(rs.switches) == len(rn.switches) else "counts differ")
 
     # method "expm": the exact propagators of the linear modes (docs/engines.md, "Linear modes, exactly"),
-    # against the same hand-written loop, the numbers of the two interleaved
+    # against the same hand-written loop, the numbers of the two interleaved: after each loop run, 21 runs in a
+    # row, their median (a run of study); the first of them runs cold (the loop's 30 ms of Python evicted the
+    # caches: 2-3x slower), reported on its own
     ke = dict(kw, method="expm")
     re_ = sv.simulate(fam, sup, x0, (0.0, T), engine="numba", **ke)
-    te_l, th_l = [], []
+    te_l, th_l, tc_l = [], [], []
     for _ in range(max(3, a.repeats // 3)):
-        te_l.append(_median(lambda: sv.simulate(fam, sup, x0, (0.0, T), engine="numba", **ke), 7)[0])
         th_l.append(_median(lambda: handwritten_linear(*ref, x0, T), 1)[0])
+        tc_l.append(_median(lambda: sv.simulate(fam, sup, x0, (0.0, T), engine="numba", **ke), 1)[0])
+        te_l.append(_median(lambda: sv.simulate(fam, sup, x0, (0.0, T), engine="numba", **ke), 21)[0])
     res.update(linear_expm_s=statistics.median(te_l), linear_expm_handwritten_s=statistics.median(th_l),
                linear_expm_speedup=statistics.median(th_l) / statistics.median(te_l),
+               linear_expm_first_after_loop_s=statistics.median(tc_l),
                linear_expm_steps=re_.n_steps,
                linear_expm_max_switch_time_diff_vs_handwritten=float(np.max(np.abs(re_.switches.t - sw)))
                if len(sw) == len(re_.switches) else f"counts differ: {len(sw)} vs {len(re_.switches)}",
