@@ -92,11 +92,21 @@ def test_crossing_on_a_step_boundary_one_switch_no_duplicates(engine):
                       t_eval=np.arange(11.0), **TIGHT)
     assert res.status is sv.Status.COMPLETED
     assert len(res.switches) == 1
-    assert abs(res.switches.t[0] - 3.0) <= 1e-12
+    t_sw = float(res.switches.t[0])
+    assert abs(t_sw - 3.0) <= 1e-12
     np.testing.assert_array_equal(res.t, np.arange(11.0))
-    # right-continuous: the sample at the switch time carries the new interval
-    assert list(res.interval) == [0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1]
+    # (the computed switch lies within an ulp or two of 3, on either side: rounding, which differs between
+    # machines, decides; so the interval at t = 3 is the one on its side of the switch)
+    assert list(res.interval) == [0 if t < t_sw else 1 for t in range(11)]
     assert_log_ok(res, sup)
+    # right-continuous: a sample exactly at the switch time carries the new interval (the samples do not move
+    # the steps, so the same run switches at the same time)
+    te = np.sort(np.append(np.arange(11.0), t_sw))
+    res2 = sv.simulate(sysm, sup, [0.0], (0.0, 10.0), engine=engine, first_step=1.0, max_step=1.0, t_eval=te,
+                       **TIGHT)
+    assert res2.switches.t[0] == t_sw
+    k = int(np.flatnonzero(res2.t == t_sw)[0])
+    assert res2.interval[k] == 1 and res2.interval[k - 1] == 0
 
 
 @pytest.mark.parametrize("steps", [dict(), dict(first_step=1.0, max_step=1.0)], ids=["adaptive", "unit-steps"])
@@ -109,7 +119,8 @@ def test_crossing_on_the_metric_window_boundary(engine, steps):
     assert res.status is sv.Status.COMPLETED
     assert len(res.switches) == 1
     assert abs(res.switches.t[0] - 9.0) <= 1e-12
-    assert list(res.interval) == [0, 0, 1, 1]
+    # (the sample at t = 9 on the side of the computed switch: within an ulp or two of 9, rounding decides)
+    assert list(res.interval) == [0, 0, 0 if 9.0 < res.switches.t[0] else 1, 1]
     assert res.metrics["J_e"] == pytest.approx(1000.0 / (3 * 64 * 10), rel=1e-10)
     assert res.metrics["J_a"] == pytest.approx((1000.0 - 729.0) / (3 * 64), rel=1e-10)
     assert_log_ok(res, sup)
