@@ -143,7 +143,7 @@ def test_blow_up_is_located():
 
 
 def test_taylor_dense_output_is_the_exponential():
-    from supervisory.engine.numba.expm_loop import NT, _taylor
+    from supervisory.engine.numba.taylor import NT, _taylor
     from supervisory.engine.numba.kernel import dense_eval
 
     rng = np.random.default_rng(0)

@@ -299,3 +299,36 @@ def test_an_exception_of_the_python_code_around_the_kernel_is_not_taken_for_a_us
         sv.simulate(L.lorenz_system(False), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic7"),
                     (0.0, 1.0), engine="numba", rtol=1e-6, atol=1e-9)
     assert True not in guarded
+
+
+def test_ctrl_c_while_the_log_grows_ends_the_run_with_its_partial_result(monkeypatch):
+    # Ctrl-C can arrive in the Python code between two kernel calls (the log full, grown, the run resumed):
+    # there too it ends the run with its outputs, never as a bare KeyboardInterrupt out of run_core
+    import numpy as np
+
+    from supervisory.cases import lorenz as L
+    from supervisory.engine.numba import driver
+    from supervisory.engine.numba.layout import I_NSW, I_STATUS, ST_COMPLETED, ST_INTERRUPTED
+    from supervisory.engine.problem import prepare
+
+    system, sup = L.lorenz_system(False), L.lorenz_supervisors(0.99)["supervisory"]
+    P = prepare(system, sup, L.initial_state("ic7"), (0.0, 30.0), {}, engine="numba")
+    a, sysfn = driver.prepare_arrays(P), driver.compile_system(P)
+    te = np.zeros(0)
+    real, calls = driver._grown, []
+
+    def grown_then_ctrl_c(log, cap, nl):
+        calls.append(nl)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(log, cap, nl)
+
+    monkeypatch.setattr(driver, "_grown", grown_then_ctrl_c)
+    with pytest.raises(driver._SignalRaised) as ei:
+        driver.run_core(P, a, sysfn, np.array(P.x0), te, np.empty((0, 3)), np.empty(0), log_cap=8)
+    assert isinstance(ei.value.exc, KeyboardInterrupt) and calls[2] == calls[1]  # (the growth itself retried)
+    fo, io, log = ei.value.outputs[:3]
+    assert int(io[I_STATUS]) in (ST_INTERRUPTED, ST_COMPLETED)
+    nsw = int(io[I_NSW])
+    assert nsw >= calls[1] and np.all(np.diff(log[0][:nsw]) > 0)
+    assert int(a["opt_i"][driver.OI_ABORT]) == 0  # (the request's own options untouched)

@@ -11,6 +11,9 @@ threads) and :func:`check` (validate and compile without running).  Inside, one 
 * :mod:`.loop`: the hybrid loop of one run and of a batch on one thread;
 * :mod:`.layout`: the layout of the loop's option and output arrays;
 * :mod:`.sysfn`: the user's functions as one compiled system function, cached on disk;
+* :mod:`.sysfn_source`: the generated source of that system function;
+* :mod:`.expm_loop` and :mod:`.taylor`: method ``"expm"``'s loop (a linear family's exact propagators) and its
+  Taylor dense output;
 * :mod:`.driver`: problem → arrays → kernel → results.
 * :mod:`.precompile`: a cold kernel compile on two cores (a helper process compiles the callees).
 

@@ -331,6 +331,7 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     log = (np.empty(cap), np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap))
     n_rec = a["smp"][0].shape[0] if keep_log else 0  # a sampled supervisor's record of every sample
     rec = (np.empty(n_rec), np.empty(n_rec), np.empty(n_rec, np.int64)) if n_rec else _NO_RECORD
+    pending = None
     while True:
         try:
             core(c_addr, jit_addr, *head, x0, *prob, te, work, fo, io, log[0], log[1], log[2], log[3], samp_t, samp_x,
@@ -342,15 +343,36 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
                 raise _UserRaised(exc) from exc
             raise
         if io[I_STATUS] != ST_LOG_FULL:
+            if pending is not None:  # (Ctrl-C while the log grew: the run has ended, interrupted, with its outputs)
+                raise _SignalRaised(pending, (fo, io, log, samp_t, samp_x, samp_q, x_last, rec))
             return fo, io, log, samp_t, samp_x, samp_q, x_last, rec
         # the log is full: twice the room, the entries so far copied, and the run resumes where it stopped
         nl = int(io[I_NSW])
         cap = max(64, 2 * cap)
-        grown = tuple(np.empty(cap, arr.dtype) for arr in log)
-        for g, old in zip(grown, log):
-            g[:nl] = old[:nl]
+        while True:
+            try:
+                grown = _grown(log, cap, nl)
+                break
+            except KeyboardInterrupt as exc:  # Ctrl-C here, between two kernel calls: the run resumes only to
+                pending = exc                 # stop at once and write its outputs (OI_ABORT), then it is raised
+                head = head[:-1] + (_aborting(head[-1]),)
         log = grown
         io[I_RESUME] = 1
+
+
+def _grown(log: tuple, cap: int, nl: int) -> tuple:
+    """The switch log's arrays with room for ``cap`` entries, its first ``nl`` copied."""
+    grown = tuple(np.empty(cap, arr.dtype) for arr in log)
+    for g, old in zip(grown, log):
+        g[:nl] = old[:nl]
+    return grown
+
+
+def _aborting(opt_i: np.ndarray) -> np.ndarray:
+    """A copy of the kernel's integer options that asks the run to stop at its next look (``OI_ABORT``)."""
+    o = opt_i.copy()
+    o[OI_ABORT] = 1
+    return o
 
 
 class _UserRaised(Exception):
