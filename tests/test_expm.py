@@ -468,3 +468,27 @@ def test_a_transient_growth_above_the_upper_guard_is_never_coasted_over():
         assert s(t_peak) > 0
         assert r.ok and len(r.switches) >= 1
         assert r.switches.t[0] == pytest.approx(brentq(s, 0.0, t_peak, xtol=1e-15), abs=1e-11)
+
+
+def test_the_clock_keeps_the_time_of_the_state_over_many_steps():
+    # y = e^{a t} cos(w t) reaches the level first just after t = 9000, 225,000 base steps on: the clock is
+    # t_0 + k h for a run of steps of one size (a sum of 225,000 rounded steps drifted by 1.2e-8)
+    import mpmath as mp
+
+    a, w = 1e-3, 50.0
+    M = np.array([[a, w], [-w, a]])
+    fam = linear_family((M, np.zeros((2, 1)), np.array([[1.0, 0.0]])),
+                        {k: StateFeedback(np.zeros((1, 2))) for k in ("in", "out")})
+    level = math.exp(a * 9000.0)
+    sup = sv.HysteresisSupervisor(sv.Partition((level,), ("in", "out"), entry=0.5))
+    r = sv.simulate(fam, sup, np.array([1.0, 0.0]), (0.0, 9100.0), n_samples=3, **EXPM)
+    mp.mp.dps = 40
+    f = lambda t: mp.exp(mp.mpf(a) * t) * abs(mp.cos(mp.mpf(w) * t)) - level  # noqa: E731
+    k = int(9000 * w / math.pi) - 2
+    while f(mp.mpf(k) * mp.pi / w + mp.mpf(a) / w ** 2) <= 0:  # the first peak of |cos| above the level
+        k += 1
+    lo_, hi_ = mp.mpf(k) * mp.pi / w - mp.pi / (2 * w), mp.mpf(k) * mp.pi / w
+    for _ in range(140):
+        mid = (lo_ + hi_) / 2
+        lo_, hi_ = (lo_, mid) if f(mid) > 0 else (mid, hi_)
+    assert r.ok and abs(float(r.switches.t[0] - hi_)) < 1e-10

@@ -346,6 +346,11 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
         nmodes = C.shape[0] // nL
         w0 = 3 + INFO * nmodes + m * n1  # the mode's weights of the balanced norm in B
         lvl = 0  # the level of the next step (a segment starts at the base step)
+        # the clock of a run of steps at one level: t_lv + k h (one rounding), not a sum of k rounded steps,
+        # which drifts from the exactly propagated state (1.2e-8 after 225,000 steps)
+        lv_run = -1
+        t_lv = t
+        k_lv = 0
         ts = t
         _copy(y, z, N)
         s_prev = s_cur
@@ -359,8 +364,9 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
             while lv > top and ie < nte and not ts + C[m * nL + lv] < te[ie]:  # (a coast step ends before a sample)
                 lv -= 1
             h_l = C[m * nL + lv]
-            regular = ts + h_l < nb_
-            tb = ts + h_l if regular else nb_
+            t_next = t_lv + (k_lv + 1) * h_l if lv == lv_run else ts + h_l
+            regular = t_next < nb_
+            tb = t_next if regular else nb_
             h = tb - ts
             if not h > 0.0:  # the step is below the resolution of t
                 status = ST_STEP_SIZE
@@ -559,6 +565,12 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
             _copy(z_run, y_new, N)
             s_prev = sv[n_ev]
             _copy(y, y_new, N)
+            if lv == lv_run:
+                k_lv += 1
+            else:
+                lv_run = lv
+                t_lv = ts
+                k_lv = 1
             ts = tb
             if finished:
                 break
