@@ -492,3 +492,25 @@ def test_the_clock_keeps_the_time_of_the_state_over_many_steps():
         mid = (lo_ + hi_) / 2
         lo_, hi_ = (lo_, mid) if f(mid) > 0 else (mid, hi_)
     assert r.ok and abs(float(r.switches.t[0] - hi_)) < 1e-10
+
+
+def test_a_peak_inside_the_first_sub_interval_of_a_step_that_starts_at_the_peak_is_found():
+    # y = x_1 = (1 + 10.5 t) e^{-10 t}: it rises from t = 0 to its maximum 1.05 e^{-1/21} at t = 1/210 and falls
+    # far below 1 by the step's first point; u = -x_1 (B = 0: the control does not act) has the same peak
+    M = np.array([[-10.0, 1.0], [0.0, -10.0]])
+    fam = linear_family((M, np.zeros((2, 1)), np.array([[1.0, 0.0]])),
+                        {"only": StateFeedback(np.array([[1.0, 0.0]])), "other": StateFeedback(np.array([[1.0, 0.0]]))})
+    peak = 1.05 * math.exp(-1.0 / 21.0)
+    r = sv.simulate(fam, sv.FixedMode("only"), np.array([1.0, 10.5]), (0.0, 3.0), n_samples=3, **EXPM)
+    assert r.metrics["peak_y"] == pytest.approx(peak, rel=1e-13)
+    assert r.metrics["peak_u"] == pytest.approx(peak, rel=1e-13)
+    # the same right after a switch up onto the level 1: the new mode's overshoot is the run's peak (the state
+    # at the switch is (1, 10.5): the same closed form from there)
+    Ms = {"slow": np.array([[0.3, 0.0], [0.0, 0.3]]), "fast": M}
+    fam2 = linear_family((np.zeros((2, 2)), np.eye(2), np.array([[1.0, 0.0]])),
+                         {k: StateFeedback(-Mk) for k, Mk in Ms.items()})
+    sup = sv.HysteresisSupervisor(sv.Partition((1.0,), ("slow", "fast"), entry=0.5))
+    x0 = np.array([1.0, 10.5]) * math.exp(-0.3 * 0.7)  # (slow: x = e^{0.3 t} x0 reaches |x_1| = 1 at t = 0.7)
+    r2 = sv.simulate(fam2, sup, x0, (0.0, 3.0), n_samples=3, **EXPM)
+    assert r2.switches.t[0] == pytest.approx(0.7, abs=1e-12)
+    assert r2.metrics["peak_y"] == pytest.approx(peak, rel=1e-12)

@@ -154,6 +154,39 @@ def _coasts(A, rP, n, y, B, bi, hc, lo, hi, peak_y, peak_u, blow, dir0, settle_o
 
 
 @_jit_inline
+def _rises(A, rM, rC, rU, p, mu, n1, n_ev, xa, an, yb, ub, sv, peak_y, peak_u, hc, sysfn, m, ta, y, buf):
+    """Bits 1 (``|y|``) and 2 (``|u|``): the step starts at the running peak (``|y|``: above every later point) and
+    the value rises there (``d|y|²/dt = 2 y·C̃ M̃ x̃ > 0`` at ``x̃ = xa``, the same with ``Ũ``); ``yb``, ``ub``, ``an``:
+    scratch."""
+    bits = 0
+    top = sv[0] >= peak_y
+    for j in range(1, n_ev + 1):
+        if sv[j] > sv[0]:
+            top = False
+    top_u = hc and sys_call(sysfn, 2, m, ta, ptr(y), ptr(buf)) >= peak_u
+    if not (top or top_u):
+        return bits
+    _matvec_t(A, rM, n1, n1, xa, an)  # M̃ x̃
+    if top:
+        _matvec_t(A, rC, n1, p, xa, yb)
+        _matvec_t(A, rC, n1, p, an, yb[p:])
+        d = 0.0
+        for q in range(p):
+            d += yb[q] * yb[p + q]
+        if d > 0.0:
+            bits |= 1
+    if top_u:
+        _matvec_t(A, rU, n1, mu, xa, ub)
+        _matvec_t(A, rU, n1, mu, an, ub[mu:])
+        d = 0.0
+        for q in range(mu):
+            d += ub[q] * ub[mu + q]
+        if d > 0.0:
+            bits |= 2
+    return bits
+
+
+@_jit_inline
 def _track_searches(sysfn, m, hc, ta, y, buf, tl, sv, Xbf, cnt, peak_y, peak_u):
     """Whether :func:`.events._track` (no settling level) searches the dense output on this step: a window of
     ``logic.peak_window`` for ``|y|``, or a new peak of ``|u|`` at the points or at the step's start."""
@@ -521,6 +554,23 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                             a = tl[j - 1]
                             b = tm
                             break
+                # a step that starts at the running peak of |y| (or |u|) and rises from there to a maximum inside
+                # its first sub-interval, all points after it lower: no window of the points shows it
+                rise = _rises(A, rM, rC, rU, p, mu, n1, n_ev, xa, an, wy, wu, sv, peak_y, peak_u, hc, sysfn, m, ta, y,
+                              buf)
+                ub = tl[1] if i <= 0 else min(tl[1], a)  # (up to the event, if it lies in that sub-interval)
+                if rise != 0 and ub > tl[0]:
+                    if not dense:
+                        nK = _taylor(A, rM, n1, n, h, h * nrm, xa, Fd, ak, an, B, w0, 1.0)
+                        dense = True
+                    for op in range(1, 3):
+                        if rise & op:
+                            tm, sm = _extremum_span(sysfn, m, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, tl[0], ub, 1.0,
+                                                    4.0 * EPS * max(1.0, abs(ub)), rt_int(200), rt_int(op))
+                            if op == 1 and sm > peak_y:
+                                peak_y = sm
+                            if op == 2 and sm > peak_u:
+                                peak_u = sm
                 dir0 = 0
                 if i > 0:
                     target = lo_t if which < 0 else hi_t
