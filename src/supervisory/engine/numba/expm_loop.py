@@ -167,23 +167,23 @@ def _rises(A, rM, rC, rU, p, mu, n1, n_ev, xa, an, yb, ub, sv, peak_y, peak_u, h
     if not (top or top_u):
         return bits
     _matvec_t(A, rM, n1, n1, xa, an)  # M̃ x̃
-    if top:
-        _matvec_t(A, rC, n1, p, xa, yb)
-        _matvec_t(A, rC, n1, p, an, yb[p:])
-        d = 0.0
-        for q in range(p):
-            d += yb[q] * yb[p + q]
-        if d > 0.0:
-            bits |= 1
-    if top_u:
-        _matvec_t(A, rU, n1, mu, xa, ub)
-        _matvec_t(A, rU, n1, mu, an, ub[mu:])
-        d = 0.0
-        for q in range(mu):
-            d += ub[q] * ub[mu + q]
-        if d > 0.0:
-            bits |= 2
+    if top and _rising(A, rC, p, n1, xa, an, yb):
+        bits |= 1
+    if top_u and _rising(A, rU, mu, n1, xa, an, ub):
+        bits |= 2
     return bits
+
+
+@_jit_inline
+def _rising(A, r0, k, n1, xa, an, buf):
+    """Whether ``|K x̃|²`` rises at ``x̃ = xa`` (``(K x̃)·(K M̃ x̃) > 0``, ``an = M̃ x̃``; ``A``'s block at ``r0`` holds
+    ``Kᵀ`` with ``k`` columns); ``buf``: scratch of ``2 k``."""
+    _matvec_t(A, r0, n1, k, xa, buf)
+    _matvec_t(A, r0, n1, k, an, buf[k:])
+    d = 0.0
+    for q in range(k):
+        d += buf[q] * buf[k + q]
+    return d > 0.0
 
 
 @_jit_inline

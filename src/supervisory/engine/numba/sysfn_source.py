@@ -72,6 +72,12 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
         else:
             w(f"{indent}    return math.nan")
 
+    def control(i, args, indent):
+        # generated call of mode i's control outside op 0: its result checked and as floats, in u
+        call("u", f"CTRL_{i}({args})", FN_CONTROL, indent, False)
+        check("u", f"CTRL_{i}", FN_CONTROL, indent, False)
+        _as_floats("u", kinds[f"CTRL_{i}"], w, indent)
+
     # z and out are raw data pointers (no array structs, so no reference counting on the hot path)
     w("def sysfn(op, m, t, zp, outp):")
     w("    if op == 0:  # the right-hand side first: the hot path")
@@ -136,9 +142,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     w("    elif op == 2:")
     for j, i in enumerate([i for i in used if ctrl_of[i]]):
         w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
-        call("u", f"CTRL_{i}(t, x)", FN_CONTROL, "            ", False)
-        check("u", f"CTRL_{i}", FN_CONTROL, "            ", False)
-        _as_floats("u", kinds[f"CTRL_{i}"], w, "            ")
+        control(i, "t, x", "            ")
         w("            return NORM(u)")
     w("        return 0.0")
     # op 5: |y| of ``int(t)`` states, the rows of z (row length n + 3), into out[:int(t)]
@@ -165,9 +169,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     for j, i in enumerate([i for i in used if ctrl_of[i]]):
         w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
         w("            for j in range(1, TO_INT(t)):")
-        call("u", f"CTRL_{i}(out[j], z[j * {n + 3}:j * {n + 3} + {n}])", FN_CONTROL, "                ", False)
-        check("u", f"CTRL_{i}", FN_CONTROL, "                ", False)
-        _as_floats("u", kinds[f"CTRL_{i}"], w, "                ")
+        control(i, f"out[j], z[j * {n + 3}:j * {n + 3} + {n}]", "                ")
         w("                v = NORM(u)")
         w("                if v > mx:")
         w("                    mx = v")
