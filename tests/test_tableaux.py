@@ -68,7 +68,7 @@ def _fixed_step_error(tab, nsteps):
     from supervisory.engine.numba import kernel, primitives
 
     @nb.njit(primitives.SYSFN_SIG)
-    def sysfn(op, m, t, z, out):
+    def sysfn(op, m, t, z, out, tab):
         out[0] = -z[0] + math.sin(t)
         out[1] = 0.0
         out[2] = 0.0

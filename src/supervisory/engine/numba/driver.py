@@ -416,7 +416,7 @@ def check(P: Problem) -> None:
         ``system.modes['fast'].rhs``, and suggests ``engine="scipy"``).
     """
     _prestart(prepare_arrays(P))
-    compile_system(P)
+    compile_system(P, hot=True)  # (a batch's check: its runs take the direct sysfn)
 
 
 def run(P: Problem) -> SimulationResult:
@@ -458,7 +458,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     """
     a = prepare_arrays(P)
     _prestart(a)
-    sysfn = compile_system(P)
+    sysfn = compile_system(P, hot=True)
     c_addr, jit_addr = _addresses(sysfn)
     core_addr = _core_address(*_core_of(a))
     kern = _entry("batch")

@@ -2,7 +2,7 @@
 
 * :data:`SYSFN_SIG`: the user side is one first-class function value of a fixed signature::
 
-      sysfn(op, m, t, z, out) -> float
+      sysfn(op, m, t, z, out, tab) -> float
 
   ``op = 0`` writes ``dx`` of mode ``m`` into ``out[:n]`` and ``|y|²``, ``|u|²`` into
   ``out[n]``, ``out[n + 1]``; ``op = 1`` returns ``|y(z[:n])|``; ``op = 2`` returns ``|u|`` of
@@ -14,8 +14,8 @@
   evaluators pass it through unchanged), and ``op = 9`` writes the control of mode ``m`` at
   ``(t, z[:n])`` into ``out`` and returns its norm (a negative length code when its length changed).
   Because the kernels only see this
-  signature they compile once and are cached on disk (``cache=True``); only the small
-  user-side ``sysfn`` (:mod:`.sysfn`) compiles in a new process.
+  signature they compile once and are cached on disk (``cache=True``); for a new system only the
+  user's own functions compile (:mod:`.sysfn`: the ``sysfn`` of its shape comes from the disk cache).
 * :func:`cached_jit` and :data:`ENGINE_STAMP`: every cached engine function is stamped with a
   hash of all the engine's compiled sources.
 * the intrinsics :func:`sys_call`, :func:`atomic_next`, :func:`ptr`, :func:`ptr_at`;
@@ -42,8 +42,11 @@ from numba.extending import intrinsic
 from .. import dense_check, logic
 
 SYSFN_SIG = types.float64(types.int64, types.int64, types.float64, types.CPointer(types.float64),
-                          types.CPointer(types.float64))
-"""Signature of the user-side system function ``sysfn(op, m, t, z, out) -> float``."""
+                          types.CPointer(types.float64), types.CPointer(types.int64))
+"""Signature of the user-side system function ``sysfn(op, m, t, z, out, tab) -> float``.
+
+``tab``: the system's table of addresses (:func:`sys_call`): ``tab[0]`` is ``sysfn``'s own jit entry,
+``tab[1:]`` the jit entries of the user's compiled functions that it calls (:func:`slot_call`)."""
 SYSFN_TYPE = types.FunctionType(SYSFN_SIG)
 """Its numba first-class function type (what the cached kernels are compiled for)."""
 
@@ -195,33 +198,79 @@ is ~40 s and the results are the same to the last bit (tools/digests.py, docs/en
 "Compile time")."""
 
 
+_SYS_ARGS = SYSFN_SIG.args[:5]  # what a kernel passes: op, m, t, z, out (sys_call adds the table)
+
+
 @intrinsic
 def sys_call(typingctx, sys_addr, op, m, t, z, out):
-    """``sysfn(op, m, t, z, out)`` for the compiled ``sysfn`` at the jit entry address ``sys_addr``.
+    """``sysfn(op, m, t, z, out, tab)`` for the system whose table of addresses is at ``sys_addr``.
 
-    The kernels receive the user-side ``sysfn`` as integers (its cfunc-wrapper and its jit
-    entry address, looked up once per compiled system) instead of a function object: no
-    per-call unboxing of a first-class function (~20 µs each), and the kernels' signatures
-    hold only plain types, so they compile once and are cached.  A call is one call through
-    numba's calling convention, as for a dispatcher (an error status of ``sysfn`` propagates to
-    the caller).  Unlike a call of a first-class function value there is no fallback path that
-    looks the address up through the interpreter; that path, emitted at every call site, was
-    most of the kernel's machine code.  The caller keeps the compiled ``sysfn`` alive.
+    The kernels receive the user side as an integer: the address of the system's table ``tab``
+    (:mod:`.sysfn`), whose first entry is the jit entry of its compiled ``sysfn``.  No per-call
+    unboxing of a first-class function (~20 µs each), and the kernels' signatures hold only plain
+    types, so they compile once and are cached.  A call is one load and one call through numba's
+    calling convention, as for a dispatcher (an error status of ``sysfn`` propagates to the
+    caller); ``sysfn`` gets the table, to call the user's functions at their addresses
+    (:func:`slot_call`).  Unlike a call of a first-class function value there is no fallback path
+    that looks the address up through the interpreter; that path, emitted at every call site, was
+    most of the kernel's machine code.  The caller keeps the table and what it points to alive.
     """
     if not isinstance(sys_addr, types.Integer):
         return None
-    sig = types.float64(sys_addr, *SYSFN_SIG.args)
+    sig = types.float64(sys_addr, *_SYS_ARGS)
 
     def codegen(context, builder, sig, args):
+        i64 = context.get_value_type(types.int64)
+        tab = builder.inttoptr(args[0], i64.as_pointer())
         fnty = context.call_conv.get_function_type(types.float64, SYSFN_SIG.args).as_pointer()
-        fptr = builder.inttoptr(args[0], fnty)
-        vals = [context.cast(builder, v, fr, to) for v, fr, to in zip(args[1:], sig.args[1:], SYSFN_SIG.args)]
-        status, res = context.call_conv.call_function(builder, fptr, types.float64, SYSFN_SIG.args, vals)
+        fptr = builder.inttoptr(builder.load(tab), fnty)
+        vals = [context.cast(builder, v, fr, to) for v, fr, to in zip(args[1:], sig.args[1:], _SYS_ARGS)]
+        status, res = context.call_conv.call_function(builder, fptr, types.float64, SYSFN_SIG.args, vals + [tab])
         with cgutils.if_unlikely(builder, status.is_error):
             context.call_conv.return_status_propagate(builder, status)
         return res
 
     return sig, codegen
+
+
+def slot_call(slot: int, restype, formal: tuple):
+    """An intrinsic ``CALL(tab, *args)``: the compiled function at the address ``tab[slot]``, of the
+    signature ``restype(*formal)``, called with ``args`` (each converted to its formal type).
+
+    How the generated ``sysfn`` (:mod:`.sysfn`) calls the user's functions: through the system's
+    table, so that its machine code holds no user function and one ``sysfn`` compiled for a shape of
+    system (its modes, the types its functions take and return) serves every system of that shape,
+    from the disk cache.  The call is numba's calling convention, as a direct call of the function's
+    dispatcher: the same arguments and result (a new reference for an array), and an exception of
+    the function propagates as from a direct call (into a ``try`` of the guarded ``sysfn``).
+    Trailing ``Omitted`` formals (parameters left at their defaults) take no argument.
+    """
+    given = tuple(f for f in formal if not isinstance(f, types.Omitted))
+
+    @intrinsic
+    def call(typingctx, tab, *args):
+        if not (isinstance(tab, types.CPointer) and tab.dtype == types.int64) or len(args) != len(given):
+            return None
+        if any(typingctx.can_convert(a, f) is None for a, f in zip(args, given)):
+            return None
+        sig = restype(tab, types.StarArgTuple.from_types(tuple(args)))
+
+        def codegen(context, builder, sig, llargs):
+            actual = sig.args[1].types
+            vals = [context.cast(builder, builder.extract_value(llargs[1], i), a, f)
+                    for i, (a, f) in enumerate(zip(actual, given))]
+            vals += [context.get_dummy_value() for f in formal[len(given):]]
+            i64 = context.get_value_type(types.int64)
+            addr = builder.load(builder.gep(llargs[0], [llvm_ir.Constant(i64, slot)]))
+            fptr = builder.inttoptr(addr, context.call_conv.get_function_type(restype, formal).as_pointer())
+            status, res = context.call_conv.call_function(builder, fptr, restype, formal, vals)
+            with cgutils.if_unlikely(builder, status.is_error):
+                context.call_conv.return_status_propagate(builder, status)
+            return res
+
+        return sig, codegen
+
+    return call
 
 
 @intrinsic

@@ -1,8 +1,11 @@
 """The user's functions as one compiled system function ``sysfn`` of the fixed signature :data:`.primitives.SYSFN_SIG`.
 
-The source of a small dispatcher is generated per system (which modes, controls, output and
-disturbance it has), compiled with the user's functions, and cached on disk when their
-closures hold plain values (docs/engines.md).
+The user's functions are compiled one by one; the source of a small dispatcher is generated per
+shape of system (which modes, controls, output and disturbance it has, and the types their
+functions take and return) and calls them through the system's table of addresses
+(:func:`.primitives.slot_call`).  So ``sysfn`` holds no user code: one compiled ``sysfn`` serves
+every system of its shape, cached on disk, and a new system compiles only its own functions
+(docs/engines.md, "Compile time").
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import linecache
 import math
 import os
+import re
 import sys
 import threading
 import time
@@ -28,7 +32,7 @@ from ..notice import compiling
 from ..problem import Problem
 from .rewrite import allocation_notice, tuple_returns
 from .primitives import (
-    ENGINE_STAMP, KIND_DWELL, SYSFN_SIG, at_addr, function_copy, stamped, to_int, view,
+    ENGINE_STAMP, KIND_DWELL, SYSFN_SIG, at_addr, function_copy, slot_call, stamped, to_int, view,
 )
 from .sysfn_source import _gen_source
 
@@ -298,16 +302,14 @@ def _no_disturbance(t):
     return _NO_DISTURBANCE
 
 
-def _sysfn_file(src, fns, kinds, stamp):
-    """A real source file for the generated ``sysfn`` so that numba can cache it, or ``None``.
+def _direct_file(src, fns, kinds, stamp):
+    """A real source file for the direct ``sysfn`` (the user's functions linked in), or ``None``.
 
-    The file lives in the numba cache directory under a name that hashes the
-    generated source, the engine and the complete identity of every user function
-    (:func:`_cache_identity`): different user functions can never share a cached
-    ``sysfn``.  ``None`` if a user function cannot be cached safely.
+    Named by a hash of the generated source, the engine and the complete identity of every user
+    function (:func:`_cache_identity`): different user functions can never share a cached direct
+    ``sysfn``.  ``None`` if a user function cannot be cached safely (then compiled in memory).
     """
     import hashlib
-    import os
 
     from numba.core.registry import CPUDispatcher
 
@@ -323,10 +325,15 @@ def _sysfn_file(src, fns, kinds, stamp):
         if ident is None or (isinstance(fn, CPUDispatcher) and fn.targetoptions.get("cache") is not True):
             return None
         h.update(ident.encode())
+    return _written(src, f"sysfn_{h.hexdigest()[:32]}.py")
+
+
+def _written(src, name):
+    """The path of the file ``name`` holding ``src`` in the generated-code directory (written if absent), or ``None``."""
     folder = generated_dir("supervisory_sysfn")
     if folder is None:  # no directory of this user's: compiled in memory (supervisory._paths)
         return None
-    path = os.path.join(folder, f"sysfn_{h.hexdigest()[:32]}.py")
+    path = os.path.join(folder, name)
     try:
         os.makedirs(folder, exist_ok=True)
         if not os.path.isfile(path):
@@ -339,17 +346,95 @@ def _sysfn_file(src, fns, kinds, stamp):
     return path
 
 
+def _sysfn_file(src, slots, stamp):
+    """A real source file for the ``sysfn`` of a shape so that numba can cache it, or ``None``.
+
+    Named by a hash of the generated source, the engine and the signature of every function it calls
+    through the table (``slots``: what its machine code depends on besides its source; it holds no
+    user code).  ``None`` when there is no directory of this user's (:mod:`supervisory._paths`).
+    """
+    return _written(src, f"shape_{_shape_key(src, slots, stamp)}.py")
+
+
+def _shape_key(src, slots, stamp) -> str:
+    """The hash of what a compiled ``sysfn`` is: its source, the engine, the signatures it calls."""
+    import hashlib
+
+    h = hashlib.sha256(src.encode())
+    h.update(stamp)
+    h.update(repr([(name, str(sig)) for name, sig in slots]).encode())
+    return h.hexdigest()[:32]
+
+
+class CompiledSystem:
+    """A system's compiled functions: its ``sysfn``, the user's dispatchers and the table of their addresses.
+
+    ``table``: the ``int64`` addresses ``[sysfn, slot 1, slot 2, ...]`` (:func:`.primitives.sys_call`);
+    the kernels get its address (:func:`_addresses`).  ``table[0]`` is first the ``sysfn`` of the
+    system's shape (calls through the table, from the disk cache: a new system's first result comes
+    without compiling it), and, once the system runs again (:func:`compile_system`), its ``direct``
+    ``sysfn`` (the user's functions linked in and inlined: faster runs, compiled once per system and
+    cached on disk).  Both give the same results to the last bit (tests/test_numba_cache_identity.py).
+    The object keeps everything the table points to alive.
+    """
+
+    __slots__ = ("sysfn", "direct", "callees", "table", "addrs", "requests", "_uncompiled")
+
+    def __init__(self, callees, n_slots: int, direct=None):
+        self.sysfn, self.direct, self.callees = None, None, callees
+        self.table = np.zeros(1 + n_slots, dtype=np.int64)
+        self.addrs = (int(self.table.ctypes.data), int(self.table.ctypes.data))
+        self.requests = 0
+        self._uncompiled = direct  # the direct sysfn's dispatcher, not compiled yet (None: no direct variant)
+
+    def use(self, sysfn) -> None:
+        """Run the compiled ``sysfn`` from now on (``table[0]``, in place: a run in flight reads either)."""
+        self.sysfn = sysfn
+        self.table[0] = _jit_entry(sysfn)
+
+    def use_direct(self) -> None:
+        """Compile the direct ``sysfn`` (or load it from the disk cache) and run it from now on.
+
+        Only an optimisation: if numba cannot compile it (where the shape's ``sysfn`` compiled), the
+        system goes on with the shape's, which gives the same numbers."""
+        if self.direct is not None or self._uncompiled is None:
+            return
+        t0 = time.perf_counter()
+        try:
+            with compiling("the system's functions for numba (linked)", "once per system"):
+                direct = _compiled(self._uncompiled)
+        except ConfigError:
+            self._uncompiled = None
+            return
+        COMPILE_STATS["system_direct"] = time.perf_counter() - t0
+        self.direct = direct
+        self.use(direct)
+
+
 _KIND_FIELDS = {"OUT": "system.output", "DIST": "system.disturbance", "RHS_": "system.modes[..].rhs",
                 "CTRL": "system.modes[..].control", "PLAN": "system.modes[..].plant"}
 
 
-def compile_system(P: Problem, guarded: bool = False):
-    """The compiled ``sysfn`` of ``P``'s system (cached per set of user functions).
+def compile_system(P: Problem, guarded: bool = False, hot: bool = False) -> CompiledSystem:
+    """The compiled functions of ``P``'s system (cached per set of user functions).
 
-    ``guarded``: the variant that catches exceptions of the user's functions (:func:`_gen_source`); a run
-    whose user function raised is run again with it (:func:`run`, ``simulate_batch``), so that it ends with
-    the status ``user_error`` and its partial result.
+    The first request of a system uses the ``sysfn`` of its shape (:class:`CompiledSystem`: only the
+    user's own functions compile); a second request, a ``hot`` one (a batch), or a system whose direct
+    ``sysfn`` is in the disk cache already runs the direct ``sysfn``.  ``guarded``: the variant that
+    catches exceptions of the user's functions (:func:`_gen_source`; always through the table); a run
+    whose user function raised is run again with it (:func:`run`, ``simulate_batch``), so that it ends
+    with the status ``user_error`` and its partial result.
     """
+    obj = _system_of(P, guarded)
+    obj.requests += 1
+    if not guarded and (hot or obj.requests >= 2):
+        with _SYS_LOCK:
+            obj.use_direct()
+    return obj
+
+
+def _system_of(P: Problem, guarded: bool) -> CompiledSystem:
+    """The :class:`CompiledSystem` of ``P``'s system: from ``P``'s memo, this process's cache, or built."""
     # (a request made from a validated template has its functions: its memo holds what was compiled for them)
     memo = P.memo.get(("system", guarded))
     if memo is not None and memo[1].unchanged():
@@ -380,11 +465,11 @@ def compile_system(P: Problem, guarded: bool = False):
         frozen_now = frozen.snapshot(fns)
         t_start = time.perf_counter()
         with compiling("the system's functions for numba", "once per system"):
-            sysfn = _build(P, system, names, used, dist, dwell_fn, fns, guarded, hold)
+            obj = _build(P, system, names, used, dist, dwell_fn, fns, guarded, hold)
         COMPILE_STATS["system"] = time.perf_counter() - t_start
-        _SYS_CACHE[key] = (sysfn, fns, frozen_now)
-        P.memo[("system", guarded)] = (sysfn, frozen_now)
-        return sysfn
+        _SYS_CACHE[key] = (obj, fns, frozen_now)
+        P.memo[("system", guarded)] = (obj, frozen_now)
+        return obj
 
 
 def _compile_modes(g, system, names, used, dist, n, fast_dist, hold=False):
@@ -452,43 +537,112 @@ def _build(P, system, names, used, dist, dwell_fn, fns, guarded, hold=False):
             raise ConfigError(_KIND_FIELDS.get(fname_[:4], "system"), f"returns {vk[1]} values in numba, "
                               f"{lengths[fname_]} in Python at (t0, x0)")
     src = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds, lengths, guarded, hold)
-    fname = _sysfn_file(src, fns, kinds, ENGINE_STAMP)
+    slots = [name for name in _slot_names(g) if re.search(rf"\b{name}\(", src)]
+    callees = [g[name] for name in slots]
+    entries = [_entry(disp) for disp in callees]
+    direct = None
+    if not guarded:
+        src_direct = _gen_source(n, used, ctrl_of, dwell_fn is not None, kinds, lengths, guarded, hold, direct=True)
+        fname = _direct_file(src_direct, fns, kinds, ENGINE_STAMP)
+        direct = _sysfn_dispatcher(src_direct, g, fname, f"supervisory_sysfn_direct_{len(_SYS_CACHE)}"
+                                   if fname is None else "supervisory_sysfn_" + os.path.basename(fname)[6:-3])
+    obj = CompiledSystem(callees, len(slots), direct)
+    obj.table[1:] = [a for _c, a in entries]
+    if direct is not None and _in_disk_cache(direct):
+        obj.use_direct()  # (compiled before: loaded)
+    if obj.sysfn is None:
+        g_table = dict(g)
+        for k, (name, (cres, _addr)) in enumerate(zip(slots, entries), start=1):
+            g_table[name] = slot_call(k, cres.signature.return_type, cres.signature.args)
+        obj.use(_shape_sysfn(src, [(name, cres.signature) for name, (cres, _a) in zip(slots, entries)], g_table))
+    return obj
+
+
+def _slot_names(g):
+    """The names of the user functions in ``g`` (the generated module's globals), in a fixed order."""
+    return sorted(k for k in g if k in ("OUT", "DIST", "DWELL") or k.startswith(("RHS_", "CTRL_", "PLANT_")))
+
+
+def _entry(disp):
+    """``(compile result, jit entry address)`` of a user function's dispatcher (compiled for one signature)."""
+    if len(disp.overloads) != 1:  # pragma: no cover - each is compiled for the one signature sysfn calls
+        raise RuntimeError(f"{disp} has {len(disp.overloads)} compiled signatures, expected one")
+    cres = next(iter(disp.overloads.values()))
+    addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+    if not addr:  # pragma: no cover - numba always provides it
+        raise RuntimeError(f"no address for the compiled {disp}")
+    return cres, int(addr)
+
+
+_SHAPES: dict = {}
+"""The ``sysfn`` compiled in this process for each shape of system (:func:`_shape_key`)."""
+
+
+def _shape_sysfn(src, slots, g):
+    """The compiled ``sysfn`` of the generated source ``src`` (one per shape, from the disk cache if there)."""
+    key = _shape_key(src, slots, ENGINE_STAMP)
+    hit = _SHAPES.get(key)
+    if hit is None:
+        hit = _SHAPES[key] = _compiled(_sysfn_dispatcher(src, g, _sysfn_file(src, slots, ENGINE_STAMP),
+                                                         "supervisory_sysfn_" + key))
+    return hit
+
+
+def _sysfn_dispatcher(src, g, fname, modname):
+    """The numba dispatcher (not compiled yet) of the generated ``sysfn`` of ``src``, in a module
+    ``modname`` of the globals ``g``; cached on disk when ``fname`` is a real file, else in memory."""
     cache = fname is not None
     if fname is None:
-        fname = f"<supervisory-sysfn-{len(_SYS_CACHE)}>"
+        fname = f"<{modname}>"
         linecache.cache[fname] = (len(src), None, src.splitlines(True), fname)
-    modname = "supervisory_sysfn_" + (os.path.basename(fname)[6:-3] if cache else str(len(_SYS_CACHE)))
     mod = pytypes.ModuleType(modname)
     mod.__dict__.update(g)
     mod.__file__ = fname
     sys.modules[modname] = mod  # a cached sysfn finds its module (and globals) by name
-    g = mod.__dict__
-    exec(compile(src, fname, "exec"), g)
+    exec(compile(src, fname, "exec"), mod.__dict__)
+    # (the kernels call its jit entry at its address, never from Python or C: no CPython or cfunc wrapper)
+    return nb.njit(cache=cache, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)(mod.__dict__["sysfn"])
+
+
+def _compiled(disp):
+    """``disp`` compiled for :data:`.primitives.SYSFN_SIG` (loaded from the disk cache if there)."""
     try:
-        # (the kernels call its jit entry at its address, never from Python or C: no CPython or cfunc wrapper)
-        sysfn = nb.njit(cache=cache, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)(g["sysfn"])
-        sysfn.compile(SYSFN_SIG)
+        disp.compile(SYSFN_SIG)
     except Exception as exc:
         raise ConfigError("system", f"numba cannot combine the system's functions ({type(exc).__name__}: "
                                     f"{(str(exc).strip().splitlines() or ['no message'])[0][:200]}); use engine='scipy'") from None
-    _addresses(sysfn)
-    return sysfn
+    return disp
 
 
-def _addresses(sysfn):
-    """``(c_addr, jit_addr)`` of the compiled ``sysfn`` (looked up once; the kernels call the jit entry, :func:`.primitives.sys_call`).
+def _in_disk_cache(disp) -> bool:
+    """Whether numba's disk cache has an index for the dispatcher ``disp`` (it compiled before).
 
-    The generated ``sysfn`` has no cfunc wrapper (the kernels never call one): ``c_addr`` is then its jit
-    entry too (the kernels' ``sysc`` argument is unused).
+    Reads numba's cache object (not public API): anything unexpected reads as ``False``, which only
+    means a new system's first run takes the shape's ``sysfn``."""
+    path = getattr(getattr(getattr(disp, "_cache", None), "_cache_file", None), "_index_path", None)
+    return isinstance(path, str) and os.path.isfile(path)
+
+
+def _jit_entry(sysfn) -> int:
+    """The jit entry address of a ``sysfn`` compiled for :data:`.primitives.SYSFN_SIG`."""
+    cres = sysfn.get_compile_result(SYSFN_SIG)
+    addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+    if not addr:  # pragma: no cover - numba always provides it
+        raise RuntimeError("no address for the compiled system function")
+    return int(addr)
+
+
+def _addresses(system):
+    """``(c_addr, jit_addr)`` the kernels take for a compiled system: both the address of its table.
+
+    ``system``: a :class:`CompiledSystem`, or a ``sysfn`` dispatcher compiled for
+    :data:`.primitives.SYSFN_SIG` by hand (a test's), which gets a table of its own (kept on it).
     """
-    addrs = getattr(sysfn, "_supervisory_addrs", None)
-    if addrs is None:
-        cres = sysfn.get_compile_result(SYSFN_SIG)
-        jit_addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
-        c_addr = (cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
-                  if sysfn.targetoptions.get("no_cfunc_wrapper") is not True else jit_addr)
-        if not (c_addr and jit_addr):  # pragma: no cover - numba always provides both
-            raise RuntimeError("no address for the compiled system function")
-        addrs = (int(c_addr), int(jit_addr))
-        sysfn._supervisory_addrs = addrs
-    return addrs
+    if isinstance(system, CompiledSystem):
+        return system.addrs
+    own = getattr(system, "_supervisory_system", None)
+    if own is None:
+        own = CompiledSystem([], 0)
+        own.use(system)
+        system._supervisory_system = own
+    return own.addrs

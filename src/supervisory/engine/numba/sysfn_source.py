@@ -1,4 +1,4 @@
-"""The generated source of the system function ``sysfn(op, m, t, zp, outp)`` (:mod:`.sysfn` compiles it).
+"""The generated source of the system function ``sysfn(op, m, t, zp, outp, tab)`` (:mod:`.sysfn` compiles it).
 
 One function of plain code per system: the user's right-hand sides, controls, output, disturbance and dwell
 function called at fixed call sites, their results checked for length, and the operations the compiled loops
@@ -28,8 +28,13 @@ def _as_floats(var, vk, w, indent):
         w(f"{indent}{var} = ({items}{',' if vk[1] == 1 else ''})")
 
 
-def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold=False):
-    """The source of the system function ``sysfn(op, m, t, zp, outp)`` (ops in the comments below).
+def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold=False, direct=False):
+    """The source of the system function ``sysfn(op, m, t, zp, outp, tab)`` (ops in the comments below).
+
+    Every user function is called as ``NAME(tab, ...)``: through the system's table of addresses
+    (:func:`.primitives.slot_call`), so the source and its machine code hold no user function.
+    ``direct``: called as ``NAME(...)``, the compiled user functions themselves (linked into ``sysfn``
+    and inlined by LLVM: the fast variant, compiled per system, :func:`.sysfn.compile_system`).
 
     ``lengths``: what the probe at ``(t0, x0)`` found (``"OUT"``, ``"DIST"``, ``"CTRL_<i>"``).  A result
     returned as an array has its length checked on every evaluation (a tuple's is fixed by its type):
@@ -43,6 +48,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     """
     L = []
     w = L.append
+    T = "" if direct else "tab, "  # the first argument of a user call through the table
 
     def call(var, expr, fn, indent, op0):
         # generated call of a user function; guarded: an exception it raises ends the evaluation (op 0: NaN
@@ -74,16 +80,16 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
 
     def control(i, args, indent):
         # generated call of mode i's control outside op 0: its result checked and as floats, in u
-        call("u", f"CTRL_{i}({args})", FN_CONTROL, indent, False)
+        call("u", f"CTRL_{i}({T}{args})", FN_CONTROL, indent, False)
         check("u", f"CTRL_{i}", FN_CONTROL, indent, False)
         _as_floats("u", kinds[f"CTRL_{i}"], w, indent)
 
     # z and out are raw data pointers (no array structs, so no reference counting on the hot path)
-    w("def sysfn(op, m, t, zp, outp):")
+    w("def sysfn(op, m, t, zp, outp, tab):")
     w("    if op == 0:  # the right-hand side first: the hot path")
     w(f"        x = VIEW(zp, {n})")
     w(f"        out = VIEW(outp, {n + 3})")
-    call("d", "DIST(t)", FN_DISTURBANCE, "        ", True)
+    call("d", f"DIST({T}t)", FN_DISTURBANCE, "        ", True)
     check("d", "DIST", FN_DISTURBANCE, "        ", True)
     w("        uu = 0.0")
     own = [i for i in used if f"RHS_{i}" in kinds]  # (with a held control, only the modes without one)
@@ -99,7 +105,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
             mu = lengths[f"CTRL_{i}"]
             w(f"            {'if' if j == 0 else 'elif'} mh == {i}:")
             w(f"                u = hb[1:{1 + mu}]")
-            call("dx", f"PLANT_{i}(t, x, u, d)", FN_RHS, "                ", True)
+            call("dx", f"PLANT_{i}({T}t, x, u, d)", FN_RHS, "                ", True)
             check("dx", f"PLANT_{i}", FN_RHS, "                ", True)
             for k in range(n):
                 w(f"                out[{k}] = dx[{k}]")
@@ -109,18 +115,18 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
         w("                    out[k] = math.nan")
     for j, i in enumerate(own):
         w(f"        {'if' if j == 0 and not held else 'elif'} m == {i}:")
-        call("dx", f"RHS_{i}(t, x, d)", FN_RHS, "            ", True)
+        call("dx", f"RHS_{i}({T}t, x, d)", FN_RHS, "            ", True)
         check("dx", f"RHS_{i}", FN_RHS, "            ", True)
         for k in range(n):
             w(f"            out[{k}] = dx[{k}]")
         if ctrl_of[i]:
-            call("u", f"CTRL_{i}(t, x)", FN_CONTROL, "            ", True)
+            call("u", f"CTRL_{i}({T}t, x)", FN_CONTROL, "            ", True)
             check("u", f"CTRL_{i}", FN_CONTROL, "            ", True)
             _sumsq("u", kinds[f"CTRL_{i}"], "uu", w, "            ")
     w("        else:")
     w(f"            for k in range({n}):")
     w("                out[k] = math.nan")
-    call("y", "OUT(x)", FN_OUTPUT, "        ", True)
+    call("y", f"OUT({T}x)", FN_OUTPUT, "        ", True)
     check("y", "OUT", FN_OUTPUT, "        ", True)
     w("        yy = 0.0")
     _sumsq("y", kinds["OUT"], "yy", w, "        ")
@@ -135,7 +141,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     w(f"        x = VIEW(zp, {n})")
     w(f"        out = VIEW(outp, {n + 3})")
     w("    if op == 1:")
-    call("y", "OUT(x)", FN_OUTPUT, "        ", False)
+    call("y", f"OUT({T}x)", FN_OUTPUT, "        ", False)
     check("y", "OUT", FN_OUTPUT, "        ", False)
     _as_floats("y", kinds["OUT"], w, "        ")
     w("        return NORM(y)")
@@ -150,12 +156,12 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     w("        for j in range(TO_INT(t)):")
     if guarded:
         w("            try:")
-        w(f"                y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
+        w(f"                y = OUT({T}z[j * {n + 3}:j * {n + 3} + {n}])")
         w("            except Exception:")
         w("                out[j] = math.nan")
         w("                continue")
     else:
-        w(f"            y = OUT(z[j * {n + 3}:j * {n + 3} + {n}])")
+        w(f"            y = OUT({T}z[j * {n + 3}:j * {n + 3} + {n}])")
     if kinds["OUT"][0] == "array":
         w(f"            if y.shape[0] != {lengths['OUT']}:")
         w("                out[j] = math.nan")
@@ -176,7 +182,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     w("        return mx")
     # op 4: the output at a sample into outp[:n_output], returns |y|
     w("    elif op == 4:")
-    call("y", "OUT(x)", FN_OUTPUT, "        ", False)
+    call("y", f"OUT({T}x)", FN_OUTPUT, "        ", False)
     w(f"        o4 = VIEW(outp, {lengths['OUT']})")
     if kinds["OUT"][0] == "array":
         w(f"        if y.shape[0] != {lengths['OUT']}:")
@@ -199,11 +205,11 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
             w(f"        {'if' if j == 0 else 'elif'} m == {i}:")
             if guarded:
                 w("            try:")
-                w(f"                u = CTRL_{i}(t, x)")
+                w(f"                u = CTRL_{i}({T}t, x)")
                 w("            except Exception:")
                 w(f"                return {raised_code(FN_CONTROL)!r}")
             else:
-                w(f"            u = CTRL_{i}(t, x)")
+                w(f"            u = CTRL_{i}({T}t, x)")
             if kinds[f"CTRL_{i}"][0] == "array":
                 w(f"            if u.shape[0] != {mu}:")
                 w(f"                return -(1.0 + {FN_CONTROL} + 4.0 * u.shape[0])")
@@ -215,7 +221,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
         w("        return 0.0")
     w("    else:")
     if has_dwell:
-        call("T", "float(DWELL(m, t))", 0, "        ", False)
+        call("T", f"float(DWELL({T}m, t))", 0, "        ", False)
         w("        return T")
     else:
         w("        return 0.0")
