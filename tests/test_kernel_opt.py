@@ -1,4 +1,4 @@
-"""The kernels compile at LLVM -O2 without changing numba's level for anyone else (docs/engines.md, "Compile time")."""
+"""The kernels compile at LLVM -O1 without changing numba's level for anyone else (docs/engines.md, "Compile time")."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ def test_the_level_is_lowered_only_inside_and_restored(monkeypatch):
     monkeypatch.delenv("NUMBA_OPT", raising=False)
     before = config.OPT
     with precompile.kernel_opt_level():
-        assert int(config.OPT) == precompile.KERNEL_OPT == 2
+        assert int(config.OPT) == precompile.KERNEL_OPT == 1
         assert type(config.OPT) is type(before)
     assert config.OPT is before
 

@@ -45,10 +45,10 @@ BATCH_SIG = ((_I8, _I8, _I8) + _TAB + (_A1, _AI, _A2) + _PROB[3:] + (_AI, _A2, t
              + _SMP)
 
 
-#: LLVM's optimisation level for the kernels' module passes (numba's default is 3).  Level 2 compiles the
-#: kernel ~2 s faster on the 2-core machine; the warm run time and the results (to the last bit,
-#: tools/digests.py) are the same (BENCHMARKS.md, docs/engines.md "Compile time").
-KERNEL_OPT = 2
+#: LLVM's optimisation level for the kernels' module passes (numba's default is 3).  Level 2 compiled the
+#: kernel ~2 s faster on the 2-core machine, level 1 ~1 s faster again; the warm run time and the results
+#: (to the last bit, tools/digests.py) are the same (BENCHMARKS.md, docs/engines.md "Compile time").
+KERNEL_OPT = 1
 
 
 @contextlib.contextmanager
