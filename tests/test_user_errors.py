@@ -152,6 +152,30 @@ def test_dwell_invalid_at_run_time_is_a_status(engine, bad):
     assert abs(r.info["t_fail"] - math.log(5.0 / 3.0)) < 1e-6  # at the switch into interval 1
 
 
+def _raising_dwell(at_start):
+    # raises at the first dwell time (t0: s = 0.3 in interval 0) or where the run switches into interval 1
+    def dwell(q, s):
+        if (at_start and q == 0 and 0.29 < s < 0.31) or (not at_start and q == 1 and 0.5 < s < 0.51):
+            raise Boom("no dwell here")
+        return 0.2
+
+    return dwell
+
+
+@pytest.mark.parametrize("at_start", [True, False])
+def test_a_raising_dwell_function_is_a_status_that_says_it_raised(engine, at_start):
+    sup = sv.DwellTimeSupervisor(sv.Partition([0.5], ["a", "b"], entry=0.9), dwell=_raising_dwell(at_start))
+    r = sv.simulate(_system(_grow), sup, [0.3, 0.0], (0.0, 3.0), engine=engine)
+    assert r.status == sv.Status.USER_ERROR, r.message
+    assert r.info["function"] == "supervisor.dwell" and "supervisor.dwell raised" in r.message
+    assert "returned" not in r.message
+    if engine == "scipy":
+        assert isinstance(r.info["exception"], Boom)
+    want = 0.0 if at_start else math.log(5.0 / 3.0)  # t0, or the switch into interval 1
+    assert abs(r.info["t_fail"] - want) < 1e-6
+    assert r.metrics["n_switches"] == (0 if at_start else 1) and r.t.shape[0] > 0
+
+
 def test_dwell_invalid_in_batch_is_a_status(engine):
     sup = sv.DwellTimeSupervisor(sv.Partition([0.5], ["a", "b"], entry=0.9), dwell=_bad_dwell(0.0))
     b = sv.simulate_batch(_system(_grow), sup, [[0.3, 0.0], [0.1, 0.0]], (0.0, 1.0), engine=engine)

@@ -218,6 +218,7 @@ def run(P: Problem) -> SimulationResult:
     settle_t = (t0 if s_cur < L else None) if L is not None else None
     status, message, info = Status.COMPLETED, messages.COMPLETED, {}
     t_run, z_run = t, z.copy()
+    at_start = None  # a _UserError of the supervisor's set-up at t0 (the first dwell time)
 
     def dwell_of(k, s):
         if spec.dwell_fn is not None:
@@ -343,7 +344,10 @@ def run(P: Problem) -> SimulationResult:
     elif kind == logic.KIND_HYSTERESIS:
         lo, lo_t, hi, hi_t = logic.hysteresis_guards(levels, entry, q)
     elif kind == logic.KIND_DWELL:
-        arm_after_switch(t0, s_cur)
+        try:
+            arm_after_switch(t0, s_cur)
+        except _UserError as ue:  # the first dwell time (at t0) raised or is out of range: ends the run below
+            at_start = ue
 
     def sampled_instant(tnow):
         # a sampled supervisor at tnow: first the effect of the pending decision, then the sample
@@ -376,6 +380,8 @@ def run(P: Problem) -> SimulationResult:
 
     dir0 = 0  # the direction of s after the last switch while its first sub-interval is unchecked
     try:
+        if at_start is not None:
+            raise at_start
         while t < t1:
             # a switch exactly at the start of the J_a window opens the window too
             if not tail_on and t >= P.options.tail_start:

@@ -29,7 +29,9 @@ from .layout import (
 from .precompile import BATCH_SIG, CORE_SIG, compile_kernel, copy_name, kernel_opt_level, prestart
 from .expm_loop import expm_core, work_size as expm_work_size
 from .loop import KERNELS, batch_core
-from .primitives import FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, KIND_POLY, RAISED, decode_length_code
+from .primitives import (
+    DWELL_RAISED, FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, KIND_POLY, RAISED, decode_length_code,
+)
 from .sysfn import COMPILE_STATS, _addresses, compile_system
 
 _TAB_CACHE: dict = {}
@@ -248,6 +250,9 @@ def status_message(P: Problem, fo, io, method_name: str) -> tuple[Status, str, d
             q = int(io[I_BADQ])
             sb = float(fo[F_BADS])
             v = float(fo[F_BADVAL])
+            if v == DWELL_RAISED:  # (the guarded system function: the dwell function raised)
+                return (Status.USER_ERROR, messages.user_function_raised("supervisor.dwell", tf, mname),
+                        {"t_fail": tf, "mode": mname, "function": "supervisor.dwell", "interval": q, "s": sb})
             return (Status.USER_ERROR, messages.dwell_out_of_range(q, sb, v, tf),
                     {"t_fail": tf, "function": "supervisor.dwell", "interval": q, "s": sb, "value": v})
         fn, got = decode_length_code(float(fo[F_BADVAL]))

@@ -40,6 +40,9 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from .. import dense_check, logic
+from .cache_guard import install as _guard_numba_cache
+
+_guard_numba_cache()  # (a damaged disk-cache entry reads as a miss: engine/numba/cache_guard.py)
 
 SYSFN_SIG = types.float64(types.int64, types.int64, types.float64, types.CPointer(types.float64),
                           types.CPointer(types.float64), types.CPointer(types.int64))
@@ -75,6 +78,11 @@ RAISED = 2 ** 40
 def raised_code(fn: int) -> float:
     """The system function's return when the user function ``fn`` raised (a :func:`length_code`)."""
     return length_code(fn, RAISED)
+
+
+DWELL_RAISED = -(1.0 + 4.0 * RAISED)
+"""The guarded system function's dwell time (op 3) when ``supervisor.dwell`` raised: out of range (< 0), so the
+loop ends the run as for a bad dwell time, and the driver reports the exception."""
 
 
 def decode_length_code(code: float) -> tuple[int, int]:

@@ -374,7 +374,7 @@ class CompiledSystem:
     system's shape (calls through the table, from the disk cache: a new system's first result comes
     without compiling it), and, once the system runs again (:func:`compile_system`), its ``direct``
     ``sysfn`` (the user's functions linked in and inlined: faster runs, compiled once per system and
-    cached on disk).  Both give the same results to the last bit (tests/test_numba_cache_identity.py).
+    cached on disk).  Both give the same results to the last bit (tests/test_sysfn_table.py).
     The object keeps everything the table points to alive.
     """
 

@@ -8,7 +8,7 @@ points, a sample's output, a sampled supervisor's measurement and held control).
 
 from __future__ import annotations
 
-from .primitives import FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, raised_code
+from .primitives import DWELL_RAISED, FN_CONTROL, FN_DISTURBANCE, FN_OUTPUT, FN_RHS, raised_code
 
 
 def _sumsq(var, vk, acc, w, indent):
@@ -50,9 +50,9 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     w = L.append
     T = "" if direct else "tab, "  # the first argument of a user call through the table
 
-    def call(var, expr, fn, indent, op0):
+    def call(var, expr, fn, indent, op0, raised=None):
         # generated call of a user function; guarded: an exception it raises ends the evaluation (op 0: NaN
-        # and the code of raised_code; other ops: NaN), it never unwinds the compiled loop
+        # and the code of raised_code; other ops: NaN, or ``raised``), it never unwinds the compiled loop
         if not guarded:
             w(f"{indent}{var} = {expr}")
             return
@@ -64,7 +64,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
             w(f"{indent}        out[k] = math.nan")
             w(f"{indent}    return {raised_code(fn)!r}")
         else:
-            w(f"{indent}    return math.nan")
+            w(f"{indent}    return {'math.nan' if raised is None else repr(raised)}")
 
     def check(var, key, fn, indent, op0):
         # generated length check of an array result (nothing for a tuple: its length is its type)
@@ -221,7 +221,7 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
         w("        return 0.0")
     w("    else:")
     if has_dwell:
-        call("T", f"float(DWELL({T}m, t))", 0, "        ", False)
+        call("T", f"float(DWELL({T}m, t))", 0, "        ", False, raised=DWELL_RAISED)
         w("        return T")
     else:
         w("        return 0.0")
