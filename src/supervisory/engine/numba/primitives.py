@@ -1,6 +1,7 @@
 """The compiled engine's building blocks: the system-function signature, intrinsics, jit decorators, the supervisor rules.
 
-* :data:`SYSFN_SIG`: the user side is one first-class function value of a fixed signature::
+* :data:`SYSFN_SIG`: the user side is one compiled function of a fixed signature, which the kernels call
+  at an address (:func:`sys_call`)::
 
       sysfn(op, m, t, z, out, tab) -> float
 
@@ -50,9 +51,6 @@ SYSFN_SIG = types.float64(types.int64, types.int64, types.float64, types.CPointe
 
 ``tab``: the system's table of addresses (:func:`sys_call`): ``tab[0]`` is ``sysfn``'s own jit entry,
 ``tab[1:]`` the jit entries of the user's compiled functions that it calls (:func:`slot_call`)."""
-SYSFN_TYPE = types.FunctionType(SYSFN_SIG)
-"""Its numba first-class function type (what the cached kernels are compiled for)."""
-
 KIND_DOP853 = 1  # == tableaux.DENSE_DOP853: two-part error estimate, Hairer's dense output
 KIND_POLY = 0  # == tableaux.DENSE_POLY: one error estimate, polynomial dense output (DOPRI5)
 
