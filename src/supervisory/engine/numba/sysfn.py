@@ -564,7 +564,7 @@ def _slot_names(g):
 
 
 def _entry(disp):
-    """``(compile result, jit entry address)`` of a user function's dispatcher (compiled for one signature)."""
+    """``(compile result, jit entry address)`` of a dispatcher compiled for one signature (a user function, a ``sysfn``)."""
     if len(disp.overloads) != 1:  # pragma: no cover - each is compiled for the one signature sysfn calls
         raise RuntimeError(f"{disp} has {len(disp.overloads)} compiled signatures, expected one")
     cres = next(iter(disp.overloads.values()))
@@ -624,12 +624,8 @@ def _in_disk_cache(disp) -> bool:
 
 
 def _jit_entry(sysfn) -> int:
-    """The jit entry address of a ``sysfn`` compiled for :data:`.primitives.SYSFN_SIG`."""
-    cres = sysfn.get_compile_result(SYSFN_SIG)
-    addr = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
-    if not addr:  # pragma: no cover - numba always provides it
-        raise RuntimeError("no address for the compiled system function")
-    return int(addr)
+    """The jit entry address of a ``sysfn`` compiled for :data:`.primitives.SYSFN_SIG` (its one signature)."""
+    return _entry(sysfn)[1]
 
 
 def _addresses(system):

@@ -50,6 +50,16 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
     w = L.append
     T = "" if direct else "tab, "  # the first argument of a user call through the table
 
+    def fail(indent, op0, code, other="math.nan"):
+        # generated end of an evaluation that failed: op 0 fills its output with NaN and returns ``code``,
+        # the other ops return ``other``
+        if op0:
+            w(f"{indent}for k in range({n + 3}):")
+            w(f"{indent}    out[k] = math.nan")
+            w(f"{indent}return {code}")
+        else:
+            w(f"{indent}return {other}")
+
     def call(var, expr, fn, indent, op0, raised=None):
         # generated call of a user function; guarded: an exception it raises ends the evaluation (op 0: NaN
         # and the code of raised_code; other ops: NaN, or ``raised``), it never unwinds the compiled loop
@@ -59,24 +69,14 @@ def _gen_source(n, used, ctrl_of, has_dwell, kinds, lengths, guarded=False, hold
         w(f"{indent}try:")
         w(f"{indent}    {var} = {expr}")
         w(f"{indent}except Exception:")
-        if op0:
-            w(f"{indent}    for k in range({n + 3}):")
-            w(f"{indent}        out[k] = math.nan")
-            w(f"{indent}    return {raised_code(fn)!r}")
-        else:
-            w(f"{indent}    return {'math.nan' if raised is None else repr(raised)}")
+        fail(indent + "    ", op0, repr(raised_code(fn)), "math.nan" if raised is None else repr(raised))
 
     def check(var, key, fn, indent, op0):
         # generated length check of an array result (nothing for a tuple: its length is its type)
         if kinds[key][0] != "array":
             return
         w(f"{indent}if {var}.shape[0] != {lengths[key]}:")
-        if op0:
-            w(f"{indent}    for k in range({n + 3}):")
-            w(f"{indent}        out[k] = math.nan")
-            w(f"{indent}    return -(1.0 + {fn} + 4.0 * {var}.shape[0])")
-        else:
-            w(f"{indent}    return math.nan")
+        fail(indent + "    ", op0, f"-(1.0 + {fn} + 4.0 * {var}.shape[0])")
 
     def control(i, args, indent):
         # generated call of mode i's control outside op 0: its result checked and as floats, in u
