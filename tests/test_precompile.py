@@ -1,4 +1,4 @@
-"""The compile helper (engine/numba/precompile.py): the same numbers, a current manifest, no harm when it fails."""
+"""The compile helper (engine/numba/precompile.py): the same numbers, the kernels' callees, no harm when it fails."""
 
 from __future__ import annotations
 
@@ -36,9 +36,12 @@ _CHILD = textwrap.dedent(rf"""
     import json, sys
     sys.path.insert(0, {str(Path(__file__).resolve().parent)!r})
     from test_precompile import lorenz_digest
-    from supervisory.engine.numba import precompile
+    from supervisory.engine.numba import loop, outline, precompile
     digest = lorenz_digest()
-    print(json.dumps({{"digest": digest, "stats": precompile.STATS}}))
+    # the signatures at which the kernel's typing called its largest linked callees (what the helper compiles)
+    linked = [[str(a) for a in d.signatures] for d in loop.LINKED[True]]
+    print(json.dumps({{"digest": digest, "stats": precompile.STATS, "linked": linked,
+                       "expected": [[str(s.args)] for s in outline.LINKED_SIGNATURES]}}))
 """)
 
 
@@ -55,28 +58,29 @@ def test_a_cold_compile_with_the_helper_gives_the_numbers_of_one_without(tmp_pat
     got = _child({precompile.HELPER_ENV: "1"}, tmp_path)
     st = got["stats"]
     if (os.cpu_count() or 1) >= 2:
-        assert st["copy"] == "dop853" and st["returncode"] == 0  # the helper ran and ended on its own
+        # the helper ran, and ended on its own or was stopped on its way to the batch kernel
+        assert st["copy"] == "dop853" and st["returncode"] in (0, -9)
         assert st["done"] == len(precompile._callees("dop853")) and st["loaded"] > 0  # some callees were its
     else:  # one core: no helper
         assert st == {}
     assert got["digest"] == lorenz_digest()
+    assert got["linked"] == got["expected"]  # (else the helper's first work would be of no use)
 
 
-def test_the_manifest_is_current_for_the_dop853_copy():
-    # a cold compile (no helper) of the DOP853 copy compiles exactly the callees and signatures the
-    # manifest lists, in that order (tools/gen_precompile.py --check)
-    out = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_precompile.py"), "--check", "dop853"],
-                         capture_output=True, text=True, timeout=900)
-    assert out.returncode == 0, out.stdout + out.stderr[-2000:]
+def test_every_copy_has_its_table_of_callees():
+    # the helper compiles exactly what the kernels call at an address (engine/numba/outline.py), for the
+    # slots' signatures: DOP853's generated step in the dop853 copies, the generic tableau's in the others
+    from supervisory.engine.numba import kernel, outline
 
-
-def test_every_manifest_entry_names_an_engine_function():
-    from supervisory.engine.numba.precompile_manifest import CALLEES
-
-    assert set(CALLEES) == {precompile.copy_name(g, s) for g in (True, False) for s in (False, True)}
-    for name in CALLEES:
-        callees = precompile._callees(name)
-        assert callees is not None and len(callees) == len(CALLEES[name]) > 20
+    for g in (True, False):
+        for smp in (False, True):
+            callees = precompile._callees(precompile.copy_name(g, smp))
+            assert [sig for _d, sig in callees] == [s.args for s in outline.SIGNATURES]
+            assert callees[0][0] is kernel.DENSE_PREPARE[g] and callees[5][0] is kernel.DENSE_ROWS[g]
+            linked = precompile._linked(precompile.copy_name(g, smp))
+            assert linked[0] == (kernel.STEP_IMPL[g], outline.STEP_SIG.args)
+    for name in ("expm", "no-such-copy"):
+        assert precompile._callees(name) is None and precompile._linked(name) is None
 
 
 def test_no_helper_when_switched_off_or_on_one_core(monkeypatch):

@@ -14,9 +14,10 @@ import math
 
 import numpy as np
 
-from .events import _copy, _track
+from .events import _copy
 from .kernel import dense_eval
 from .layout import F_TFAIL, I_FAILMODE, I_MSG, ST_COMPLETED, ST_NON_FINITE
+from .outline import TRACK_AT
 from .primitives import EPS, _jit, _jit_inline, first_crossing, peak_candidates, ptr, rt_int, sys_call
 from .roots import _brent, _extremum, _s_at
 
@@ -75,7 +76,7 @@ def _first_event(sysfn, m, kind, ta, h, y, F, nF, buf, n, tl, sv, lo, hi, dir0, 
 
 
 @_jit  # a call, not inlined: the kernel's own compile stays small (docs/engines.md, "Compile time")
-def _locate(sysfn, m, hc, kind, ta, h, y, F, nF, buf, n, N, i, which, a, b, lo, hi, tl, sv, Xb, Xbf, work2, te,
+def _locate(fns, sysfn, m, hc, kind, ta, h, y, F, nF, buf, n, N, i, which, a, b, lo, hi, tl, sv, Xb, Xbf, work2, te,
             ie, samp_t, samp_x, samp_q, q, peak_y, peak_u, settle_on, settle, settle_t, svH, fo, io):
     """The switch of the event ``(i, which, a, b)`` of :func:`_first_event` on the step's dense output ``F``.
 
@@ -140,6 +141,6 @@ def _locate(sysfn, m, hc, kind, ta, h, y, F, nF, buf, n, N, i, which, a, b, lo, 
     tl[pk] = r
     sv[pk] = sr
     _copy(Xb[pk], work2, N)
-    peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, F, nF, buf, n, tl, sv, Xbf, pk + 1,
+    peak_y, peak_u, settle_t = TRACK_AT(fns, sysfn, m, hc, kind, ta, h, y, F, nF, buf, n, tl, sv, Xbf, pk + 1,
                                       peak_y, peak_u, settle_on, settle, settle_t, svH)
     return ST_COMPLETED, r, sr, ie, peak_y, peak_u, settle_t

@@ -28,7 +28,8 @@ from .layout import (
 )
 from .precompile import BATCH_SIG, CORE_SIG, compile_kernel, copy_name, kernel_opt_level, prestart
 from .expm_loop import expm_core, work_size as expm_work_size
-from .loop import KERNELS, batch_core
+from .loop import KERNELS, OUTLINED, batch_core
+from .outline import table as outline_table
 from .primitives import (
     DWELL_RAISED, FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, KIND_POLY, RAISED, decode_length_code,
 )
@@ -169,6 +170,7 @@ _EMPTY1 = np.zeros(0)
 _NO_SAMPLING = (np.zeros(0), np.zeros(0), np.zeros(0))
 _entry_lock = threading.Lock()
 _entries: dict[str, Any] = {}
+_tables: dict = {}  # the callee tables of the compiled kernel copies (by _entries' key), alive while the process runs
 
 
 def _entry(name, gen=True, sampled=False):
@@ -192,6 +194,7 @@ def _entry(name, gen=True, sampled=False):
                                "first run on this machine: ~15 s on 2 cores"), kernel_opt_level():
                     if name == "core":  # (with a helper process on the other core when not cached yet)
                         compile_kernel(fn, sig, copy_name(gen, sampled))
+                        _tables[key] = _callee_table(gen)
                     else:
                         fn.compile(sig)
                 fn.disable_compile()
@@ -199,6 +202,20 @@ def _entry(name, gen=True, sampled=False):
                 COMPILE_STATS[f"kernel_{name}"] = time.perf_counter() - t_start
                 _entries[key] = e
     return e
+
+
+def _callee_table(gen) -> np.ndarray:
+    """The table of the kernel's callees at their addresses (:mod:`.outline`) for the copies ``gen``
+    (compiled by :func:`.precompile.compile_kernel` by now; the expm loop has none)."""
+    if gen == expm.METHOD:
+        return np.zeros(1, np.int64)
+    return outline_table(OUTLINED[bool(gen)])
+
+
+def _fns(gen, sampled=False) -> int:
+    """The address of the callee table the kernel copy ``(gen, sampled)`` takes as its first argument."""
+    _entry("core", gen, sampled)
+    return int(_tables[_entry_key("core", gen, sampled)].ctypes.data)
 
 
 def _kernel(gen, sampled):
@@ -322,7 +339,8 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     keep_log = bool(a["opt_i"][OI_KEEP_LOG])
     n = x0.shape[0]
     core = _entry("core", *_core_of(a))
-    c_addr, jit_addr = _addresses(sysfn)
+    fns = _fns(*_core_of(a))
+    jit_addr = _addresses(sysfn)[1]
     # (only the main thread's signal handlers run: a run elsewhere does not look for them, OI_POLL)
     head = a["args_tab"] if threading.current_thread() is threading.main_thread() else a["args_tab_off_main"]
     prob = a["args_prob"]
@@ -339,7 +357,7 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     pending = None
     while True:
         try:
-            core(c_addr, jit_addr, *head, x0, *prob, te, work, fo, io, log[0], log[1], log[2], log[3], samp_t, samp_x,
+            core(fns, jit_addr, *head, x0, *prob, te, work, fo, io, log[0], log[1], log[2], log[3], samp_t, samp_x,
                  samp_q, x_last, ys, ss, *a["smp"], *rec)
         except BaseException as exc:
             if io[I_STATUS] == ST_INTERRUPTED:  # a signal handler raised: the outputs of the run so far are written
@@ -464,8 +482,9 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     a = prepare_arrays(P)
     _prestart(a)
     sysfn = compile_system(P, hot=True)
-    c_addr, jit_addr = _addresses(sysfn)
+    jit_addr = _addresses(sysfn)[1]
     core_addr = _core_address(*_core_of(a))
+    fns = _fns(*_core_of(a))
     kern = _entry("batch")
     A, C, B, E0, E1, Dn = a["tab"]
     X = np.ascontiguousarray(x0s, dtype=float)
@@ -483,7 +502,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     def worker(done=None):
         fo, io, x_last = new_outputs(n)
         try:
-            kern(core_addr, c_addr, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], opt_i, X, a["atol"], a["levels"],
+            kern(core_addr, fns, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], opt_i, X, a["atol"], a["levels"],
                  a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], counter, out_f, out_i,
                  np.empty(nwork), fo, io, x_last, *a["smp"])
         except BaseException as exc:  # pragma: no cover - re-raised below
@@ -518,7 +537,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     if errors and not isinstance(errors[0], (KeyboardInterrupt, MemoryError, _SignalRaised)):
         # a user function raised inside the compiled loop: the batch again with the guarded system
         # function, which ends such runs with the status user_error (sysfn.compile_system)
-        c_addr, jit_addr = _addresses(compile_system(P, guarded=True))
+        jit_addr = _addresses(compile_system(P, guarded=True))[1]
         counter[0] = 0
         errors.clear()
         launch()

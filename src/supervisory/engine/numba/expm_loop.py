@@ -84,7 +84,18 @@ def _extremum_span(sysfn, m, kind, ta, h, y_old, F, nF, buf, n, a, b, sg, xtol, 
 # the copies of events._track and of the event search for this loop: every extremum searched with _extremum_span
 _track_span = specialised(_track, "__expm", _window_max=specialised(_window_max, "__expm", _extremum=_extremum_span))
 _first_event_span = specialised(_first_event, "__expm", _extremum=_extremum_span)
-_locate_span = specialised(_locate, "__expm", _track=_track_span)
+
+
+@_jit_inline
+def _track_span_at(fns, sysfn, m, hc, kind, ta, h, y, F, nF, buf, n, tl, sv, Xbf, cnt, peak_y, peak_u, settle_on,
+                   settle, settle_t, svH):
+    """:func:`_track_span` in the shape of the call ``outline.TRACK_AT(fns, ...)`` (``fns`` unused): linked into
+    this loop's copy of ``_locate``, which calls no callee at an address."""
+    return _track_span(sysfn, m, hc, kind, ta, h, y, F, nF, buf, n, tl, sv, Xbf, cnt, peak_y, peak_u, settle_on, settle,
+                       settle_t, svH)
+
+
+_locate_span = specialised(_locate, "__expm", TRACK_AT=_track_span_at)
 
 
 @_jit_inline
@@ -205,14 +216,15 @@ def _track_searches(sysfn, m, hc, ta, y, buf, tl, sv, Xbf, cnt, peak_y, peak_u):
 
 
 @_jit
-def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, entry, mode_index, has_ctrl,
+def expm_core(fns, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, entry, mode_index, has_ctrl,
               dwell, bps, te, work, fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last, ys, ss,
               smp_t, smp_noise, smp_quant, rec_sm, rec_st, rec_q):
     """One run with the exact propagators, written into the caller's arrays (nothing is allocated here).
 
     The arguments, outputs, statuses and the resume after a full log are those of
     :func:`.loop.simulate_core` (a continuous supervisor: the sampling arrays are not read); ``A``, ``C``,
-    ``B`` are this method's arrays (module docstring), ``E0``, ``E1``, ``Dn`` are not read.
+    ``B`` are this method's arrays (module docstring), ``E0``, ``E1``, ``Dn`` are not read, nor is ``fns``
+    (this loop links its callees).
     """
     sysfn = sysj
     t0 = opt_f[OF_T0]
@@ -578,7 +590,7 @@ def expm_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, e
                     if regular:
                         _taylor_quad(A, rC, rU, p, mu, n1, n, h, xa, Fd, nK, tail_on, aT, wy, wu, sq)
                     status, r, sr, ie, peak_y, peak_u, settle_t = _locate_span(
-                        sysfn, m, hc, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, N, i, which, a, b, lo, hi, tl, sv, Xb, Xbf,
+                        fns, sysfn, m, hc, KIND_TAYLOR, ta, h, y, Fd, nK, buf, n, N, i, which, a, b, lo, hi, tl, sv, Xb, Xbf,
                         work2, te, ie, samp_t, samp_x, samp_q, q, peak_y, peak_u, settle_on, settle, settle_t, svH, fo,
                         io)
                     if status != ST_COMPLETED:

@@ -20,8 +20,8 @@ from .events import (
     _track,
 )
 from .kernel import (
-    DENSE_PREPARE, DENSE_ROWS, STEP_IMPL, STEP_NON_FINITE, STEP_TOO_SMALL, dense_eval, dense_prepare, dense_rows,
-    hermite_eval, select_initial_step, step_impl,
+    DENSE_PREPARE, DENSE_ROWS, STEP_IMPL, STEP_NON_FINITE, STEP_TOO_SMALL, dense_eval, hermite_eval,
+    select_initial_step, step_impl,
 )
 from .layout import (
     F_TFAIL, F_TLAST, HP_NORM, HP_PEND, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_Q0, I_RESUME, I_STATUS, LZ_AGE, LZ_SF, NFO, NIO,
@@ -30,6 +30,7 @@ from .layout import (
     OI_RESTART, OI_SUP_KIND, RESTART_PREVIOUS, ST_BLOW_UP, ST_COMPLETED, ST_INTERRUPTED, ST_NON_FINITE,
     ST_STEP_SIZE,
 )
+from .outline import DENSE_PREPARE_AT, DENSE_ROWS_AT, INITIAL_STEP_AT, LAZY_CALIBRATE_AT, LOCATE_AT, TRACK_AT
 from .primitives import (
     EPS, FLAG_CLAMP, FLAG_TAIL, KIND_DOP853, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, POLL_RHS, SEG_CODE, SEG_SIZE,
     SEG_THI, SEG_TLO, _jit, addr_of, atomic_next, dense_consistent, eval_aug, hermite_rows, hysteresis_guards,
@@ -41,13 +42,14 @@ SAMPLED = False  # this copy of simulate_core runs a sampled supervisor (a const
 
 
 @_jit
-def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, entry, mode_index, has_ctrl,
+def simulate_core(fns, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels, entry, mode_index, has_ctrl,
                   dwell, bps, te, work, fo, io, log_t, log_f, log_to, log_s, samp_t, samp_x, samp_q, x_last, ys, ss,
                   smp_t, smp_noise, smp_quant, rec_sm, rec_st, rec_q):
     """One run of the hybrid loop, written into the caller's arrays (nothing is allocated here).
 
-    ``sysc``, ``sysj``: the addresses of the compiled ``sysfn`` (its cfunc and jit entries; calls go
-    through ``sysj``, :func:`~.primitives.sys_call`).
+    ``fns``: the address of the copy's table of callees (:mod:`.outline`: the large callees are called
+    at their addresses, not linked into this kernel); ``sysj``: the address of the system's table (calls
+    of its compiled ``sysfn`` go through it, :func:`~.primitives.sys_call`).
     ``opt_f``, ``opt_i``: the scalar options (``OF_*``, ``OI_*``); ``first_step`` and
     ``settle`` are NaN when not given; ``dwell[q]`` is NaN where the dwell time comes
     from ``sysfn(3, q, s)``.  ``bps``: the declared breakpoints inside ``(t0, t1)``, increasing
@@ -298,7 +300,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                         # restart_step="previous": the step-size proposal of the last accepted step
                         h_abs = min(h_prev, nb_ - ts, ms)
                     else:
-                        h_abs, ok = select_initial_step(sysfn, me, flags, seg, ts, y, nb_, ms, f, order_e, rtol,
+                        h_abs, ok = INITIAL_STEP_AT(fns, sysfn, me, flags, seg, ts, y, nb_, ms, f, order_e, rtol,
                                                            atol, wrk, work2)
                         n_rhs += 1
                         if not ok:
@@ -381,7 +383,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 h_prev = h_abs
                 sv[n_ev] = svH[n_ev]  # (the full dense output's value too: both are y_old + (y_new - y_old))
             else:
-                ok, t_stage = dense_prepare(sysfn, me, flags, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk)
+                ok, t_stage = DENSE_PREPARE_AT(fns, sysfn, me, flags, seg, kind, ta, h, y, y_new, K, A, C, Dn, ns, Fd, wrk)
                 if kind == KIND_DOP853:
                     n_rhs += S - ns - 1
                 if not ok and seg[SEG_CODE] != 0.0:
@@ -437,9 +439,9 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                 if i > 0:
                     target = lo_t if which < 0 else hi_t
                     # the full state at the switch needs the dense rows of the quadrature states
-                    dense_rows(kind, h, y, y_new, K, Dn, ns, Fd, n, N)
-                    status, r, sr, ie, peak_y, peak_u, settle_t = _locate(
-                        sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, N, i, which, a, b, lo, hi, tl, sv, Xb, Xbf, work2,
+                    DENSE_ROWS_AT(fns, kind, h, y, y_new, K, Dn, ns, Fd, n, N)
+                    status, r, sr, ie, peak_y, peak_u, settle_t = LOCATE_AT(
+                        fns, fns, sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, N, i, which, a, b, lo, hi, tl, sv, Xb, Xbf, work2,
                         te, ie, samp_t, samp_x, samp_q, q, peak_y, peak_u, settle_on, settle, settle_t, svH, fo, io)
                     if status != ST_COMPLETED:
                         break
@@ -460,13 +462,13 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
                     _copy(samp_x[ie], buf, n)
                     samp_q[ie] = q
                     ie += 1
-                peak_y, peak_u, settle_t = _track(sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, n_ev + 1,
+                peak_y, peak_u, settle_t = TRACK_AT(fns, sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, tl, sv, Xbf, n_ev + 1,
                                                   peak_y, peak_u, settle_on, settle, settle_t, svH)
                 if lazy and not settle_on and not (ie < nte and te[ie] <= tb + (tb - ta)):
                     # calibrate on this full step (unless a sample lies within the next step's likely
                     # span): the largest gap between the Hermite part and the full dense output at the
                     # interior points, per h^4
-                    lz_rs, lz_ru = _lazy_calibrate(sysfn, m, hc, ta, h, y, Fd, sv, tl, Xbf, buf, n_ev, n, N, rt_int(lz_ncal),
+                    lz_rs, lz_ru = LAZY_CALIBRATE_AT(fns, sysfn, m, hc, ta, h, y, Fd, sv, tl, Xbf, buf, n_ev, n, N, rt_int(lz_ncal),
                                                    lz_rs, lz_ru)
                     lz_ncal += 1
                     lz_age = 0
@@ -527,7 +529,7 @@ def simulate_core(sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, level
 
 
 @_jit
-def batch_core(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, entry, mode_index,
+def batch_core(core, fns, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, levels, entry, mode_index,
                has_ctrl, dwell, bps, counter, out_f, out_i, work, fo, io, x_last, smp_t, smp_noise, smp_quant):
     """Runs of a batch (rows of ``X0``) without logs or samples, on one thread; fills rows of ``out_f`` / ``out_i``.
 
@@ -549,7 +551,7 @@ def batch_core(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, le
         if r >= R:
             break
         io[I_RESUME] = 0
-        call_at(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0[r], atol, levels, entry, mode_index,
+        call_at(core, fns, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0[r], atol, levels, entry, mode_index,
                 has_ctrl, dwell, bps, te, work, fo, io, logf, logi, logi, logf, te, sx, sq, x_last, sx, te,
                 smp_t, smp_noise, smp_quant, te, te, logi)
         if io[I_STATUS] == ST_INTERRUPTED:  # stopped by the caller (OI_ABORT): this run is not kept, none follows
@@ -564,6 +566,12 @@ def batch_core(core, sysc, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, le
 # generated step and dense output (gen: opt_i[OI_GEN]) or the generic tableau's (DOPRI5, any other), for
 # a sampled supervisor or not (opt_i[OI_SAMPLED]); batch_core calls any of them at its address.
 KERNELS = {(g, smp): specialised(simulate_core, ("__dop853" if g else "__generic") + ("_sampled" if smp else ""),
-                                 step_impl=STEP_IMPL[g], dense_prepare=DENSE_PREPARE[g], dense_rows=DENSE_ROWS[g],
-                                 SAMPLED=smp)
+                                 step_impl=STEP_IMPL[g], SAMPLED=smp)
            for g in (True, False) for smp in (False, True)}
+
+# The functions of the copies' tables of callees (engine/numba/outline.py, in its slot order): DOP853's
+# generated step and dense output (gen) or the generic tableau's, and the callees the copies share
+OUTLINED = {g: (DENSE_PREPARE[g], _locate, _track, select_initial_step, _lazy_calibrate, DENSE_ROWS[g])
+            for g in (True, False)}
+# The copies' largest linked callees (outline.LINKED_SIGNATURES' order), which the compile helper compiles first
+LINKED = {g: (STEP_IMPL[g], _first_event) for g in (True, False)}

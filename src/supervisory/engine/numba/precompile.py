@@ -1,21 +1,20 @@
-"""A cold kernel compile on two cores: a helper process compiles the kernel's callees from the other end.
+"""A cold kernel compile on two cores: a helper process compiles the kernel's callees while this one compiles the kernel.
 
-numba compiles in one thread (one global compiler lock), and a cold compile of a kernel copy
-(:data:`.loop.KERNELS`) is ~20 s on the 2-core machine: ~8 s of it the ~45 helper functions it calls,
-the rest ``simulate_core``'s own typing, lowering and LLVM.  The helpers are cached on disk one by one,
-and a compile that meets a callee already in the disk cache loads it instead of compiling it.  So
-when a copy is not cached yet, :func:`prestart` (as a run begins) starts one helper process
-(``python -m supervisory.engine.numba.precompile COPY``) that compiles the callees named in the
-manifest (:mod:`.precompile_manifest`, written by ``tools/gen_precompile.py``) from the *last*,
-while this process compiles them from the *first*: each loads what the other has saved, they meet
-in the middle, and then this process compiles ``simulate_core`` itself with every callee in memory.
+numba compiles in one thread (one global compiler lock), caches each function on disk on its own, and a
+compile that meets a callee already in the disk cache loads it.  A kernel copy (:data:`.loop.KERNELS`)
+calls most of its large callees at their addresses (:mod:`.outline`: ``dense_prepare``, ``_locate``,
+``_track``, ...), so nothing of the kernel's own compile waits for them.  So when a copy is not cached
+yet, :func:`prestart` (as a run begins) starts one helper process (``python -m
+supervisory.engine.numba.precompile COPY``) that compiles the copy's two largest *linked* callees
+(``step_impl``, ``_first_event``: the kernel's typing then loads them), then its table of callees from
+the *last*, while this process compiles the system's functions, then ``simulate_core``, then the table
+from the *first*: each loads what the other has saved, and they meet in the middle.
 
-The helper changes no result: a callee is the same code whichever process compiles it (numba caches
-its object code and the LLVM bitcode that the kernel inlines, and both processes compile it at the
-kernels' level, :func:`kernel_opt_level`), and this process compiles everything the helper
-has not finished.  The helper only adds speed; any failure of it (no second core, no disk cache,
-``SUPERVISORY_COMPILE_HELPER=0``, a manifest that no longer matches the code, a process that cannot
-start) leaves the compile as it was without it (docs/engines.md, "Compile time").
+The helper changes no result: a callee is the same code whichever process compiles it (both compile it
+for the same signature at the kernels' level, :func:`kernel_opt_level`), and this process compiles
+everything the helper has not finished.  The helper only adds speed; any failure of it (no second
+core, no disk cache, ``SUPERVISORY_COMPILE_HELPER=0``, a process that cannot start) leaves the
+compile as it was without it (docs/engines.md, "Compile time").
 """
 
 from __future__ import annotations
@@ -77,27 +76,34 @@ HELPER_ENV = "SUPERVISORY_COMPILE_HELPER"
 
 
 def copy_name(gen: bool, sampled: bool) -> str:
-    """The manifest's name of a kernel copy (``"dop853"``, ``"generic_sampled"``, ...)."""
+    """The name of a kernel copy (``"dop853"``, ``"generic_sampled"``, ..., ``"expm"``)."""
     if gen == "expm":
         return "expm"
     return ("dop853" if gen else "generic") + ("_sampled" if sampled else "")
 
 
-def _callees(name: str):
-    """The manifest's ``(function, signature)`` pairs of a copy, resolved; ``None`` if any no longer exists."""
-    from .primitives import ENGINE_FUNCTIONS
+def _copy_gen(name: str):
+    """Whether the copy ``name`` has DOP853's generated code (``None``: the expm loop or no such copy)."""
+    return {copy_name(g, smp): g for g in (True, False) for smp in (False, True)}.get(name)
 
-    try:
-        from .precompile_manifest import CALLEES
-    except ImportError:  # (a tree without the generated manifest)
-        return None
-    out = []
-    for key, sig in CALLEES.get(name, ()):
-        disp = ENGINE_FUNCTIONS.get(key)
-        if disp is None:
-            return None
-        out.append((disp, sig))
-    return out
+
+def _callees(name: str):
+    """The ``(function, argument types)`` of copy ``name``'s table of callees (:mod:`.outline`), in slot order
+    (``None`` for the expm loop, which has none, or an unknown name)."""
+    from .loop import OUTLINED
+    from .outline import SIGNATURES
+
+    gen = _copy_gen(name)
+    return None if gen is None else [(disp, sig.args) for disp, sig in zip(OUTLINED[gen], SIGNATURES)]
+
+
+def _linked(name: str):
+    """The ``(function, argument types)`` of copy ``name``'s largest linked callees (:data:`.loop.LINKED`)."""
+    from .loop import LINKED
+    from .outline import LINKED_SIGNATURES
+
+    gen = _copy_gen(name)
+    return None if gen is None else [(disp, sig.args) for disp, sig in zip(LINKED[gen], LINKED_SIGNATURES)]
 
 
 def is_cached(disp, sig) -> bool | None:
@@ -229,8 +235,8 @@ def compile_callees(callees, reverse: bool = False) -> tuple[int, int]:
     """Compile (or load from the disk cache) each ``(dispatcher, signature)``; stops at the first failure.
 
     Returns ``(done, loaded)``: how many were done, and how many of them came from the disk cache.  A
-    failure (a manifest entry the code no longer types) is no error: the kernel's own compile then
-    compiles what it needs.
+    failure is no error here: the table of callees (:func:`.outline.table`) compiles what is missing
+    and reports it.
     """
     done = loaded = 0
     for disp, sig in (reversed(callees) if reverse else callees):
@@ -278,11 +284,11 @@ def compile_kernel(fn, sig, name: str) -> None:
         with _STARTED_LOCK:
             proc, callees = _STARTED.pop(name, (None, None))
         try:
+            fn.compile(sig)
             if proc is not None:
                 done, loaded = compile_callees(callees)
                 STATS.clear()
                 STATS.update(copy=name, done=done, loaded=loaded)
-            fn.compile(sig)
         finally:
             stop_helper(proc)
             if proc is not None:
@@ -290,7 +296,7 @@ def compile_kernel(fn, sig, name: str) -> None:
 
 
 def main(argv=None) -> int:
-    """The helper process: compile the manifest's callees of one copy from the last, then the batch kernel."""
+    """The helper process: compile the table of callees of one copy from the last, then the batch kernel."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 1:
         return 2
@@ -303,6 +309,9 @@ def main(argv=None) -> int:
     if busy:
         return 3  # another process's helper compiles this copy already
     with kernel_opt_level():
+        # first what the kernel's typing in the other process meets later (its largest linked callees), then
+        # the table from its end
+        compile_callees(_linked(args[0]))
         if compile_callees(callees, reverse=True)[0] == len(callees):
             try:  # the first batch's kernel too, while this process is here (~1 s)
                 batch_core.compile(BATCH_SIG)

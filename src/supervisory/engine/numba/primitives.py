@@ -137,17 +137,6 @@ fused multiply-add, as C compilers do by default), never reassociation or finite
 tolerances of order 1e-315: the reciprocal of a subnormal scale overflows, see tests/test_traps.py.)"""
 
 
-ENGINE_FUNCTIONS: dict = {}
-"""Every compiled engine function by ``"module:qualname"`` (of :func:`cached_jit` and :func:`specialised`):
-how the compile helper of :mod:`.precompile` finds the functions its manifest names."""
-
-
-def _registered(disp):
-    py = disp.py_func
-    ENGINE_FUNCTIONS[f"{py.__module__}:{py.__qualname__}"] = disp
-    return disp
-
-
 def cached_jit(**opts):
     """``numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False, **opts)`` stamped with :data:`ENGINE_STAMP`.
 
@@ -161,7 +150,7 @@ def cached_jit(**opts):
         kw.update(opts)
         disp = stamped(nb.njit(**kw)(fn))
         disp._supervisory_jit_options = kw
-        return _registered(disp)
+        return disp
     return deco
 
 
@@ -188,7 +177,7 @@ def specialised(disp, suffix: str, **globals_):
     kw = disp._supervisory_jit_options
     out = stamped(nb.njit(**kw)(copy))
     out._supervisory_jit_options = kw
-    return _registered(out)
+    return out
 
 
 _jit = cached_jit()
@@ -249,13 +238,15 @@ def slot_call(slot: int, restype, formal: tuple):
     from the disk cache.  The call is numba's calling convention, as a direct call of the function's
     dispatcher: the same arguments and result (a new reference for an array), and an exception of
     the function propagates as from a direct call (into a ``try`` of the guarded ``sysfn``).
-    Trailing ``Omitted`` formals (parameters left at their defaults) take no argument.
+    Trailing ``Omitted`` formals (parameters left at their defaults) take no argument.  ``tab`` is an
+    ``int64`` pointer or the integer address of the table (the kernels' callees, :mod:`.outline`).
     """
     given = tuple(f for f in formal if not isinstance(f, types.Omitted))
 
     @intrinsic
     def call(typingctx, tab, *args):
-        if not (isinstance(tab, types.CPointer) and tab.dtype == types.int64) or len(args) != len(given):
+        is_ptr = isinstance(tab, types.CPointer) and tab.dtype == types.int64
+        if not (is_ptr or isinstance(tab, types.Integer)) or len(args) != len(given):
             return None
         if any(typingctx.can_convert(a, f) is None for a, f in zip(args, given)):
             return None
@@ -267,12 +258,13 @@ def slot_call(slot: int, restype, formal: tuple):
                     for i, (a, f) in enumerate(zip(actual, given))]
             vals += [context.get_dummy_value() for f in formal[len(given):]]
             i64 = context.get_value_type(types.int64)
-            addr = builder.load(builder.gep(llargs[0], [llvm_ir.Constant(i64, slot)]))
+            base = llargs[0] if is_ptr else builder.inttoptr(llargs[0], i64.as_pointer())
+            addr = builder.load(builder.gep(base, [llvm_ir.Constant(i64, slot)]))
             fptr = builder.inttoptr(addr, context.call_conv.get_function_type(restype, formal).as_pointer())
             status, res = context.call_conv.call_function(builder, fptr, restype, formal, vals)
             with cgutils.if_unlikely(builder, status.is_error):
                 context.call_conv.return_status_propagate(builder, status)
-            return res
+            return context.get_dummy_value() if restype == types.none else res
 
         return sig, codegen
 

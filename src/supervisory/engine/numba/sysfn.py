@@ -629,7 +629,7 @@ def _jit_entry(sysfn) -> int:
 
 
 def _addresses(system):
-    """``(c_addr, jit_addr)`` the kernels take for a compiled system: both the address of its table.
+    """``(c_addr, jit_addr)`` of a compiled system: both the address of its table (the kernels take ``jit_addr``).
 
     ``system``: a :class:`CompiledSystem`, or a ``sysfn`` dispatcher compiled for
     :data:`.primitives.SYSFN_SIG` by hand (a test's), which gets a table of its own (kept on it).
