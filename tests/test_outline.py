@@ -67,5 +67,6 @@ def test_the_tables_are_those_of_each_family():
     for g in (True, False):
         fns = loop.OUTLINED[g]
         assert len(fns) == len(outline.SIGNATURES)
-        assert fns[0] is kernel.DENSE_PREPARE[g] and fns[5] is kernel.DENSE_ROWS[g]
-        assert loop.LINKED[g][0] is kernel.STEP_IMPL[g]  # (linked: as a call at an address it costs a run ~8 %)
+        assert fns[0] is kernel.DENSE_PREPARE[g]
+        # (linked: as calls at an address they cost a run several per cent)
+        assert loop.LINKED[g][0] is kernel.STEP_IMPL[g] and loop.LINKED[g][2] is kernel.DENSE_ROWS[g]

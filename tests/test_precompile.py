@@ -70,13 +70,13 @@ def test_a_cold_compile_with_the_helper_gives_the_numbers_of_one_without(tmp_pat
 def test_every_copy_has_its_table_of_callees():
     # the helper compiles exactly what the kernels call at an address (engine/numba/outline.py), for the
     # slots' signatures: DOP853's generated step in the dop853 copies, the generic tableau's in the others
-    from supervisory.engine.numba import kernel, outline
+    from supervisory.engine.numba import crossing, kernel, outline
 
     for g in (True, False):
         for smp in (False, True):
             callees = precompile._callees(precompile.copy_name(g, smp))
             assert [sig for _d, sig in callees] == [s.args for s in outline.SIGNATURES]
-            assert callees[0][0] is kernel.DENSE_PREPARE[g] and callees[5][0] is kernel.DENSE_ROWS[g]
+            assert callees[0][0] is kernel.DENSE_PREPARE[g] and callees[1][0] is crossing._locate
             linked = precompile._linked(precompile.copy_name(g, smp))
             assert linked[0] == (kernel.STEP_IMPL[g], outline.STEP_SIG.args)
     for name in ("expm", "no-such-copy"):

@@ -20,8 +20,8 @@ from .events import (
     _track,
 )
 from .kernel import (
-    DENSE_PREPARE, DENSE_ROWS, STEP_IMPL, STEP_NON_FINITE, STEP_TOO_SMALL, dense_eval, hermite_eval,
-    select_initial_step, step_impl,
+    DENSE_PREPARE, DENSE_ROWS, STEP_IMPL, STEP_NON_FINITE, STEP_TOO_SMALL, dense_eval, dense_rows,
+    hermite_eval, select_initial_step, step_impl,
 )
 from .layout import (
     F_TFAIL, F_TLAST, HP_NORM, HP_PEND, I_DENSE_REJECT, I_FAILMODE, I_MSG, I_Q0, I_RESUME, I_STATUS, LZ_AGE, LZ_SF, NFO, NIO,
@@ -30,7 +30,7 @@ from .layout import (
     OI_RESTART, OI_SUP_KIND, RESTART_PREVIOUS, ST_BLOW_UP, ST_COMPLETED, ST_INTERRUPTED, ST_NON_FINITE,
     ST_STEP_SIZE,
 )
-from .outline import DENSE_PREPARE_AT, DENSE_ROWS_AT, INITIAL_STEP_AT, LAZY_CALIBRATE_AT, LOCATE_AT, TRACK_AT
+from .outline import DENSE_PREPARE_AT, INITIAL_STEP_AT, LAZY_CALIBRATE_AT, LOCATE_AT, TRACK_AT
 from .primitives import (
     EPS, FLAG_CLAMP, FLAG_TAIL, KIND_DOP853, KIND_DWELL, KIND_FIXED, KIND_HYSTERESIS, POLL_RHS, SEG_CODE, SEG_SIZE,
     SEG_THI, SEG_TLO, _jit, addr_of, atomic_next, dense_consistent, eval_aug, hermite_rows, hysteresis_guards,
@@ -439,7 +439,7 @@ def simulate_core(fns, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, x0, atol, levels
                 if i > 0:
                     target = lo_t if which < 0 else hi_t
                     # the full state at the switch needs the dense rows of the quadrature states
-                    DENSE_ROWS_AT(fns, kind, h, y, y_new, K, Dn, ns, Fd, n, N)
+                    dense_rows(kind, h, y, y_new, K, Dn, ns, Fd, n, N)
                     status, r, sr, ie, peak_y, peak_u, settle_t = LOCATE_AT(
                         fns, fns, sysfn, m, hc, kind, ta, h, y, Fd, nF, buf, n, N, i, which, a, b, lo, hi, tl, sv, Xb, Xbf, work2,
                         te, ie, samp_t, samp_x, samp_q, q, peak_y, peak_u, settle_on, settle, settle_t, svH, fo, io)
@@ -566,12 +566,12 @@ def batch_core(core, fns, sysj, A, C, B, E0, E1, Dn, opt_f, opt_i, X0, atol, lev
 # generated step and dense output (gen: opt_i[OI_GEN]) or the generic tableau's (DOPRI5, any other), for
 # a sampled supervisor or not (opt_i[OI_SAMPLED]); batch_core calls any of them at its address.
 KERNELS = {(g, smp): specialised(simulate_core, ("__dop853" if g else "__generic") + ("_sampled" if smp else ""),
-                                 step_impl=STEP_IMPL[g], SAMPLED=smp)
+                                 step_impl=STEP_IMPL[g], dense_rows=DENSE_ROWS[g], SAMPLED=smp)
            for g in (True, False) for smp in (False, True)}
 
 # The functions of the copies' tables of callees (engine/numba/outline.py, in its slot order): DOP853's
 # generated step and dense output (gen) or the generic tableau's, and the callees the copies share
-OUTLINED = {g: (DENSE_PREPARE[g], _locate, _track, select_initial_step, _lazy_calibrate, DENSE_ROWS[g])
+OUTLINED = {g: (DENSE_PREPARE[g], _locate, _track, select_initial_step, _lazy_calibrate)
             for g in (True, False)}
 # The copies' largest linked callees (outline.LINKED_SIGNATURES' order), which the compile helper compiles first
-LINKED = {g: (STEP_IMPL[g], _first_event) for g in (True, False)}
+LINKED = {g: (STEP_IMPL[g], _first_event, DENSE_ROWS[g]) for g in (True, False)}

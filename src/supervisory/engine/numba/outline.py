@@ -40,24 +40,24 @@ INITIAL_STEP_SIG = types.Tuple((F8, B1))(I8, I8, I8, C1, F8, C1, F8, F8, C1, I8,
 #: ``events._lazy_calibrate``: ``(rs, ru)``
 LAZY_CALIBRATE_SIG = types.UniTuple(F8, 2)(I8, I8, B1, F8, F8, C1, C2, C1, C1, C1, C1, I8, I8, I8, I8, F8, F8)
 
-#: ``dense_rows`` (kernel.DENSE_ROWS[gen]): the quadrature states' rows of the dense output
-DENSE_ROWS_SIG = types.none(I8, F8, C1, C1, C2, C2, I8, C2, I8, I8)
-
 #: ``step_impl`` (kernel.STEP_IMPL[gen]), linked into the kernel: ``(code, t_new, h_abs, h, n_eval)``
 STEP_SIG = types.Tuple((I8, F8, F8, F8, I8))(I8, I8, I8, C1, I8, F8, C1, C1, F8, F8, F8, F8, C1, F8, C2, C1, C1, C1,
                                               C1, I8, C2, C1, C1)
 #: ``crossing._first_event`` as the kernel calls it (linked; ``dense`` the literal ``True``)
 FIRST_EVENT_SIG = types.Tuple((I8, I8, F8, F8, B1))(I8, I8, I8, F8, F8, C1, C2, I8, C1, I8, C1, C1, F8, F8, I8, I8,
                                                     types.BooleanLiteral(True))
-LINKED_SIGNATURES = (STEP_SIG, FIRST_EVENT_SIG)
-"""The signatures at which ``simulate_core`` calls its two largest *linked* callees (inlined by LLVM: as calls
-at an address they cost a Lorenz run ~8 %).  Not in the table; the compile helper compiles them first
-(:data:`.loop.LINKED`), so that the kernel's compile finds them in the disk cache when its typing reaches them."""
+#: ``dense_rows`` (kernel.DENSE_ROWS[gen]), linked: the quadrature states' rows of the dense output at a switch
+DENSE_ROWS_SIG = types.none(I8, F8, C1, C1, C2, C2, I8, C2, I8, I8)
+LINKED_SIGNATURES = (STEP_SIG, FIRST_EVENT_SIG, DENSE_ROWS_SIG)
+"""The signatures at which ``simulate_core`` calls its largest *linked* callees (inlined by LLVM; as calls at
+an address the step and the event search cost a Lorenz run ~8 %: docs/engines.md, "Compile time").  Not in
+the table; the compile helper compiles them first (:data:`.loop.LINKED`), so that the kernel's compile finds
+them in the disk cache when its typing reaches them."""
 
-SIGNATURES = (DENSE_PREPARE_SIG, LOCATE_SIG, TRACK_SIG, INITIAL_STEP_SIG, LAZY_CALIBRATE_SIG, DENSE_ROWS_SIG)
+SIGNATURES = (DENSE_PREPARE_SIG, LOCATE_SIG, TRACK_SIG, INITIAL_STEP_SIG, LAZY_CALIBRATE_SIG)
 """The table's slots in order: the signature each slot's function is compiled for."""
 
-DENSE_PREPARE_AT, LOCATE_AT, TRACK_AT, INITIAL_STEP_AT, LAZY_CALIBRATE_AT, DENSE_ROWS_AT = (
+DENSE_PREPARE_AT, LOCATE_AT, TRACK_AT, INITIAL_STEP_AT, LAZY_CALIBRATE_AT = (
     slot_call(k, sig.return_type, sig.args) for k, sig in enumerate(SIGNATURES))
 """The calls ``CALL(table_address, *args)`` of the slots (what the kernels write instead of the functions)."""
 
