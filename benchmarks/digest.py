@@ -3,7 +3,7 @@
 
     python benchmarks/digest.py      (tools/digests.py covers more: docs/testing.md)
 """
-import hashlib, sys, numpy as np, supervisory as sv
+import hashlib, numpy as np, supervisory as sv
 from supervisory.cases import lorenz as L, pendulum as Pd
 h = hashlib.sha256()
 sup = L.lorenz_supervisors(0.99)["supervisory"]

@@ -13,7 +13,6 @@ import argparse
 import math
 import time
 
-import numpy as np
 
 import supervisory as sv
 
