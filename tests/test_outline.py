@@ -70,3 +70,15 @@ def test_the_tables_are_those_of_each_family():
         assert fns[0] is kernel.DENSE_PREPARE[g]
         # (linked: as calls at an address they cost a run several per cent)
         assert loop.LINKED[g][0] is kernel.STEP_IMPL[g] and loop.LINKED[g][2] is kernel.DENSE_ROWS[g]
+
+
+def test_a_family_table_is_built_on_first_use_whatever_compiled_the_kernel(monkeypatch):
+    # (a kernel loaded, compiled by another process or stubbed out: the table does not depend on it)
+    from supervisory.engine.numba import driver
+
+    monkeypatch.setattr(driver, "_tables", {})
+    addr = driver._fns(True)
+    tab = driver._tables[True]
+    assert addr == tab.ctypes.data and len(tab) == len(outline.SIGNATURES) and all(tab != 0)
+    assert driver._fns(True) == addr  # built once
+    assert driver._fns("expm") != 0  # (the expm loop reads no table; it gets an allocated one all the same)

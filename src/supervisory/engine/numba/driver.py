@@ -170,7 +170,7 @@ _EMPTY1 = np.zeros(0)
 _NO_SAMPLING = (np.zeros(0), np.zeros(0), np.zeros(0))
 _entry_lock = threading.Lock()
 _entries: dict[str, Any] = {}
-_tables: dict = {}  # the callee tables of the compiled kernel copies (by _entries' key), alive while the process runs
+_tables: dict = {}  # the callee table of each method family (by gen), alive while the process runs
 
 
 def _entry(name, gen=True, sampled=False):
@@ -194,7 +194,6 @@ def _entry(name, gen=True, sampled=False):
                                "first run on this machine: ~15 s on 2 cores"), kernel_opt_level():
                     if name == "core":  # (with a helper process on the other core when not cached yet)
                         compile_kernel(fn, sig, copy_name(gen, sampled))
-                        _tables[key] = _callee_table(gen)
                     else:
                         fn.compile(sig)
                 fn.disable_compile()
@@ -205,17 +204,25 @@ def _entry(name, gen=True, sampled=False):
 
 
 def _callee_table(gen) -> np.ndarray:
-    """The table of the kernel's callees at their addresses (:mod:`.outline`) for the copies ``gen``
-    (compiled by :func:`.precompile.compile_kernel` by now; the expm loop has none)."""
+    """The table of the kernel's callees at their addresses (:mod:`.outline`) for the copies ``gen`` (its
+    functions compiled or loaded now where :func:`.precompile.compile_kernel` has not; the expm loop has none)."""
     if gen == expm.METHOD:
         return np.zeros(1, np.int64)
     return outline_table(OUTLINED[bool(gen)])
 
 
-def _fns(gen, sampled=False) -> int:
-    """The address of the callee table the kernel copy ``(gen, sampled)`` takes as its first argument."""
-    _entry("core", gen, sampled)
-    return int(_tables[_entry_key("core", gen, sampled)].ctypes.data)
+def _fns(gen) -> int:
+    """The address of the callee table the kernel copies of the family ``gen`` take as their first argument
+    (built on first use: its functions compiled at the kernels' level, or loaded from the disk cache)."""
+    tab = _tables.get(gen)
+    if tab is None:
+        with _entry_lock:
+            tab = _tables.get(gen)
+            if tab is None:
+                with kernel_opt_level():
+                    tab = _callee_table(gen)
+                _tables[gen] = tab
+    return int(tab.ctypes.data)
 
 
 def _kernel(gen, sampled):
@@ -339,7 +346,7 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     keep_log = bool(a["opt_i"][OI_KEEP_LOG])
     n = x0.shape[0]
     core = _entry("core", *_core_of(a))
-    fns = _fns(*_core_of(a))
+    fns = _fns(_core_of(a)[0])
     jit_addr = _addresses(sysfn)[1]
     # (only the main thread's signal handlers run: a run elsewhere does not look for them, OI_POLL)
     head = a["args_tab"] if threading.current_thread() is threading.main_thread() else a["args_tab_off_main"]
@@ -484,7 +491,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     sysfn = compile_system(P, hot=True)
     jit_addr = _addresses(sysfn)[1]
     core_addr = _core_address(*_core_of(a))
-    fns = _fns(*_core_of(a))
+    fns = _fns(_core_of(a)[0])
     kern = _entry("batch")
     A, C, B, E0, E1, Dn = a["tab"]
     X = np.ascontiguousarray(x0s, dtype=float)
