@@ -211,11 +211,11 @@ def test_only_a_run_on_the_main_thread_looks_for_signals(monkeypatch):
         pass
 
     def fake_core(*args):
-        seen.append(int(args[2 + len(a["args_tab"]) - 1][OI_POLL]))  # (c_addr, jit_addr, *head: opt_i last)
+        seen.append(int(args[2 + len(a["args_tab"]) - 1][OI_POLL]))  # (fns, sysj, *head: opt_i last)
         raise Stop
 
     monkeypatch.setattr(driver, "_entry", lambda *k: fake_core)
-    monkeypatch.setattr(driver, "_addresses", lambda s: (0, 0))
+    monkeypatch.setattr(driver, "_table_address", lambda s: 0)
     te = np.zeros(1)
 
     def call():

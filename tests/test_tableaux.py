@@ -74,10 +74,10 @@ def _fixed_step_error(tab, nsteps):
         out[2] = 0.0
         return 0.0
 
-    from supervisory.engine.numba.sysfn import _addresses
+    from supervisory.engine.numba.sysfn import _table_address
 
     sysfn_py = sysfn
-    sysfn = _addresses(sysfn_py)[1]  # the kernels call the jit entry address (primitives.sys_call)
+    sysfn = _table_address(sysfn_py)  # the kernels call sysfn through its table (primitives.sys_call)
     A, C, B, E0, E1, Dn = tab.kernel_arrays()
     N = 4
     K = np.zeros((A.shape[0], N))

@@ -33,7 +33,7 @@ from .outline import table as outline_table
 from .primitives import (
     DWELL_RAISED, FN_CONTROL, FN_OUTPUT, FN_RHS, KIND_DOP853, KIND_POLY, RAISED, decode_length_code,
 )
-from .sysfn import COMPILE_STATS, _addresses, compile_system
+from .sysfn import COMPILE_STATS, _table_address, compile_system
 
 _TAB_CACHE: dict = {}
 _SPEC_CACHE: dict = {}
@@ -347,7 +347,7 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     n = x0.shape[0]
     core = _entry("core", *_core_of(a))
     fns = _fns(_core_of(a)[0])
-    jit_addr = _addresses(sysfn)[1]
+    sys_addr = _table_address(sysfn)
     # (only the main thread's signal handlers run: a run elsewhere does not look for them, OI_POLL)
     head = a["args_tab"] if threading.current_thread() is threading.main_thread() else a["args_tab_off_main"]
     prob = a["args_prob"]
@@ -364,7 +364,7 @@ def run_core(P: Problem, a: dict, sysfn, x0, te, ys, ss, log_cap: int = 4096):
     pending = None
     while True:
         try:
-            core(fns, jit_addr, *head, x0, *prob, te, work, fo, io, log[0], log[1], log[2], log[3], samp_t, samp_x,
+            core(fns, sys_addr, *head, x0, *prob, te, work, fo, io, log[0], log[1], log[2], log[3], samp_t, samp_x,
                  samp_q, x_last, ys, ss, *a["smp"], *rec)
         except BaseException as exc:
             if io[I_STATUS] == ST_INTERRUPTED:  # a signal handler raised: the outputs of the run so far are written
@@ -489,7 +489,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     a = prepare_arrays(P)
     _prestart(a)
     sysfn = compile_system(P, hot=True)
-    jit_addr = _addresses(sysfn)[1]
+    sys_addr = _table_address(sysfn)
     core_addr = _core_address(*_core_of(a))
     fns = _fns(_core_of(a)[0])
     kern = _entry("batch")
@@ -509,7 +509,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     def worker(done=None):
         fo, io, x_last = new_outputs(n)
         try:
-            kern(core_addr, fns, jit_addr, A, C, B, E0, E1, Dn, a["opt_f"], opt_i, X, a["atol"], a["levels"],
+            kern(core_addr, fns, sys_addr, A, C, B, E0, E1, Dn, a["opt_f"], opt_i, X, a["atol"], a["levels"],
                  a["entry"], a["mode_index"], a["has_ctrl"], a["dwell"], a["bps"], counter, out_f, out_i,
                  np.empty(nwork), fo, io, x_last, *a["smp"])
         except BaseException as exc:  # pragma: no cover - re-raised below
@@ -544,7 +544,7 @@ def run_batch(P: Problem, x0s: np.ndarray, workers: int) -> BatchColumns:
     if errors and not isinstance(errors[0], (KeyboardInterrupt, MemoryError, _SignalRaised)):
         # a user function raised inside the compiled loop: the batch again with the guarded system
         # function, which ends such runs with the status user_error (sysfn.compile_system)
-        jit_addr = _addresses(compile_system(P, guarded=True))[1]
+        sys_addr = _table_address(compile_system(P, guarded=True))
         counter[0] = 0
         errors.clear()
         launch()

@@ -370,7 +370,7 @@ class CompiledSystem:
     """A system's compiled functions: its ``sysfn``, the user's dispatchers and the table of their addresses.
 
     ``table``: the ``int64`` addresses ``[sysfn, slot 1, slot 2, ...]`` (:func:`.primitives.sys_call`);
-    the kernels get its address (:func:`_addresses`).  ``table[0]`` is first the ``sysfn`` of the
+    the kernels get its address (:func:`_table_address`).  ``table[0]`` is first the ``sysfn`` of the
     system's shape (calls through the table, from the disk cache: a new system's first result comes
     without compiling it), and, once the system runs again (:func:`compile_system`), its ``direct``
     ``sysfn`` (the user's functions linked in and inlined: faster runs, compiled once per system and
@@ -378,12 +378,12 @@ class CompiledSystem:
     The object keeps everything the table points to alive.
     """
 
-    __slots__ = ("sysfn", "direct", "callees", "table", "addrs", "requests", "_uncompiled")
+    __slots__ = ("sysfn", "direct", "callees", "table", "addr", "requests", "_uncompiled")
 
     def __init__(self, callees, n_slots: int, direct=None):
         self.sysfn, self.direct, self.callees = None, None, callees
         self.table = np.zeros(1 + n_slots, dtype=np.int64)
-        self.addrs = (int(self.table.ctypes.data), int(self.table.ctypes.data))
+        self.addr = int(self.table.ctypes.data)
         self.requests = 0
         self._uncompiled = direct  # the direct sysfn's dispatcher, not compiled yet (None: no direct variant)
 
@@ -628,17 +628,17 @@ def _jit_entry(sysfn) -> int:
     return _entry(sysfn)[1]
 
 
-def _addresses(system):
-    """``(c_addr, jit_addr)`` of a compiled system: both the address of its table (the kernels take ``jit_addr``).
+def _table_address(system) -> int:
+    """The address of a compiled system's table: what the kernels take as ``sysj``.
 
     ``system``: a :class:`CompiledSystem`, or a ``sysfn`` dispatcher compiled for
     :data:`.primitives.SYSFN_SIG` by hand (a test's), which gets a table of its own (kept on it).
     """
     if isinstance(system, CompiledSystem):
-        return system.addrs
+        return system.addr
     own = getattr(system, "_supervisory_system", None)
     if own is None:
         own = CompiledSystem([], 0)
         own.use(system)
         system._supervisory_system = own
-    return own.addrs
+    return own.addr
