@@ -78,7 +78,7 @@ def test_a_family_table_is_built_on_first_use_whatever_compiled_the_kernel(monke
 
     monkeypatch.setattr(driver, "_tables", {})
     addr = driver._fns(True)
-    tab = driver._tables[True]
+    tab = driver._tables[True][0]
     assert addr == tab.ctypes.data and len(tab) == len(outline.SIGNATURES) and all(tab != 0)
     assert driver._fns(True) == addr  # built once
     assert driver._fns("expm") != 0  # (the expm loop reads no table; it gets an allocated one all the same)

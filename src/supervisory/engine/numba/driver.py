@@ -170,7 +170,7 @@ _EMPTY1 = np.zeros(0)
 _NO_SAMPLING = (np.zeros(0), np.zeros(0), np.zeros(0))
 _entry_lock = threading.Lock()
 _entries: dict[str, Any] = {}
-_tables: dict = {}  # the callee table of each method family (by gen), alive while the process runs
+_tables: dict = {}  # (the callee table, its address) of each method family (by gen), alive while the process runs
 
 
 def _entry(name, gen=True, sampled=False):
@@ -214,15 +214,15 @@ def _callee_table(gen) -> np.ndarray:
 def _fns(gen) -> int:
     """The address of the callee table the kernel copies of the family ``gen`` take as their first argument
     (built on first use: its functions compiled at the kernels' level, or loaded from the disk cache)."""
-    tab = _tables.get(gen)
-    if tab is None:
+    entry = _tables.get(gen)
+    if entry is None:
         with _entry_lock:
-            tab = _tables.get(gen)
-            if tab is None:
+            entry = _tables.get(gen)
+            if entry is None:
                 with kernel_opt_level():
                     tab = _callee_table(gen)
-                _tables[gen] = tab
-    return int(tab.ctypes.data)
+                entry = _tables[gen] = (tab, int(tab.ctypes.data))
+    return entry[1]
 
 
 def _kernel(gen, sampled):

@@ -5,8 +5,8 @@ compile that meets a callee already in the disk cache loads it.  A kernel copy (
 calls most of its large callees at their addresses (:mod:`.outline`: ``dense_prepare``, ``_locate``,
 ``_track``, ...), so nothing of the kernel's own compile waits for them.  So when a copy is not cached
 yet, :func:`prestart` (as a run begins) starts one helper process (``python -m
-supervisory.engine.numba.precompile COPY``) that compiles the copy's two largest *linked* callees
-(``step_impl``, ``_first_event``: the kernel's typing then loads them), then its table of callees from
+supervisory.engine.numba.precompile COPY``) that compiles the copy's largest *linked* callees
+(``step_impl``, ``_first_event``, ``dense_rows``: the kernel's typing then loads them), then its table of callees from
 the *last*, while this process compiles the system's functions, then ``simulate_core``, then the table
 from the *first*: each loads what the other has saved, and they meet in the middle.
 
