@@ -41,9 +41,12 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from .. import dense_check, logic
+from .blas_probe import import_numba_arrays
 from .cache_guard import install as _guard_numba_cache
 
 _guard_numba_cache()  # (a damaged disk-cache entry reads as a miss: engine/numba/cache_guard.py)
+BLAS_SHORTCUT = import_numba_arrays()
+"""Whether numba's BLAS probe was answered without importing scipy.linalg (engine/numba/blas_probe.py)."""
 
 SYSFN_SIG = types.float64(types.int64, types.int64, types.float64, types.CPointer(types.float64),
                           types.CPointer(types.float64), types.CPointer(types.int64))
