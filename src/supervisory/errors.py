@@ -37,10 +37,10 @@ class SimulationError(SupervisoryError, RuntimeError):
 
 
 class Interrupted(KeyboardInterrupt):
-    """A run stopped by Ctrl-C (SIGINT) inside the compiled engine; a ``KeyboardInterrupt``.
+    """A run stopped by Ctrl-C (SIGINT); a ``KeyboardInterrupt``.
 
-    The numba engine looks for pending signals every few thousand right-hand-side evaluations
-    (docs/engines.md, "Interrupting a run") and ends the run there.
+    The numba engine looks for pending signals every few thousand right-hand-side evaluations, the scipy
+    engine after each accepted step (docs/engines.md, "Interrupting a run"), and the run ends there.
 
     Attributes
     ----------

@@ -52,7 +52,7 @@ class Status(str, Enum):
     time out of range.  ``info`` names the function, the time and the mode; the partial result up to
     the last accepted step is kept."""
     INTERRUPTED = "interrupted"
-    """The run was interrupted (Ctrl-C, SIGINT) on the numba engine: :func:`supervisory.simulate` raises
+    """The run was interrupted (Ctrl-C, SIGINT; both engines): :func:`supervisory.simulate` raises
     :class:`supervisory.Interrupted` (a ``KeyboardInterrupt``) whose ``partial`` result, up to the last
     accepted step, has this status (docs/numerics.md, "Run statuses").  Never a status of a batch run."""
 

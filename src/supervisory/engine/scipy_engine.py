@@ -18,8 +18,8 @@ import numpy as np
 from scipy import integrate, optimize
 
 from ..core.result import SimulationResult, Status
-from ..errors import ConfigError
-from . import dense_check, logic
+from ..errors import ConfigError, Interrupted
+from . import dense_check, logic, sigint
 from . import status as messages
 from .assemble import BatchColumns, build_result, columns_from_results, switch_log
 from .options import solver_class
@@ -114,7 +114,22 @@ def check(P: Problem) -> None:
 
 
 def run(P: Problem) -> SimulationResult:
-    """Simulate the validated problem ``P`` (:func:`supervisory.engine.problem.prepare`) with scipy's solvers."""
+    """Simulate the validated problem ``P`` (:func:`supervisory.engine.problem.prepare`) with scipy's solvers.
+
+    Ctrl-C (on the main thread) ends the run after its current step: :class:`~supervisory.errors.Interrupted`
+    with the partial result, status ``interrupted`` (:mod:`.sigint`; a second Ctrl-C stops at once).
+    """
+    with sigint.deferred() as pending:
+        res = _run(P, pending)
+    if res.status == Status.INTERRUPTED:
+        raise Interrupted(f"{res.message} (the partial result: .partial)", res)
+    if pending:  # (Ctrl-C after the run's last look: it had ended; the whole result)
+        raise Interrupted("interrupted (Ctrl-C) as the run ended (the result: .partial)", res)
+    return res
+
+
+def _run(P: Problem, pending: list) -> SimulationResult:
+    """:func:`run`; ``pending`` becomes non-empty when Ctrl-C asks the run to stop (:func:`.sigint.deferred`)."""
     method = P.options.method
     cls = solver_class(method)  # checked in prepare
 
@@ -383,6 +398,8 @@ def run(P: Problem) -> SimulationResult:
         if at_start is not None:
             raise at_start
         while t < t1:
+            if pending:  # Ctrl-C: the run ends here, at its last accepted state
+                raise _Stop(Status.INTERRUPTED, messages.interrupted(t_run))
             # a switch exactly at the start of the J_a window opens the window too
             if not tail_on and t >= P.options.tail_start:
                 tail_on = True
@@ -466,6 +483,8 @@ def run(P: Problem) -> SimulationResult:
             s_prev = s_cur
             switched = False
             while solver.status == "running":
+                if pending:
+                    raise _Stop(Status.INTERRUPTED, messages.interrupted(t_run))
                 try:
                     solver.step()
                 except _NonFinite as nf:
@@ -642,7 +661,15 @@ def run(P: Problem) -> SimulationResult:
 def run_batch(P: Problem, x0s: np.ndarray, workers: int = 1) -> BatchColumns:
     """The runs of ``P`` from every row of ``x0s``, one by one with :func:`run` (``workers`` is ignored: one core).
 
-    ``P``'s own ``x0`` is not run.  Slow; for checks against the compiled engine.
+    ``P``'s own ``x0`` is not run.  Slow; for checks against the compiled engine.  Ctrl-C stops the batch
+    after the current step of its current run: :class:`~supervisory.errors.Interrupted` without a partial
+    result, as on the numba engine.
     """
-    results = [run(dataclasses.replace(P, x0=np.array(x, dtype=float))) for x in np.asarray(x0s, dtype=float)]
+    rows = np.asarray(x0s, dtype=float)
+    results = []
+    for x in rows:
+        try:
+            results.append(run(dataclasses.replace(P, x0=np.array(x, dtype=float))))
+        except Interrupted:
+            raise Interrupted(f"interrupted: the batch of {rows.shape[0]} runs stopped") from None
     return columns_from_results(P, results, {"engine": "scipy", "method": str(P.options.method), "workers": 1})

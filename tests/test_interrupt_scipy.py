@@ -1,0 +1,203 @@
+"""Ctrl-C during a run of the scipy engine: the run ends after its current step, with its partial result.
+
+Each case runs in a child process (a stray KeyboardInterrupt must not reach this test session): the child
+prints ``ready`` and starts a run that would take hours; the parent sends SIGINT a moment later and reads
+what the child saw.  Reference: wall-clock bounds far below the length of the interrupted run, and the
+independent switch-log checker on the partial result.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+PRELUDE = textwrap.dedent("""
+    import json, math, sys, time
+    import numpy as np
+    import supervisory as sv
+    from supervisory.cases import lorenz as L
+    system = L.lorenz_system(False)
+    sup = L.lorenz_supervisors(0.99)["supervisory"]
+    x0 = L.initial_state("ic7")
+    long = dict(engine="scipy", rtol=1e-9, atol=1e-12, max_steps=10**12, max_switches=10**12)
+    sv.simulate(system, sup, x0, (0.0, 0.5), engine="scipy", rtol=1e-9, atol=1e-12)
+""")
+
+
+def _run_child(body: str, signals: int = 1, delay: float = 1.5, timeout: float = 240.0):
+    """``PRELUDE + body`` in a child; ``signals`` SIGINTs, ``delay`` s after ``ready`` (0.2 s apart).
+
+    Returns the child's last JSON line (or ``None``), the seconds from the first signal to the child's exit,
+    its return code and its stderr."""
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    code = PRELUDE + "print('ready', flush=True)\n" + textwrap.dedent(body)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)
+    try:
+        t_start = time.monotonic()
+        line = proc.stdout.readline()
+        while line and line.strip() != "ready":
+            assert time.monotonic() - t_start < timeout, "the child did not get ready"
+            line = proc.stdout.readline()
+        assert line.strip() == "ready", proc.stderr.read()
+        time.sleep(delay)
+        t_sig = time.monotonic()
+        for k in range(signals):
+            if k:
+                time.sleep(0.2)
+            proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+        took = time.monotonic() - t_sig
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    lines = [ln for ln in out.splitlines() if ln.startswith("{")]
+    return (json.loads(lines[-1]) if lines else None), took, proc.returncode, err
+
+
+def test_single_run_interrupted_keeps_a_consistent_partial_result():
+    rep, took, rc, err = _run_child("""
+        try:
+            sv.simulate(system, sup, x0, (0.0, 1e7), **long)
+            print(json.dumps({"raised": None}))
+        except sv.Interrupted as exc:
+            p = exc.partial
+            chk = sv.check_switch_log(p, sup)
+            print(json.dumps({"raised": type(exc).__name__, "keyboard": isinstance(exc, KeyboardInterrupt),
+                              "status": p.status.value, "t_final": p.metrics["t_final"], "n_steps": p.n_steps,
+                              "n_switches": p.n_switches, "J_e": p.metrics["J_e"], "message": p.message,
+                              "log_ok": bool(chk.ok), "last_switch": float(p.switches.t[-1]),
+                              "t_last_sample": float(p.t[-1]), "x_finite": bool(np.isfinite(p.x).all()),
+                              "handler_back": __import__("signal").getsignal(2) is __import__("signal").default_int_handler}))
+    """)
+    assert rep is not None, err
+    assert rep["raised"] == "Interrupted" and rep["keyboard"] is True
+    assert rep["status"] == "interrupted" and "interrupted (Ctrl-C) at t=" in rep["message"]
+    assert 0.5 < rep["t_final"] < 1e7 and rep["n_steps"] > 0 and rep["n_switches"] > 0
+    assert rep["log_ok"] is True and rep["last_switch"] <= rep["t_final"]
+    assert rep["t_last_sample"] <= rep["t_final"] and rep["x_finite"] is True
+    assert rep["J_e"] > 0.0
+    assert rep["handler_back"] is True
+    assert took < 30.0
+
+
+def test_a_long_segment_without_switches_stops_too():
+    rep, took, rc, err = _run_child("""
+        name = next(iter(system.modes))
+        try:
+            sv.simulate(system, sv.FixedMode(name), x0, (0.0, 1e7), **long)
+            print(json.dumps({"raised": None}))
+        except sv.Interrupted as exc:
+            p = exc.partial
+            print(json.dumps({"raised": "Interrupted", "status": p.status.value, "n_switches": p.n_switches,
+                              "t_final": p.metrics["t_final"], "n_steps": p.n_steps}))
+    """)
+    assert rep is not None, err
+    assert rep["raised"] == "Interrupted" and rep["status"] == "interrupted" and rep["n_switches"] == 0
+    assert 0.0 < rep["t_final"] < 1e7 and rep["n_steps"] > 0
+    assert took < 30.0
+
+
+def test_batch_interrupted_without_partial_columns():
+    rep, took, rc, err = _run_child("""
+        try:
+            sv.simulate_batch(system, sup, np.tile(x0, (3, 1)), (0.0, 1e7), **long)
+            print(json.dumps({"raised": None}))
+        except sv.Interrupted as exc:
+            print(json.dumps({"raised": type(exc).__name__, "partial": exc.partial is None, "message": str(exc)}))
+    """)
+    assert rep is not None, err
+    assert rep == {"raised": "Interrupted", "partial": True, "message": "interrupted: the batch of 3 runs stopped"}
+    assert took < 30.0
+
+
+def test_a_second_ctrl_c_stops_a_user_function_that_never_returns():
+    rep, took, rc, err = _run_child("""
+        def hanging(rhs):
+            def hang(t, x, d):
+                if t > 0.1:
+                    while True:
+                        time.sleep(0.01)
+                return rhs(t, x, d)
+            return hang
+        modes = {nm: sv.Mode(hanging(md.rhs), md.control) for nm, md in system.modes.items()}
+        import dataclasses
+        stuck = dataclasses.replace(system, modes=modes)
+        try:
+            sv.simulate(stuck, sup, x0, (0.0, 10.0), engine="scipy")
+            print(json.dumps({"raised": None}))
+        except sv.Interrupted:
+            print(json.dumps({"raised": "Interrupted"}))
+        except KeyboardInterrupt:
+            print(json.dumps({"raised": "KeyboardInterrupt"}))
+    """, signals=2)
+    assert rep == {"raised": "KeyboardInterrupt"}, err
+    assert took < 30.0
+
+
+def test_a_user_handler_is_left_alone():
+    rep, took, rc, err = _run_child("""
+        import signal
+        class Mine(Exception):
+            pass
+        def mine(signum, frame):
+            raise Mine()
+        signal.signal(signal.SIGINT, mine)
+        try:
+            sv.simulate(system, sup, x0, (0.0, 1e7), **long)
+            print(json.dumps({"raised": None}))
+        except Mine:
+            print(json.dumps({"raised": "Mine", "handler_kept": signal.getsignal(signal.SIGINT) is mine}))
+    """)
+    assert rep == {"raised": "Mine", "handler_kept": True}, err
+
+
+def test_a_run_on_another_thread_is_not_deferred():
+    code = textwrap.dedent("""
+        import threading, signal
+        from supervisory.engine import sigint
+        seen = {}
+        def work():
+            with sigint.deferred() as pending:
+                seen["handler"] = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+                seen["pending"] = pending
+        th = threading.Thread(target=work); th.start(); th.join()
+        with sigint.deferred() as pending:
+            seen["main_replaced"] = signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+            signal.raise_signal(signal.SIGINT)
+            seen["noted"] = list(pending)
+        seen["restored"] = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        print(seen)
+    """)
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == str({"handler": True, "pending": [], "main_replaced": True, "noted": [True],
+                                       "restored": True})
+
+
+@pytest.mark.parametrize("where", ["scipy"])
+def test_without_a_signal_the_result_is_unchanged(where):
+    import numpy as np
+
+    import supervisory as sv
+    from supervisory.cases import lorenz as L
+
+    system = L.lorenz_system(False)
+    sup = L.lorenz_supervisors(0.99)["supervisory"]
+    a = sv.simulate(system, sup, L.initial_state("ic7"), (0.0, 2.0), engine=where, rtol=1e-8, atol=1e-10)
+    assert a.status.value == "completed"
+    b = sv.simulate(system, sup, L.initial_state("ic7"), (0.0, 2.0), engine=where, rtol=1e-8, atol=1e-10)
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.switches.t, b.switches.t)
