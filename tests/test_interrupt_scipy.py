@@ -178,13 +178,18 @@ def test_a_run_on_another_thread_is_not_deferred():
             signal.raise_signal(signal.SIGINT)
             seen["noted"] = list(pending)
         seen["restored"] = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        def own(signum, frame):
+            pass
+        with sigint.deferred():
+            signal.signal(signal.SIGINT, own)
+        seen["own_kept"] = signal.getsignal(signal.SIGINT) is own
         print(seen)
     """)
     env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == str({"handler": True, "pending": [], "main_replaced": True, "noted": [True],
-                                       "restored": True})
+                                       "restored": True, "own_kept": True})
 
 
 @pytest.mark.parametrize("where", ["scipy"])

@@ -18,7 +18,8 @@ from contextlib import contextmanager
 @contextmanager
 def deferred():
     """While the block runs: the first Ctrl-C appends ``True`` to the yielded list, the second raises
-    ``KeyboardInterrupt``.  The previous handler is back at the end of the block, however it ends."""
+    ``KeyboardInterrupt``.  Python's default handler is back at the end of the block, however it ends (unless
+    code inside the block installed a handler of its own: that one stays)."""
     pending: list[bool] = []
     if threading.current_thread() is not threading.main_thread() or \
             signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
@@ -34,4 +35,5 @@ def deferred():
     try:
         yield pending
     finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        if signal.getsignal(signal.SIGINT) is handler:  # (a handler set meanwhile, by a user function, stays)
+            signal.signal(signal.SIGINT, signal.default_int_handler)
