@@ -109,6 +109,51 @@ def test_a_long_segment_without_switches_stops_too():
     assert took < 30.0
 
 
+_TRIPS = textwrap.dedent("""
+    import dataclasses, json, signal
+    import numpy as np
+    import supervisory as sv
+    from supervisory.cases import lorenz as L
+
+    def tripping(system, T, box):  # the first rhs call at t >= T raises SIGINT in this process (a Ctrl-C then)
+        def wrap(rhs):
+            def f(t, x, d):
+                if not box and t >= T:
+                    box.append(t)
+                    signal.raise_signal(signal.SIGINT)
+                return rhs(t, x, d)
+            return f
+        return dataclasses.replace(system, modes={nm: dataclasses.replace(m, rhs=wrap(m.rhs))
+                                                  for nm, m in system.modes.items()})
+
+    sup = sv.SampledSupervisor(L.lorenz_supervisors(0.99)["supervisory"], period=0.01, delay=0.005,
+                               quantization=1e-4, noise=1e-3, seed=1)
+    out = []
+    for T in [0.5346, *np.linspace(0.05, 2.0, 40)]:
+        box = []
+        try:
+            r = sv.simulate(tripping(L.lorenz_system(False), float(T), box), sup, L.initial_state("ic7"), (0.0, 2.5),
+                            engine="scipy", rtol=1e-9, atol=1e-12)
+            out.append([float(T), "completed", True])
+        except sv.Interrupted as exc:
+            p = exc.partial
+            out.append([float(T), p.status.value, bool(sv.check_switch_log(p, sup).ok)])
+    print(json.dumps(out))
+""")
+
+
+def test_a_sampled_run_with_a_delay_stops_only_where_its_log_is_complete():
+    """A stop at a delayed decision's effect instant applies that decision first (else the checker counts a
+    switch missing): Ctrl-C raised from the right-hand side at many times, each partial checked."""
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    done = subprocess.run([sys.executable, "-c", _TRIPS], capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert len(out) == 41 and all(status == "interrupted" for _, status, _ in out), out
+    bad = [T for T, _, ok in out if not ok]
+    assert bad == [], bad
+
+
 def test_batch_interrupted_without_partial_columns():
     rep, took, rc, err = _run_child("""
         try:

@@ -46,7 +46,10 @@ class Interrupted(KeyboardInterrupt):
     ----------
     partial
         The :class:`~supervisory.core.result.SimulationResult` up to the last accepted step, with
-        status ``interrupted`` (a single run); ``None`` for a batch, whose runs are not kept.
+        status ``interrupted`` (a single run); ``None`` for a batch, whose runs are not kept.  On the scipy
+        engine a Ctrl-C that comes during a run's last step, or in the step where a user function fails,
+        is seen only once the run has ended by itself: ``partial`` is then the whole result, with its own
+        status (``completed``, ``user_error``, ...).
     """
 
     def __init__(self, message: str, partial=None):

@@ -398,13 +398,13 @@ def _run(P: Problem, pending: list) -> SimulationResult:
         if at_start is not None:
             raise at_start
         while t < t1:
-            if pending:  # Ctrl-C: the run ends here, at its last accepted state
-                raise _Stop(Status.INTERRUPTED, messages.interrupted(t_run))
             # a switch exactly at the start of the J_a window opens the window too
             if not tail_on and t >= P.options.tail_start:
                 tail_on = True
             if smp is not None:
-                sampled_instant(t)
+                sampled_instant(t)  # (a sample or a delayed decision's effect due at t: before any stop at t)
+            if pending:  # Ctrl-C: the run ends here, at its last accepted state
+                raise _Stop(Status.INTERRUPTED, messages.interrupted(t_run))
             mi = int(spec.mode_index[q])
             # samples at (or before) the segment start carry the current interval
             while ie < te.shape[0] and te[ie] <= t:
