@@ -15,6 +15,12 @@ import numpy as np
 import supervisory.engine.numba  # the engine: its import runs numba's BLAS probe
 from supervisory.engine.numba.primitives import BLAS_SHORTCUT
 out = {"shortcut": BLAS_SHORTCUT, "after_engine": sorted(m for m in ("scipy.linalg", "scipy.linalg.cython_blas") if m in sys.modules)}
+from supervisory.cases import lorenz as L
+import supervisory as sv
+r = sv.simulate(L.lorenz_system(False), L.lorenz_supervisors(0.99)["supervisory"], L.initial_state("ic7"), (0.0, 1.0),
+                engine="numba")
+out["after_run"] = sorted(m for m in ("scipy.linalg", "scipy.linalg.cython_blas") if m in sys.modules)
+out["run"] = r.status.value
 import numba.np.arraymath as arraymath
 out["have_blas"] = bool(arraymath._HAVE_BLAS)
 import numba
@@ -43,6 +49,11 @@ def child():
 
 def test_the_engine_import_does_not_import_scipy_linalg(child):
     assert child["after_engine"] == []
+
+
+def test_a_numba_run_does_not_import_scipy_linalg(child):
+    assert child["run"] == "completed"
+    assert child["after_run"] == []
 
 
 def test_numba_still_finds_a_blas(child):
