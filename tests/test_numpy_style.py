@@ -124,3 +124,61 @@ def test_an_array_disturbance_stays_an_array_for_the_modes():
     # x' = -x + 0.5 sin t: x(t) = (1 + 0.25) e^{-t} + 0.25 (sin t - cos t)
     t = 2.0
     assert abs(res.x[-1, 0] - (1.25 * math.exp(-t) + 0.25 * (math.sin(t) - math.cos(t)))) < 1e-8
+
+
+# --- lambdas: the body's source span from the positions of the lambda's own instructions -------------
+
+_K = 3.0
+_ONE_LINE = (lambda t, x: np.array([-1.5 * x[0]]), lambda t, x: np.array([-2.5 * x[0], _K * x[0]]))
+
+
+def _make_lambda(a):
+    return lambda t, x, d, b=2.0: np.array([a * x[0] + d[0],
+                                            b * math.sin(x[0])])
+
+
+def test_lambdas_are_rewritten_each_for_itself():
+    x, d = np.array([0.7]), np.array([0.25])
+    first, second = (tuple_returns(f) for f in _ONE_LINE)  # two lambdas on one line
+    assert first(0.0, x) == tuple(_ONE_LINE[0](0.0, x)) and len(first(0.0, x)) == 1
+    assert second(0.0, x) == tuple(_ONE_LINE[1](0.0, x)) and len(second(0.0, x)) == 2
+    f = _make_lambda(7.0)  # a closure, a default, a body over two lines
+    g = tuple_returns(f)
+    assert g is not None and g(1.0, x, d) == tuple(f(1.0, x, d)) and g.__defaults__ == (2.0,)
+    assert g.__name__ == "<lambda>" and g.__qualname__.endswith("<lambda>.as_tuple")
+
+
+@pytest.mark.parametrize("fn", [
+    lambda t, x: x * 2.0,  # not a literal
+    lambda t, x: np.array([x[0]]) if t > 0 else np.array([2.0 * x[0]]),  # not one literal
+    lambda t, x: np.array([*x]),  # starred
+    lambda *a: np.array([a[0]]),  # not plain positional arguments
+    lambda t, x: np.array([x[0]], dtype=np.int64),  # not a float dtype
+])
+def test_lambdas_of_other_shapes_are_left_as_written(fn):
+    assert tuple_returns(fn) is None
+
+
+def test_a_lambda_family_runs_as_its_tuple_twin_without_notice():
+    def family(as_tuples):
+        if as_tuples:
+            gentle = sv.Mode(lambda t, x, d: (-0.5 * x[0] + d[0],), control=lambda t, x: (-1.5 * x[0],))
+            fast = sv.Mode(lambda t, x, d: (-5.0 * x[0] + d[0],), control=lambda t, x: (-6.0 * x[0],))
+            return sv.SwitchedSystem({"gentle": gentle, "fast": fast}, output=lambda x: (x[0],), n_state=1,
+                                     disturbance=lambda t: (0.01 * math.sin(t),))
+        gentle = sv.Mode(lambda t, x, d: np.array([-0.5 * x[0] + d[0]]), control=lambda t, x: np.array([-1.5 * x[0]]))
+        fast = sv.Mode(lambda t, x, d: np.array([-5.0 * x[0] + d[0]]), control=lambda t, x: np.array([-6.0 * x[0]]))
+        return sv.SwitchedSystem({"gentle": gentle, "fast": fast}, output=lambda x: np.array([x[0]]), n_state=1,
+                                 disturbance=lambda t: np.array([0.01 * math.sin(t)]))
+
+    sup = sv.HysteresisSupervisor(sv.Partition(levels=[0.1, 2.0], modes=["gentle", "fast", "gentle"], entry=0.9))
+    runs = []
+    for as_tuples in (True, False):
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            r = sv.simulate(family(as_tuples), sup, [5.0], (0.0, 10.0), engine="numba", rtol=1e-10, atol=1e-12)
+        runs.append((r, [x for x in w if issubclass(x.category, AllocationWarning)]))
+    (ref, _), (got, notices) = runs
+    assert notices == []
+    _same(ref, got)
+    assert ref.n_switches == 2

@@ -65,6 +65,83 @@ class _Returns(ast.NodeVisitor):
     visit_ClassDef = visit_FunctionDef
 
 
+def _compiled_inside(fdef: ast.FunctionDef, free, code):
+    """The code object of ``fdef`` compiled inside an enclosing function whose arguments are ``free`` (so that
+    those names are free variables of it again), at ``code``'s file and first line; ``None`` if it does not compile."""
+    outer = ast.FunctionDef(name="_supervisory_outer", args=ast.arguments(
+        posonlyargs=[], args=[ast.arg(arg=v) for v in free], kwonlyargs=[], kw_defaults=[], defaults=[]),
+        body=[fdef, ast.Return(value=ast.Name(id=fdef.name, ctx=ast.Load()))], decorator_list=[], returns=None)
+    if "type_params" in ast.FunctionDef._fields:  # Python >= 3.12
+        outer.type_params = []
+    module = ast.Module(body=[outer], type_ignores=[])
+    ast.fix_missing_locations(module)
+    ast.increment_lineno(module, code.co_firstlineno - 1)
+    try:
+        mcode = compile(module, code.co_filename, "exec")
+    except (SyntaxError, ValueError, TypeError):
+        return None
+    outer_code = next(c for c in mcode.co_consts if isinstance(c, pytypes.CodeType))
+    return next((c for c in outer_code.co_consts if isinstance(c, pytypes.CodeType) and c.co_name == fdef.name),
+                None)
+
+
+_LAMBDA_NAME = "_supervisory_lambda"
+
+
+def _lambda_def(fn):
+    """A lambda ``lambda args: body`` as the ``ast.FunctionDef`` of ``def _supervisory_lambda(args): return body``,
+    or ``None``.
+
+    The body's text is the source span that the positions of this lambda's own instructions cover (Python >=
+    3.11: ``co_positions``; two lambdas on one line have different spans); it is accepted only if ``lambda
+    args: <that text>``, compiled, has this lambda's constants, names, arguments and free variables (its
+    bytecode may differ in one respect: CPython calls a method of a name imported in the module with
+    ``LOAD_ATTR``, elsewhere with ``LOAD_METHOD``).  Plain positional arguments only (defaults are kept by the
+    function object, not the code).
+    """
+    import linecache
+
+    code = fn.__code__
+    if code.co_posonlyargcount or code.co_kwonlyargcount or code.co_flags & (inspect.CO_VARARGS |
+                                                                             inspect.CO_VARKEYWORDS):
+        return None
+    spans = [p for p in code.co_positions() if None not in p and (p[1], p[3]) > (p[0], p[2])]
+    if not spans:
+        return None
+    (l0, c0), (l1, c1) = min((p[0], p[2]) for p in spans), max((p[1], p[3]) for p in spans)
+    lines = linecache.getlines(code.co_filename, fn.__globals__)
+    if not lines or l1 > len(lines):
+        return None
+    raw = [ln.encode("utf-8") for ln in lines[l0 - 1:l1]]  # (the columns count UTF-8 bytes)
+    if l0 == l1:
+        text = raw[0][c0:c1]
+    else:
+        text = raw[0][c0:] + b"".join(raw[1:-1]) + raw[-1][:c1]
+    try:
+        body = ast.parse(text.decode("utf-8").strip(), mode="eval").body
+    except (SyntaxError, ValueError, UnicodeDecodeError):
+        return None
+    names = code.co_varnames[:code.co_argcount]
+    args = ast.arguments(posonlyargs=[], args=[ast.arg(arg=a) for a in names], kwonlyargs=[], kw_defaults=[],
+                         defaults=[])
+    # the check: the text, as a lambda, must be this lambda
+    probe = ast.FunctionDef(name="_supervisory_probe", args=args, body=[ast.Return(value=ast.Lambda(
+        args=args, body=body))], decorator_list=[], returns=None)
+    if "type_params" in ast.FunctionDef._fields:  # Python >= 3.12
+        probe.type_params = []
+    probe_code = _compiled_inside(probe, code.co_freevars, code)
+    twin = None if probe_code is None else next(
+        (c for c in probe_code.co_consts if isinstance(c, pytypes.CodeType) and c.co_name == "<lambda>"), None)
+    if twin is None or any(getattr(twin, a) != getattr(code, a) for a in (
+            "co_consts", "co_names", "co_varnames", "co_freevars", "co_argcount")):
+        return None
+    fdef = ast.FunctionDef(name=_LAMBDA_NAME, args=args, body=[ast.Return(value=body)], decorator_list=[],
+                           returns=None)
+    if "type_params" in ast.FunctionDef._fields:  # Python >= 3.12
+        fdef.type_params = []
+    return fdef
+
+
 def tuple_returns(fn):
     """``fn`` with every ``return np.array([...])`` turned into ``return (...)``, or ``None`` if not that shape.
 
@@ -80,14 +157,19 @@ def tuple_returns(fn):
         return None
     if any(isinstance(c, pytypes.CodeType) for c in code.co_consts):
         return None
-    try:
-        src = textwrap.dedent(inspect.getsource(fn))
-        tree = ast.parse(src)
-    except (OSError, TypeError, SyntaxError, IndentationError):
-        return None
-    if len(tree.body) != 1 or not isinstance(tree.body[0], ast.FunctionDef) or tree.body[0].name != fn.__name__:
-        return None  # a lambda, or source that is not this one function
-    fdef = tree.body[0]
+    if fn.__name__ == "<lambda>":
+        fdef = _lambda_def(fn)
+        if fdef is None:
+            return None
+    else:
+        try:
+            src = textwrap.dedent(inspect.getsource(fn))
+            tree = ast.parse(src)
+        except (OSError, TypeError, SyntaxError, IndentationError):
+            return None
+        if len(tree.body) != 1 or not isinstance(tree.body[0], ast.FunctionDef) or tree.body[0].name != fn.__name__:
+            return None  # source that is not this one function
+        fdef = tree.body[0]
     visitor = _Returns()
     for stmt in fdef.body:
         visitor.visit(stmt)
@@ -101,20 +183,9 @@ def tuple_returns(fn):
     fdef.decorator_list = []
     free = code.co_freevars
     # the free variables become free again inside an enclosing function of the same names
-    outer = ast.FunctionDef(name="_supervisory_outer", args=ast.arguments(
-        posonlyargs=[], args=[ast.arg(arg=v) for v in free], kwonlyargs=[], kw_defaults=[], defaults=[]),
-        body=[fdef, ast.Return(value=ast.Name(id=fn.__name__, ctx=ast.Load()))], decorator_list=[], returns=None)
-    if "type_params" in ast.FunctionDef._fields:  # Python >= 3.12
-        outer.type_params = []
-    module = ast.Module(body=[outer], type_ignores=[])
-    ast.fix_missing_locations(module)
-    ast.increment_lineno(module, code.co_firstlineno - 1)
-    try:
-        mcode = compile(module, code.co_filename, "exec")
-    except (SyntaxError, ValueError):
+    new_code = _compiled_inside(fdef, free, code)
+    if new_code is None:
         return None
-    outer_code = next(c for c in mcode.co_consts if isinstance(c, pytypes.CodeType))
-    new_code = next(c for c in outer_code.co_consts if isinstance(c, pytypes.CodeType) and c.co_name == fn.__name__)
     if set(new_code.co_freevars) != set(free):
         return None
     cells = dict(zip(free, fn.__closure__ or ()))
