@@ -182,3 +182,24 @@ def test_a_lambda_family_runs_as_its_tuple_twin_without_notice():
     assert notices == []
     _same(ref, got)
     assert ref.n_switches == 2
+
+
+@pytest.mark.parametrize("kind", ["def", "lambda"])
+def test_a_source_file_edited_since_is_not_rewritten(kind, tmp_path):
+    """The rewrite reads the function's source file: if it no longer holds the running function (edited
+    since), the function is compiled as it runs, never from the edited text."""
+    import linecache
+
+    path = tmp_path / f"edited_{kind}.py"
+    if kind == "def":
+        src = "import numpy as np\ndef f(t, x):\n    return np.array([x[0] + 2.0 * x[1]])\n"
+    else:
+        src = "import numpy as np\nf = lambda t, x: np.array([x[0] + 2.0 * x[1]])\n"
+    path.write_text(src)
+    ns = {}
+    exec(compile(src, str(path), "exec"), ns)
+    linecache.checkcache(str(path))
+    assert tuple_returns(ns["f"]) is not None  # as written: rewritten
+    path.write_text(src.replace("x[0] + 2.0", "x[0] - 2.0"))  # the same constants and names, another operation
+    linecache.checkcache(str(path))
+    assert tuple_returns(ns["f"]) is None

@@ -15,6 +15,7 @@ function what it costs and how to write it instead.
 from __future__ import annotations
 
 import ast
+import copy
 import inspect
 import textwrap
 import types as pytypes
@@ -63,6 +64,38 @@ class _Returns(ast.NodeVisitor):
     visit_AsyncFunctionDef = visit_FunctionDef
     visit_Lambda = visit_FunctionDef
     visit_ClassDef = visit_FunctionDef
+
+
+def _ops(code) -> list:
+    """``code``'s instructions as ``(operation, argument)``, a method call's ``LOAD_METHOD`` read as ``LOAD_ATTR``
+    (CPython 3.11 compiles a call of a method of a name the module imported with ``LOAD_ATTR``, else with
+    ``LOAD_METHOD``: the same call, which a function compiled apart from its module cannot reproduce)."""
+    import dis
+
+    out = []
+    for ins in dis.get_instructions(code):
+        if ins.opname in ("RESUME", "CACHE", "EXTENDED_ARG", "NOP"):
+            continue
+        arg = None if isinstance(ins.argval, pytypes.CodeType) else ins.argval
+        if ins.opname in ("JUMP_FORWARD", "JUMP_BACKWARD", "POP_JUMP_FORWARD_IF_FALSE", "POP_JUMP_FORWARD_IF_TRUE",
+                          "POP_JUMP_BACKWARD_IF_FALSE", "POP_JUMP_BACKWARD_IF_TRUE", "POP_JUMP_IF_FALSE",
+                          "POP_JUMP_IF_TRUE", "JUMP_IF_FALSE_OR_POP", "JUMP_IF_TRUE_OR_POP", "FOR_ITER",
+                          "POP_JUMP_FORWARD_IF_NONE", "POP_JUMP_FORWARD_IF_NOT_NONE", "POP_JUMP_BACKWARD_IF_NONE",
+                          "POP_JUMP_BACKWARD_IF_NOT_NONE", "JUMP_BACKWARD_NO_INTERRUPT", "SEND"):
+            arg = None  # (a jump's target offset moves with the skipped instructions)
+        out.append(("LOAD_ATTR" if ins.opname == "LOAD_METHOD" else ins.opname, arg))
+    return out
+
+
+def _same_function(compiled, code) -> bool:
+    """Whether ``compiled`` (from the source we read) is ``code`` (the running function's): the same
+    instructions, constants, names, arguments and free variables.  A source file edited since the function
+    was defined reads as another function, and is not rewritten."""
+    if compiled is None or any(getattr(compiled, a) != getattr(code, a) for a in (
+            "co_names", "co_varnames", "co_freevars", "co_argcount", "co_posonlyargcount", "co_kwonlyargcount")):
+        return False
+    consts = lambda c: tuple(None if isinstance(k, pytypes.CodeType) else k for k in c.co_consts)  # noqa: E731
+    return consts(compiled) == consts(code) and _ops(compiled) == _ops(code)
 
 
 def _compiled_inside(fdef: ast.FunctionDef, free, code):
@@ -126,14 +159,13 @@ def _lambda_def(fn):
                          defaults=[])
     # the check: the text, as a lambda, must be this lambda
     probe = ast.FunctionDef(name="_supervisory_probe", args=args, body=[ast.Return(value=ast.Lambda(
-        args=args, body=body))], decorator_list=[], returns=None)
+        args=args, body=copy.deepcopy(body)))], decorator_list=[], returns=None)
     if "type_params" in ast.FunctionDef._fields:  # Python >= 3.12
         probe.type_params = []
     probe_code = _compiled_inside(probe, code.co_freevars, code)
     twin = None if probe_code is None else next(
         (c for c in probe_code.co_consts if isinstance(c, pytypes.CodeType) and c.co_name == "<lambda>"), None)
-    if twin is None or any(getattr(twin, a) != getattr(code, a) for a in (
-            "co_consts", "co_names", "co_varnames", "co_freevars", "co_argcount")):
+    if not _same_function(twin, code):
         return None
     fdef = ast.FunctionDef(name=_LAMBDA_NAME, args=args, body=[ast.Return(value=body)], decorator_list=[],
                            returns=None)
@@ -170,6 +202,13 @@ def tuple_returns(fn):
         if len(tree.body) != 1 or not isinstance(tree.body[0], ast.FunctionDef) or tree.body[0].name != fn.__name__:
             return None  # source that is not this one function
         fdef = tree.body[0]
+        fdef.decorator_list = []
+        # the source read must be the running function's (a file edited since would give other numbers)
+        as_read = _compiled_inside(fdef, code.co_freevars, code)
+        tree = ast.parse(src)  # (a fresh tree for the rewrite: compile() leaves the first one annotated)
+        fdef = tree.body[0]
+        if not _same_function(as_read, code):
+            return None
     visitor = _Returns()
     for stmt in fdef.body:
         visitor.visit(stmt)
