@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import ast
 import copy
+import dis
 import inspect
 import textwrap
 import types as pytypes
@@ -66,23 +67,20 @@ class _Returns(ast.NodeVisitor):
     visit_ClassDef = visit_FunctionDef
 
 
+_JUMPS = frozenset(dis.hasjrel) | frozenset(dis.hasjabs)
+
+
 def _ops(code) -> list:
     """``code``'s instructions as ``(operation, argument)``, a method call's ``LOAD_METHOD`` read as ``LOAD_ATTR``
     (CPython 3.11 compiles a call of a method of a name the module imported with ``LOAD_ATTR``, else with
     ``LOAD_METHOD``: the same call, which a function compiled apart from its module cannot reproduce)."""
-    import dis
-
     out = []
     for ins in dis.get_instructions(code):
         if ins.opname in ("RESUME", "CACHE", "EXTENDED_ARG", "NOP"):
             continue
         arg = None if isinstance(ins.argval, pytypes.CodeType) else ins.argval
-        if ins.opname in ("JUMP_FORWARD", "JUMP_BACKWARD", "POP_JUMP_FORWARD_IF_FALSE", "POP_JUMP_FORWARD_IF_TRUE",
-                          "POP_JUMP_BACKWARD_IF_FALSE", "POP_JUMP_BACKWARD_IF_TRUE", "POP_JUMP_IF_FALSE",
-                          "POP_JUMP_IF_TRUE", "JUMP_IF_FALSE_OR_POP", "JUMP_IF_TRUE_OR_POP", "FOR_ITER",
-                          "POP_JUMP_FORWARD_IF_NONE", "POP_JUMP_FORWARD_IF_NOT_NONE", "POP_JUMP_BACKWARD_IF_NONE",
-                          "POP_JUMP_BACKWARD_IF_NOT_NONE", "JUMP_BACKWARD_NO_INTERRUPT", "SEND"):
-            arg = None  # (a jump's target offset moves with the skipped instructions)
+        if ins.opcode in _JUMPS:
+            arg = None  # (a jump's target offset moves with the instructions skipped above)
         out.append(("LOAD_ATTR" if ins.opname == "LOAD_METHOD" else ins.opname, arg))
     return out
 
@@ -91,8 +89,9 @@ def _same_function(compiled, code) -> bool:
     """Whether ``compiled`` (from the source we read) is ``code`` (the running function's): the same
     instructions, constants, names, arguments and free variables.  A source file edited since the function
     was defined reads as another function, and is not rewritten."""
-    if compiled is None or any(getattr(compiled, a) != getattr(code, a) for a in (
-            "co_names", "co_varnames", "co_freevars", "co_argcount", "co_posonlyargcount", "co_kwonlyargcount")):
+    if compiled is None or sorted(compiled.co_freevars) != sorted(code.co_freevars) or any(
+            getattr(compiled, a) != getattr(code, a) for a in (
+                "co_names", "co_varnames", "co_argcount", "co_posonlyargcount", "co_kwonlyargcount")):
         return False
     consts = lambda c: tuple(None if isinstance(k, pytypes.CodeType) else k for k in c.co_consts)  # noqa: E731
     return consts(compiled) == consts(code) and _ops(compiled) == _ops(code)
@@ -127,10 +126,9 @@ def _lambda_def(fn):
 
     The body's text is the source span that the positions of this lambda's own instructions cover (Python >=
     3.11: ``co_positions``; two lambdas on one line have different spans); it is accepted only if ``lambda
-    args: <that text>``, compiled, has this lambda's constants, names, arguments and free variables (its
-    bytecode may differ in one respect: CPython calls a method of a name imported in the module with
-    ``LOAD_ATTR``, elsewhere with ``LOAD_METHOD``).  Plain positional arguments only (defaults are kept by the
-    function object, not the code).
+    args: <that text>``, compiled apart, is this lambda (:func:`_same_function`: its instructions, constants,
+    names, arguments and free variables).  Plain positional arguments only (defaults are kept by the function
+    object, not the code).
     """
     import linecache
 
