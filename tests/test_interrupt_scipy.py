@@ -167,6 +167,33 @@ def test_batch_interrupted_without_partial_columns():
     assert took < 30.0
 
 
+@pytest.mark.parametrize("engine", ["scipy", "numba"])
+def test_a_batch_with_progress_stopped_between_pieces_is_interrupted(engine):
+    """Ctrl-C between two pieces of a batch with a progress callback (no run going on) stops the batch as
+    Ctrl-C inside a piece does: Interrupted, the whole batch named, no partial columns."""
+    code = PRELUDE + textwrap.dedent(f"""
+        import signal
+        hit = []
+        def prog(done, total):
+            if 0 < done < total and not hit:
+                hit.append(done)
+                signal.raise_signal(signal.SIGINT)  # a Ctrl-C between two pieces
+        try:
+            sv.simulate_batch(system, sup, np.tile(x0, (24, 1)), (0.0, 0.05), engine="{engine}", workers=1,
+                              progress=prog, rtol=1e-9, atol=1e-12)
+            print(json.dumps({{"raised": None}}))
+        except sv.Interrupted as exc:
+            print(json.dumps({{"raised": "Interrupted", "message": str(exc), "partial": exc.partial is None}}))
+        except KeyboardInterrupt:
+            print(json.dumps({{"raised": "KeyboardInterrupt"}}))
+    """)
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    rep = json.loads(done.stdout.strip().splitlines()[-1])
+    assert rep == {"raised": "Interrupted", "message": "interrupted: the batch of 24 runs stopped", "partial": True}
+
+
 def test_a_second_ctrl_c_stops_a_user_function_that_never_returns():
     rep, took, rc, err = _run_child("""
         def hanging(rhs):

@@ -16,7 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._validate import initial_states
-from ..errors import ConfigError
+from ..errors import ConfigError, Interrupted
 from ..core.reprs import Summarized, Summary, value
 from ..core.result import STATUS_NAMES
 from ..core.supervisors import Supervisor
@@ -354,11 +354,14 @@ def _batch(system, supervisor, x0s, t_span, engine, method, workers, options, pr
     if progress is None:
         cols = eng.run_batch(P, X, nw)
     else:
-        progress(0, X.shape[0])
         parts = []
-        for sl in progress_pieces(X.shape[0], nw):
-            parts.append(eng.run_batch(P, X[sl], nw))
-            progress(sl.stop, X.shape[0])
+        try:
+            progress(0, X.shape[0])
+            for sl in progress_pieces(X.shape[0], nw):
+                parts.append(eng.run_batch(P, X[sl], nw))
+                progress(sl.stop, X.shape[0])
+        except KeyboardInterrupt:  # (in a piece, or between two: the whole batch stopped, as without progress)
+            raise Interrupted(f"interrupted: the batch of {X.shape[0]} runs stopped") from None
         cols = _concat(parts)
     wall = time.perf_counter() - t_start
     for v in cols.metrics.values():
