@@ -9,17 +9,12 @@ interrupted run (minutes to hours), not timings of the code under test.
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import sys
 import textwrap
-import time
-from pathlib import Path
 
 import pytest
-
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+from interrupt_helpers import child_env, signal_child
 
 PRELUDE = textwrap.dedent("""
     import json, sys, time
@@ -40,29 +35,9 @@ def _run_child(body: str, delay: float = 1.0, timeout: float = 240.0) -> tuple[d
 
     Returns the child's last JSON line, the seconds from the signal to the child's exit, and its stderr.
     """
-    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    code = PRELUDE + "print('ready', flush=True)\n" + textwrap.dedent(body)
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env)
-    try:
-        t_start = time.monotonic()
-        line = proc.stdout.readline()
-        while line and line.strip() != "ready":
-            assert time.monotonic() - t_start < timeout, "the child did not get ready"
-            line = proc.stdout.readline()
-        assert line.strip() == "ready", proc.stderr.read()
-        time.sleep(delay)
-        t_sig = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-        took = time.monotonic() - t_sig
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    lines = [ln for ln in out.splitlines() if ln.startswith("{")]
-    assert lines, f"no report from the child; stderr:\n{err}"
-    return json.loads(lines[-1]), took, err
+    rep, took, _rc, err = signal_child(PRELUDE, body, delay, timeout=timeout)
+    assert rep is not None, f"no report from the child; stderr:\n{err}"
+    return rep, took, err
 
 
 def test_single_run_interrupted_keeps_partial_result():
@@ -236,7 +211,7 @@ def test_only_a_run_on_the_main_thread_looks_for_signals(monkeypatch):
 def test_ctrl_c_dropped_by_a_ctypes_callback_during_a_compile_still_stops_it():
     # numba runs Python code in ctypes callbacks while it compiles; a KeyboardInterrupt raised there is printed
     # and dropped ("Exception ignored on calling ctypes callback function") and the compile went on
-    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = child_env()
     code = textwrap.dedent("""
         import ctypes, json, os, signal, time
         from supervisory.engine.notice import compiling
@@ -273,7 +248,7 @@ def test_interrupted_pickles_with_its_partial_result():
 
 
 def test_python_dash_m_runs_the_cli():
-    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = child_env()
     out = subprocess.run([sys.executable, "-m", "supervisory", "--help"], capture_output=True, text=True, env=env,
                          timeout=120)
     assert out.returncode == 0 and "run" in out.stdout, out.stderr

@@ -9,17 +9,12 @@ independent switch-log checker on the partial result.
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import sys
 import textwrap
-import time
-from pathlib import Path
 
 import pytest
-
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+from interrupt_helpers import child_env, signal_child
 
 PRELUDE = textwrap.dedent("""
     import json, math, sys, time
@@ -35,35 +30,9 @@ PRELUDE = textwrap.dedent("""
 
 
 def _run_child(body: str, signals: int = 1, delay: float = 1.5, timeout: float = 240.0):
-    """``PRELUDE + body`` in a child; ``signals`` SIGINTs, ``delay`` s after ``ready`` (0.2 s apart).
-
-    Returns the child's last JSON line (or ``None``), the seconds from the first signal to the child's exit,
-    its return code and its stderr."""
-    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    code = PRELUDE + "print('ready', flush=True)\n" + textwrap.dedent(body)
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env)
-    try:
-        t_start = time.monotonic()
-        line = proc.stdout.readline()
-        while line and line.strip() != "ready":
-            assert time.monotonic() - t_start < timeout, "the child did not get ready"
-            line = proc.stdout.readline()
-        assert line.strip() == "ready", proc.stderr.read()
-        time.sleep(delay)
-        t_sig = time.monotonic()
-        for k in range(signals):
-            if k:
-                time.sleep(0.2)
-            proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-        took = time.monotonic() - t_sig
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    lines = [ln for ln in out.splitlines() if ln.startswith("{")]
-    return (json.loads(lines[-1]) if lines else None), took, proc.returncode, err
+    """``PRELUDE + body`` in a child (:func:`interrupt_helpers.signal_child`): its last JSON line or ``None``, the
+    seconds from the first signal to its exit, its return code and its stderr."""
+    return signal_child(PRELUDE, body, delay, signals=signals, timeout=timeout)
 
 
 def test_single_run_interrupted_keeps_a_consistent_partial_result():
@@ -145,7 +114,7 @@ _TRIPS = textwrap.dedent("""
 def test_a_sampled_run_with_a_delay_stops_only_where_its_log_is_complete():
     """A stop at a delayed decision's effect instant applies that decision first (else the checker counts a
     switch missing): Ctrl-C raised from the right-hand side at many times, each partial checked."""
-    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = child_env()
     done = subprocess.run([sys.executable, "-c", _TRIPS], capture_output=True, text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     out = json.loads(done.stdout.strip().splitlines()[-1])
@@ -187,7 +156,7 @@ def test_a_batch_with_progress_stopped_between_pieces_is_interrupted(engine):
         except KeyboardInterrupt:
             print(json.dumps({{"raised": "KeyboardInterrupt"}}))
     """)
-    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = child_env()
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     rep = json.loads(done.stdout.strip().splitlines()[-1])
@@ -257,7 +226,7 @@ def test_a_run_on_another_thread_is_not_deferred():
         seen["own_kept"] = signal.getsignal(signal.SIGINT) is own
         print(seen)
     """)
-    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = child_env()
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == str({"handler": True, "pending": [], "main_replaced": True, "noted": [True],

@@ -97,14 +97,25 @@ def _same_function(compiled, code) -> bool:
     return consts(compiled) == consts(code) and _ops(compiled) == _ops(code)
 
 
+def _arguments(names) -> ast.arguments:
+    """Plain positional parameters ``names`` (no defaults: a function object carries its own)."""
+    return ast.arguments(posonlyargs=[], args=[ast.arg(arg=a) for a in names], kwonlyargs=[], kw_defaults=[],
+                         defaults=[])
+
+
+def _function_def(name: str, args: ast.arguments, body: list) -> ast.FunctionDef:
+    """``def name(args): body`` as an AST node, undecorated, on every Python this package supports."""
+    node = ast.FunctionDef(name=name, args=args, body=body, decorator_list=[], returns=None)
+    if "type_params" in ast.FunctionDef._fields:  # Python >= 3.12
+        node.type_params = []
+    return node
+
+
 def _compiled_inside(fdef: ast.FunctionDef, free, code):
     """The code object of ``fdef`` compiled inside an enclosing function whose arguments are ``free`` (so that
     those names are free variables of it again), at ``code``'s file and first line; ``None`` if it does not compile."""
-    outer = ast.FunctionDef(name="_supervisory_outer", args=ast.arguments(
-        posonlyargs=[], args=[ast.arg(arg=v) for v in free], kwonlyargs=[], kw_defaults=[], defaults=[]),
-        body=[fdef, ast.Return(value=ast.Name(id=fdef.name, ctx=ast.Load()))], decorator_list=[], returns=None)
-    if "type_params" in ast.FunctionDef._fields:  # Python >= 3.12
-        outer.type_params = []
+    outer = _function_def("_supervisory_outer", _arguments(free),
+                          [fdef, ast.Return(value=ast.Name(id=fdef.name, ctx=ast.Load()))])
     module = ast.Module(body=[outer], type_ignores=[])
     ast.fix_missing_locations(module)
     ast.increment_lineno(module, code.co_firstlineno - 1)
@@ -153,23 +164,16 @@ def _lambda_def(fn):
     except (SyntaxError, ValueError, UnicodeDecodeError):
         return None
     names = code.co_varnames[:code.co_argcount]
-    args = ast.arguments(posonlyargs=[], args=[ast.arg(arg=a) for a in names], kwonlyargs=[], kw_defaults=[],
-                         defaults=[])
+    args = _arguments(names)
     # the check: the text, as a lambda, must be this lambda
-    probe = ast.FunctionDef(name="_supervisory_probe", args=args, body=[ast.Return(value=ast.Lambda(
-        args=args, body=copy.deepcopy(body)))], decorator_list=[], returns=None)
-    if "type_params" in ast.FunctionDef._fields:  # Python >= 3.12
-        probe.type_params = []
+    probe = _function_def("_supervisory_probe", args, [ast.Return(value=ast.Lambda(args=args,
+                                                                                  body=copy.deepcopy(body)))])
     probe_code = _compiled_inside(probe, code.co_freevars, code)
     twin = None if probe_code is None else next(
         (c for c in probe_code.co_consts if isinstance(c, pytypes.CodeType) and c.co_name == "<lambda>"), None)
     if not _same_function(twin, code):
         return None
-    fdef = ast.FunctionDef(name=_LAMBDA_NAME, args=args, body=[ast.Return(value=body)], decorator_list=[],
-                           returns=None)
-    if "type_params" in ast.FunctionDef._fields:  # Python >= 3.12
-        fdef.type_params = []
-    return fdef
+    return _function_def(_LAMBDA_NAME, args, [ast.Return(value=body)])
 
 
 def tuple_returns(fn):
