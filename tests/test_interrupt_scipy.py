@@ -190,7 +190,7 @@ def test_a_second_ctrl_c_stops_a_user_function_that_never_returns():
 def test_a_user_handler_is_left_alone():
     rep, took, rc, err = _run_child("""
         import signal
-        class Mine(Exception):
+        class Mine(BaseException):  # (an Exception raised while a user function runs is that function's failure)
             pass
         def mine(signum, frame):
             raise Mine()
